@@ -1,0 +1,70 @@
+//! Raw speed of the flight model and of a policy on it, single-threaded.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use autopilot::{Heuristic, Observation, Policy};
+use serde::Serialize;
+use vehicle_sim::targets::{TargetArea, generate};
+use vehicle_sim::{SimConfig, State, TargetQueue, Thrusts, step};
+
+/// Steps per second measured for one configuration.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchResult {
+    pub what: &'static str,
+    pub steps: u64,
+    pub wall_secs: f64,
+    pub steps_per_sec: f64,
+}
+
+fn measure(what: &'static str, steps: u64, run: impl FnOnce(u64)) -> BenchResult {
+    let start = Instant::now();
+    run(steps);
+    let wall_secs = start.elapsed().as_secs_f64();
+    BenchResult {
+        what,
+        steps,
+        wall_secs,
+        steps_per_sec: steps as f64 / wall_secs,
+    }
+}
+
+/// Model alone under a bang-bang pitch-levelling command (keeps the pitch in the range flights
+/// see), then model + heuristic chasing a generated target set with the hit test, as in the
+/// benchmark.
+pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
+    let model_only = measure("model", steps, |n| {
+        let mut state = State::START;
+        for _ in 0..n {
+            state = step(
+                &sim.model,
+                black_box(&state),
+                black_box(Thrusts::new(0.51, 0.5)),
+            );
+        }
+        black_box(state);
+    });
+    let targets = generate(0, 100_000, TargetArea::default());
+    let with_heuristic = measure("model+heuristic+hit-test", steps, |n| {
+        let mut policy = Heuristic::default();
+        let mut queue = TargetQueue::new(&targets);
+        let mut state = State::START;
+        for _ in 0..n {
+            let thrusts = policy.act(&Observation {
+                state,
+                target: queue.aim(),
+            });
+            state = step(&sim.model, &state, thrusts);
+            // A diverged heuristic flight would measure NaN arithmetic; restart instead.
+            if queue.update(&sim.world, &state) || !sim.world.in_bounds(&state) {
+                state = if sim.world.in_bounds(&state) {
+                    state
+                } else {
+                    State::START
+                };
+            }
+        }
+        black_box((state, queue.hits()));
+    });
+    vec![model_only, with_heuristic]
+}

@@ -1,0 +1,82 @@
+//! The trainer's TOML configuration. Every table is optional and every field defaults to the
+//! seed's or the report's value:
+//!
+//! ```toml
+//! [model]      # the flight model: see vehicle_sim::ModelParams
+//! [world]      # bounds and hit radius: see vehicle_sim::World
+//! [heuristic]  # ky = 1.0, kx = 0.5, abs_pitch_delta = 0.1, abs_thrust_delta = 0.3
+//! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0
+//! [targets]    # half_width_m = 0.65, half_height_m = 0.4 (generated sets)
+//! ```
+
+use std::path::Path;
+
+use anyhow::Context;
+use autopilot::HeuristicGains;
+use serde::{Deserialize, Serialize};
+use vehicle_sim::model::ModelParams;
+use vehicle_sim::targets::TargetArea;
+use vehicle_sim::{SimConfig, World};
+
+use crate::eval::EvalSettings;
+
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainerConfig {
+    pub model: ModelParams,
+    pub world: World,
+    pub heuristic: HeuristicGains,
+    pub eval: EvalSettings,
+    pub targets: TargetArea,
+}
+
+impl TrainerConfig {
+    /// Reads and validates a config file; `None` gives the defaults.
+    pub fn load(path: Option<&Path>) -> anyhow::Result<Self> {
+        let Some(path) = path else {
+            return Ok(Self::default());
+        };
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("reading config {}", path.display()))?;
+        Self::from_toml_str(&text).with_context(|| format!("config {}", path.display()))
+    }
+
+    pub fn from_toml_str(text: &str) -> anyhow::Result<Self> {
+        let config: Self = toml::from_str(text)?;
+        config.sim().validate()?;
+        config.heuristic.validate()?;
+        anyhow::ensure!(
+            config.eval.duration_secs.is_finite() && config.eval.duration_secs > 0.0,
+            "field `eval.duration_secs` = {}: must be > 0",
+            config.eval.duration_secs
+        );
+        Ok(config)
+    }
+
+    /// The flight model and world, as the simulator takes them.
+    pub fn sim(&self) -> SimConfig {
+        SimConfig {
+            model: self.model,
+            world: self.world,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn empty_config_is_the_seed_and_the_report() {
+        assert_eq!(
+            TrainerConfig::from_toml_str("").unwrap(),
+            TrainerConfig::default()
+        );
+    }
+
+    #[test]
+    fn unknown_fields_are_refused_by_name() {
+        let err = TrainerConfig::from_toml_str("[heuristic]\nkz = 1.0\n").unwrap_err();
+        assert!(format!("{err:#}").contains("kz"), "{err:#}");
+    }
+}

@@ -1,0 +1,151 @@
+//! The benchmark: 120 s of flight (12,000 steps at the seed's dt), targets consumed in order,
+//! score = targets hit.
+
+use autopilot::{Observation, Policy};
+use serde::{Deserialize, Serialize};
+use vehicle_sim::{SimConfig, State, Target, TargetQueue, step};
+
+/// How a benchmark flight is run. Defaults are the report's test.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalSettings {
+    /// Flight length, s. Default 120 (the report's two minutes).
+    pub duration_secs: f64,
+    /// Farther than this from the origin, m, the flight counts as diverged. Default 10 (more
+    /// than ten screen widths: nothing comes back from there with thrust in [0, 1]).
+    pub divergence_radius_m: f64,
+}
+
+impl Default for EvalSettings {
+    fn default() -> Self {
+        Self {
+            duration_secs: 120.0,
+            divergence_radius_m: 10.0,
+        }
+    }
+}
+
+/// What one benchmark flight measured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FlightReport {
+    /// Targets hit: the score.
+    pub hits: usize,
+    /// Model steps flown.
+    pub steps: u64,
+    /// Flight length, s.
+    pub duration_secs: f64,
+    /// Time spent off the screen (outside the world bounds), s.
+    pub out_of_bounds_secs: f64,
+    /// Time of the last hit divided by the hits, s; `None` without hits.
+    pub mean_secs_per_hit: Option<f64>,
+    /// True when the drone went farther than `divergence_radius_m` or its state stopped being
+    /// finite.
+    pub diverged: bool,
+    /// True when every target of the set was hit before the time ran out.
+    pub targets_exhausted: bool,
+    /// Step index (0-based) of each hit, in order.
+    pub hit_steps: Vec<u64>,
+    /// The state after the last step.
+    pub final_state: State,
+}
+
+/// Number of model steps in `duration_secs` (12,000 for 120 s at dt 0.01).
+pub fn step_count(duration_secs: f64, dt_secs: f64) -> u64 {
+    (duration_secs / dt_secs).round().max(0.0) as u64
+}
+
+/// Flies `policy` from the seed's start state through `targets`, as the seed does: act on the
+/// current state and target, step, then test the hit. Once every target is hit the policy
+/// aims at the origin, like the seed.
+pub fn fly<P: Policy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    targets: &[Target],
+    settings: &EvalSettings,
+) -> FlightReport {
+    let steps = step_count(settings.duration_secs, sim.model.dt_secs);
+    let dt_secs = sim.model.dt_secs;
+    let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
+    policy.reset();
+    let mut queue = TargetQueue::new(targets);
+    let mut state = State::START;
+    let mut out_of_bounds_steps = 0u64;
+    let mut diverged = false;
+    let mut hit_steps = Vec::new();
+    for index in 0..steps {
+        let observation = Observation {
+            state,
+            target: queue.aim(),
+        };
+        let thrusts = policy.act(&observation);
+        state = step(&sim.model, &state, thrusts);
+        if queue.update(&sim.world, &state) {
+            hit_steps.push(index);
+        }
+        if !sim.world.in_bounds(&state) {
+            out_of_bounds_steps += 1;
+        }
+        if !state.is_finite() {
+            // Nothing more can happen: the rest of the flight is off screen.
+            diverged = true;
+            out_of_bounds_steps += steps - index - 1;
+            break;
+        }
+        diverged |= state.x_m * state.x_m + state.y_m * state.y_m > divergence_radius_sq;
+    }
+    let hits = queue.hits();
+    FlightReport {
+        hits,
+        steps,
+        duration_secs: steps as f64 * dt_secs,
+        out_of_bounds_secs: out_of_bounds_steps as f64 * dt_secs,
+        mean_secs_per_hit: hit_steps
+            .last()
+            .map(|&last| (last + 1) as f64 * dt_secs / hits as f64),
+        diverged,
+        targets_exhausted: queue.is_exhausted(),
+        hit_steps,
+        final_state: state,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use autopilot::Heuristic;
+    use vehicle_sim::targets::{TargetArea, generate};
+
+    #[test]
+    fn the_report_test_is_twelve_thousand_steps() {
+        assert_eq!(step_count(120.0, 0.01), 12_000);
+    }
+
+    #[test]
+    fn same_flight_twice_is_bit_identical() {
+        let sim = SimConfig::default();
+        let targets = generate(3, 100, TargetArea::default());
+        let settings = EvalSettings::default();
+        let a = fly(&mut Heuristic::default(), &sim, &targets, &settings);
+        let b = fly(&mut Heuristic::default(), &sim, &targets, &settings);
+        assert_eq!(a.hit_steps, b.hit_steps);
+        assert_eq!(
+            a.final_state.to_array().map(f64::to_bits),
+            b.final_state.to_array().map(f64::to_bits)
+        );
+    }
+
+    #[test]
+    fn targets_at_the_start_are_hit_on_the_first_step() {
+        let sim = SimConfig::default();
+        let targets = [Target::new(0.0, 0.0), Target::new(0.01, 0.0)];
+        let settings = EvalSettings {
+            duration_secs: 1.0,
+            ..EvalSettings::default()
+        };
+        let report = fly(&mut Heuristic::default(), &sim, &targets, &settings);
+        assert_eq!(report.hit_steps, vec![0, 1]);
+        assert!(report.targets_exhausted);
+        assert_eq!(report.out_of_bounds_secs, 0.0);
+        assert!(!report.diverged);
+    }
+}

@@ -1,0 +1,23 @@
+//! The flight model of the report's two-propeller 2D drone, and the world it flies in.
+//!
+//! Everything here is pure: no I/O, no async, no globals. The trainer, the simulator service
+//! and the tests all call the same [`model::step`].
+//!
+//! - [`model`]: vehicle state, model parameters, thrust command and the seed's integrator.
+//! - [`world`]: screen bounds, the hit test and the queue of targets a flight consumes.
+//! - [`targets`]: seeded target-set generation and the `x,y` CSV format.
+//! - [`config`]: the TOML configuration (`[model]`, `[world]`) with the seed's defaults.
+//!
+//! Frame: the sim plane, x to the right (local North in MAVLink), y up, pitch in radians with
+//! positive pitch tilting the thrust towards +x. Units are metres, seconds, radians.
+
+pub mod config;
+pub mod model;
+pub mod targets;
+pub mod trig;
+pub mod world;
+
+pub use config::{ConfigError, SimConfig};
+pub use model::{ModelParams, State, Thrusts, step};
+pub use targets::{Target, TargetSetError};
+pub use world::{TargetQueue, World};

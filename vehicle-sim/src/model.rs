@@ -1,0 +1,236 @@
+//! The seed simulator's flight model (DroneControllerMLiS `drone.py`, after its drag fix).
+//!
+//! The integrator is the seed's "two half steps": accelerations at the start of the step move
+//! velocity and position half a step; accelerations re-evaluated at the half-step pitch finish
+//! it. Two details of the seed are kept on purpose because the golden trajectories depend on
+//! them: the drag terms (linear and pitch) use the *start-of-step* velocities in both halves,
+//! and the pitch drag is `pitch_drag * |pitch_velocity|` (it always pushes the pitch rate
+//! negative, whatever its sign).
+
+use serde::{Deserialize, Serialize};
+
+/// Parameters of the flight model. Defaults are the seed's values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ModelParams {
+    /// Vehicle mass, kg. Seed: 1.0. Divides thrust and torque (the seed uses mass as inertia).
+    pub mass_kg: f64,
+    /// Gravitational acceleration, m/s², pointing down (-y). Seed: 1.0 (it writes `g = -1/mass`,
+    /// which is the same at mass 1).
+    pub gravity_mps2: f64,
+    /// Linear drag on each velocity component, 1/s: `a -= linear_drag * v`. Seed: 1.0.
+    pub linear_drag_per_s: f64,
+    /// Pitch drag constant, 1/s: `pitch_acc -= pitch_drag * |pitch_velocity|`. Seed: 0.3.
+    pub pitch_drag_per_s: f64,
+    /// Torque per unit of thrust difference, m: `torque = (left - right) * turning_constant`.
+    /// Seed: 1.0.
+    pub turning_constant_m: f64,
+    /// Thrust of one propeller at command 1.0, N. Seed: 1.0.
+    pub max_thrust_n: f64,
+    /// Integration step, s. Seed: 0.01.
+    pub dt_secs: f64,
+}
+
+impl Default for ModelParams {
+    fn default() -> Self {
+        Self {
+            mass_kg: 1.0,
+            gravity_mps2: 1.0,
+            linear_drag_per_s: 1.0,
+            pitch_drag_per_s: 0.3,
+            turning_constant_m: 1.0,
+            max_thrust_n: 1.0,
+            dt_secs: 0.01,
+        }
+    }
+}
+
+/// The vehicle's state in the sim plane.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct State {
+    /// Horizontal position, m (+x is local North in MAVLink terms).
+    pub x_m: f64,
+    /// Vertical position, m, up.
+    pub y_m: f64,
+    /// Horizontal velocity, m/s.
+    pub velocity_x_mps: f64,
+    /// Vertical velocity, m/s, up.
+    pub velocity_y_mps: f64,
+    /// Pitch, rad; positive tilts the thrust towards +x.
+    pub pitch_rad: f64,
+    /// Pitch rate, rad/s.
+    pub pitch_velocity_radps: f64,
+}
+
+impl State {
+    /// The seed's initial state: at the origin, at rest, level.
+    pub const START: State = State {
+        x_m: 0.0,
+        y_m: 0.0,
+        velocity_x_mps: 0.0,
+        velocity_y_mps: 0.0,
+        pitch_rad: 0.0,
+        pitch_velocity_radps: 0.0,
+    };
+
+    /// All six variables, in the golden files' column order.
+    pub fn to_array(&self) -> [f64; 6] {
+        [
+            self.x_m,
+            self.y_m,
+            self.velocity_x_mps,
+            self.velocity_y_mps,
+            self.pitch_rad,
+            self.pitch_velocity_radps,
+        ]
+    }
+
+    /// True when every variable is a finite number.
+    pub fn is_finite(&self) -> bool {
+        self.to_array().iter().all(|v| v.is_finite())
+    }
+}
+
+/// A thrust command: each propeller as a fraction of `max_thrust_n`, in [0, 1].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Thrusts {
+    pub left: f64,
+    pub right: f64,
+}
+
+impl Thrusts {
+    /// Both propellers at half thrust (hover for the seed's parameters).
+    pub const HALF: Thrusts = Thrusts {
+        left: 0.5,
+        right: 0.5,
+    };
+
+    pub fn new(left: f64, right: f64) -> Self {
+        Self { left, right }
+    }
+
+    /// Each command clamped to [0, 1], NaN read as 0 (no thrust), and whether anything changed.
+    pub fn clamped(self) -> (Thrusts, bool) {
+        let left = clamp_fraction(self.left);
+        let right = clamp_fraction(self.right);
+        let changed =
+            left.to_bits() != self.left.to_bits() || right.to_bits() != self.right.to_bits();
+        (Thrusts { left, right }, changed)
+    }
+}
+
+fn clamp_fraction(value: f64) -> f64 {
+    if value.is_nan() {
+        0.0
+    } else {
+        value.clamp(0.0, 1.0)
+    }
+}
+
+/// Advances `state` by one step of `params.dt_secs` under `thrusts`.
+///
+/// Commands outside [0, 1] (or NaN) are clamped first, so a bad command never produces a
+/// non-finite state by itself.
+#[inline]
+pub fn step(params: &ModelParams, state: &State, thrusts: Thrusts) -> State {
+    let (thrusts, _) = thrusts.clamped();
+    let half_dt = params.dt_secs / 2.0;
+    let mass = params.mass_kg;
+
+    let thrust_left = thrusts.left * params.max_thrust_n;
+    let thrust_right = thrusts.right * params.max_thrust_n;
+    // Multiplying by 1/mass keeps the division off the step-to-step dependency chain (the
+    // thrusts depend on the state through the policy). At the seed's mass of 1 this is
+    // bit-identical to the seed's `(thrust * sin) / mass`; at other masses within an ulp.
+    let inverse_mass = 1.0 / mass;
+    let thrust_per_mass = (thrust_left + thrust_right) * inverse_mass;
+    let torque = (thrust_left - thrust_right) * params.turning_constant_m;
+
+    // Drag terms are evaluated once, from the start-of-step velocities (the seed's choice).
+    let drag_x = params.linear_drag_per_s * state.velocity_x_mps;
+    let drag_y = params.linear_drag_per_s * state.velocity_y_mps;
+    let pitch_acc =
+        torque * inverse_mass - params.pitch_drag_per_s * state.pitch_velocity_radps.abs();
+
+    // First half step, thrust direction at the start-of-step pitch.
+    let (sin_start, cos_start) = crate::trig::sin_cos(state.pitch_rad);
+    let acc_x = thrust_per_mass * sin_start - drag_x;
+    let acc_y = thrust_per_mass * cos_start - params.gravity_mps2 - drag_y;
+    let velocity_x_half = state.velocity_x_mps + acc_x * half_dt;
+    let velocity_y_half = state.velocity_y_mps + acc_y * half_dt;
+    let pitch_velocity_half = state.pitch_velocity_radps + pitch_acc * half_dt;
+    let x_half = state.x_m + velocity_x_half * half_dt;
+    let y_half = state.y_m + velocity_y_half * half_dt;
+    let pitch_half = state.pitch_rad + pitch_velocity_half * half_dt;
+
+    // Second half step, thrust direction at the half-step pitch.
+    let (sin_half, cos_half) = crate::trig::sin_cos(pitch_half);
+    let acc_x = thrust_per_mass * sin_half - drag_x;
+    let acc_y = thrust_per_mass * cos_half - params.gravity_mps2 - drag_y;
+    let velocity_x_mps = velocity_x_half + acc_x * half_dt;
+    let velocity_y_mps = velocity_y_half + acc_y * half_dt;
+    let pitch_velocity_radps = pitch_velocity_half + pitch_acc * half_dt;
+
+    State {
+        x_m: x_half + velocity_x_mps * half_dt,
+        y_m: y_half + velocity_y_mps * half_dt,
+        velocity_x_mps,
+        velocity_y_mps,
+        pitch_rad: pitch_half + pitch_velocity_radps * half_dt,
+        pitch_velocity_radps,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hover_thrust_holds_the_start_state() {
+        let params = ModelParams::default();
+        let mut state = State::START;
+        for _ in 0..1000 {
+            state = step(&params, &state, Thrusts::HALF);
+        }
+        assert_eq!(state, State::START);
+    }
+
+    #[test]
+    fn no_thrust_falls_towards_terminal_velocity() {
+        let params = ModelParams::default();
+        let mut state = State::START;
+        for _ in 0..2000 {
+            state = step(&params, &state, Thrusts::new(0.0, 0.0));
+        }
+        // Terminal velocity is gravity / drag = 1 m/s downwards.
+        assert!((state.velocity_y_mps + 1.0).abs() < 1e-6, "{state:?}");
+        assert_eq!(state.x_m, 0.0);
+    }
+
+    #[test]
+    fn more_left_thrust_pitches_positive_and_moves_right() {
+        let params = ModelParams::default();
+        let mut state = State::START;
+        for _ in 0..50 {
+            state = step(&params, &state, Thrusts::new(0.55, 0.5));
+        }
+        assert!(state.pitch_rad > 0.0);
+        assert!(state.velocity_x_mps > 0.0);
+    }
+
+    #[test]
+    fn bad_commands_are_clamped_not_propagated() {
+        let params = ModelParams::default();
+        let state = step(&params, &State::START, Thrusts::new(f64::NAN, 7.0));
+        assert!(state.is_finite());
+        assert_eq!(
+            step(&params, &State::START, Thrusts::new(0.0, 1.0)),
+            state,
+            "NaN reads as 0 and 7 as 1"
+        );
+        let (clamped, changed) = Thrusts::new(-1.0, f64::INFINITY).clamped();
+        assert!(changed);
+        assert_eq!(clamped, Thrusts::new(0.0, 1.0));
+        assert!(!Thrusts::HALF.clamped().1);
+    }
+}

@@ -1,0 +1,117 @@
+//! `sin` and `cos` of one angle in one call, for the model's hot path.
+//!
+//! The model needs both functions of two angles every step; the platform's libm computes each
+//! separately (four range reductions). This shares the reduction and uses the fdlibm kernels
+//! (error below 1 ulp on [-pi/4, pi/4]), so results are within a few ulp of libm and, being
+//! plain arithmetic, the same on every platform. Huge angles fall back to the standard library.
+
+#![allow(
+    clippy::excessive_precision,
+    reason = "constants are written as fdlibm publishes them, to be checkable against it"
+)]
+
+const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
+// pi/2 split in two (fdlibm's pio2_1 / pio2_1t): n * PIO2_HI is exact for |n| < 2^20.
+const PIO2_HI: f64 = 1.570_796_326_734_125_614_17e0;
+const PIO2_LO: f64 = 6.077_100_506_506_192_249_32e-11;
+const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
+/// Above this the two-part reduction loses accuracy; std takes over.
+const REDUCTION_LIMIT: f64 = 1.0e5;
+
+#[inline]
+fn kernel_sin(x: f64) -> f64 {
+    const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+    const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+    const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+    const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+    const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+    const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+    // Estrin's scheme: the same polynomial with a shorter dependency chain than Horner's.
+    let z = x * x;
+    let z2 = z * z;
+    let r = (S2 + z * S3) + z2 * ((S4 + z * S5) + z2 * S6);
+    x + z * x * (S1 + z * r)
+}
+
+#[inline]
+fn kernel_cos(x: f64) -> f64 {
+    const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+    const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+    const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+    const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+    const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+    const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let z = x * x;
+    let z2 = z * z;
+    let r = z * ((C1 + z * C2) + z2 * ((C3 + z * C4) + z2 * (C5 + z * C6)));
+    let half_z = 0.5 * z;
+    let w = 1.0 - half_z;
+    w + (((1.0 - w) - half_z) + z * r)
+}
+
+/// `(sin x, cos x)`.
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if x.abs() <= std::f64::consts::FRAC_PI_4 {
+        // A drone's usual pitch: no reduction needed (and none on the dependency chain).
+        return (kernel_sin(x), kernel_cos(x));
+    }
+    if x.is_nan() || x.abs() >= REDUCTION_LIMIT {
+        return x.sin_cos();
+    }
+    // Round to nearest with the 1.5 * 2^52 trick: `f64::round` is a libm call on baseline x86-64.
+    let n = (x * FRAC_2_PI + ROUNDING_SHIFT) - ROUNDING_SHIFT;
+    let r = (x - n * PIO2_HI) - n * PIO2_LO;
+    let (s, c) = (kernel_sin(r), kernel_cos(r));
+    match (n as i64) & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check(x: f64) {
+        let (s, c) = sin_cos(x);
+        let (s_ref, c_ref) = x.sin_cos();
+        assert!(
+            (s - s_ref).abs() <= 4e-16 * (1.0 + x.abs()),
+            "sin({x}) = {s}, std {s_ref}"
+        );
+        assert!(
+            (c - c_ref).abs() <= 4e-16 * (1.0 + x.abs()),
+            "cos({x}) = {c}, std {c_ref}"
+        );
+    }
+
+    #[test]
+    fn matches_std_over_the_range_a_drone_sees() {
+        let mut x = -50.0;
+        while x < 50.0 {
+            check(x);
+            x += 0.000_731;
+        }
+        for x in [
+            0.0,
+            -0.0,
+            1e-300,
+            std::f64::consts::FRAC_PI_4,
+            1e4,
+            -99_999.9,
+        ] {
+            check(x);
+        }
+    }
+
+    #[test]
+    fn huge_and_non_finite_angles_fall_back() {
+        check(1e6);
+        check(-3e12);
+        assert!(sin_cos(f64::NAN).0.is_nan());
+        assert!(sin_cos(f64::INFINITY).1.is_nan());
+    }
+}

@@ -1,0 +1,157 @@
+//! The world a flight happens in: the seed's screen as bounds, the hit test, and the queue of
+//! targets consumed in order.
+
+use serde::{Deserialize, Serialize};
+
+use crate::model::State;
+use crate::targets::Target;
+
+/// Bounds and hit radius. Defaults are the seed's screen and target size.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct World {
+    /// Left edge of the screen, m. Seed: -0.75.
+    pub x_min_m: f64,
+    /// Right edge of the screen, m. Seed: 0.75.
+    pub x_max_m: f64,
+    /// Bottom edge of the screen, m. Seed: -0.5.
+    pub y_min_m: f64,
+    /// Top edge of the screen, m. Seed: 0.5.
+    pub y_max_m: f64,
+    /// A target is hit when the distance after a step is strictly below this, m. Seed: 0.1.
+    pub hit_radius_m: f64,
+}
+
+impl Default for World {
+    fn default() -> Self {
+        Self {
+            x_min_m: -0.75,
+            x_max_m: 0.75,
+            y_min_m: -0.5,
+            y_max_m: 0.5,
+            hit_radius_m: 0.1,
+        }
+    }
+}
+
+impl World {
+    /// True while the drone is on the screen (edges included).
+    pub fn in_bounds(&self, state: &State) -> bool {
+        self.contains(state.x_m, state.y_m)
+    }
+
+    /// True when the point lies on the screen (edges included).
+    pub fn contains(&self, x_m: f64, y_m: f64) -> bool {
+        (self.x_min_m..=self.x_max_m).contains(&x_m) && (self.y_min_m..=self.y_max_m).contains(&y_m)
+    }
+
+    /// The seed's hit test: Euclidean distance strictly below `radius_m`.
+    pub fn is_within(state: &State, target: Target, radius_m: f64) -> bool {
+        let dx = state.x_m - target.x_m;
+        let dy = state.y_m - target.y_m;
+        // sqrt(dx²+dy²) rather than hypot: the same rounding as the seed at the boundary.
+        (dx * dx + dy * dy).sqrt() < radius_m
+    }
+
+    /// The seed's hit test with this world's radius.
+    pub fn is_hit(&self, state: &State, target: Target) -> bool {
+        Self::is_within(state, target, self.hit_radius_m)
+    }
+}
+
+/// Targets consumed in order, as the seed's `target_coordinates` list.
+#[derive(Debug, Clone)]
+pub struct TargetQueue<'a> {
+    targets: &'a [Target],
+    next: usize,
+}
+
+impl<'a> TargetQueue<'a> {
+    pub fn new(targets: &'a [Target]) -> Self {
+        Self { targets, next: 0 }
+    }
+
+    /// The target being chased, or `None` once every target was hit.
+    pub fn current(&self) -> Option<Target> {
+        self.targets.get(self.next).copied()
+    }
+
+    /// What the seed aims at: the current target, or the origin once the list is empty.
+    pub fn aim(&self) -> Target {
+        self.current().unwrap_or(Target::ORIGIN)
+    }
+
+    /// Targets hit so far.
+    pub fn hits(&self) -> usize {
+        self.next
+    }
+
+    /// True once every target was hit.
+    pub fn is_exhausted(&self) -> bool {
+        self.next >= self.targets.len()
+    }
+
+    /// Applies the seed's post-step rule: if the state is within the hit radius of the
+    /// current target, that target is consumed. Returns whether it was.
+    pub fn update(&mut self, world: &World, state: &State) -> bool {
+        match self.current() {
+            Some(target) if world.is_hit(state, target) => {
+                self.next += 1;
+                true
+            }
+            _ => false,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hit_is_strictly_inside_the_radius() {
+        let world = World::default();
+        let at = |x_m| State {
+            x_m,
+            ..State::START
+        };
+        let target = Target::new(0.0, 0.0);
+        assert!(world.is_hit(&at(0.099), target));
+        assert!(!world.is_hit(&at(0.1), target));
+    }
+
+    #[test]
+    fn queue_consumes_in_order_and_then_aims_at_the_origin() {
+        let world = World::default();
+        let targets = [Target::new(0.05, 0.0), Target::new(0.5, 0.3)];
+        let mut queue = TargetQueue::new(&targets);
+        assert!(queue.update(&world, &State::START));
+        assert_eq!(queue.current(), Some(targets[1]));
+        assert!(
+            !queue.update(&world, &State::START),
+            "second target is far away"
+        );
+        let there = State {
+            x_m: 0.5,
+            y_m: 0.3,
+            ..State::START
+        };
+        assert!(queue.update(&world, &there));
+        assert!(queue.is_exhausted());
+        assert_eq!(queue.aim(), Target::ORIGIN);
+        assert!(
+            !queue.update(&world, &State::START),
+            "no hits after the last target"
+        );
+        assert_eq!(queue.hits(), 2);
+    }
+
+    #[test]
+    fn bounds_are_the_seed_screen() {
+        let world = World::default();
+        assert!(world.contains(0.75, -0.5));
+        assert!(!world.contains(0.7501, 0.0));
+        assert!(!world.contains(0.0, 0.5001));
+        assert!(!world.contains(f64::NAN, 0.0));
+    }
+}
