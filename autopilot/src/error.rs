@@ -9,4 +9,6 @@ pub enum PolicyError {
         value: f64,
         reason: &'static str,
     },
+    #[error("field `{field}`: {reason}")]
+    Shape { field: &'static str, reason: String },
 }

@@ -3,14 +3,23 @@
 //! - [`policy`]: the [`Policy`] trait every controller implements (observation in, two thrusts
 //!   out, plus reset).
 //! - [`heuristic`]: the seed's hand-written controller, the baseline of the report.
+//! - [`qtable`]: the report's Q-table policy (binned state, nine controller actions).
+//! - [`neural`]: the report's 8-64-2 sigmoid network with its outputs fed back.
+//! - [`policy_file`]: the self-describing JSON policy files and loading them.
 //!
 //! Policies are pure: no I/O, no clocks, no globals. The same object flies in the trainer's
 //! benchmark and in the autopilot service.
 
 pub mod error;
 pub mod heuristic;
+pub mod neural;
 pub mod policy;
+pub mod policy_file;
+pub mod qtable;
 
 pub use error::PolicyError;
 pub use heuristic::{Heuristic, HeuristicGains};
+pub use neural::{Network, NeuralPolicy, Topology};
 pub use policy::{Observation, Policy};
+pub use policy_file::{PolicyFile, PolicyFileError, Provenance};
+pub use qtable::{QTablePolicy, QTableSpec};

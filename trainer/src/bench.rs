@@ -66,5 +66,32 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
         }
         black_box((state, queue.hits()));
     });
-    vec![model_only, with_heuristic]
+    let network = autopilot::Network::new(
+        autopilot::Topology::REPORT,
+        (0..autopilot::Topology::REPORT.parameter_count())
+            .map(|i| ((i * 7919) % 200) as f32 / 400.0 - 0.25)
+            .collect(),
+    )
+    .expect("finite parameters");
+    let with_neural = measure("model+neural(8-64-2)", steps / 10, |n| {
+        let mut policy = autopilot::NeuralPolicy::new(network.clone());
+        let mut queue = TargetQueue::new(&targets);
+        let mut state = State::START;
+        for _ in 0..n {
+            let thrusts = policy.act(&Observation {
+                state,
+                target: queue.aim(),
+            });
+            state = step(&sim.model, &state, thrusts);
+            if queue.update(&sim.world, &state) || !sim.world.in_bounds(&state) {
+                state = if sim.world.in_bounds(&state) {
+                    state
+                } else {
+                    State::START
+                };
+            }
+        }
+        black_box((state, queue.hits()));
+    });
+    vec![model_only, with_heuristic, with_neural]
 }

@@ -7,6 +7,9 @@
 //! [heuristic]  # ky = 1.0, kx = 0.5, abs_pitch_delta = 0.1, abs_thrust_delta = 0.3
 //! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0
 //! [targets]    # half_width_m = 0.65, half_height_m = 0.4 (generated sets)
+//! [qlearn]     # Q-learning: see trainer::qlearn::QLearnConfig (with [qlearn.rewards],
+//!              # [qlearn.spec], [qlearn.spec.actions])
+//! [neuro]      # neuroevolution: see trainer::neuro::NeuroConfig (with [neuro.rewards])
 //! ```
 
 use std::path::Path;
@@ -19,6 +22,8 @@ use vehicle_sim::targets::TargetArea;
 use vehicle_sim::{SimConfig, World};
 
 use crate::eval::EvalSettings;
+use crate::neuro::NeuroConfig;
+use crate::qlearn::QLearnConfig;
 
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -28,6 +33,8 @@ pub struct TrainerConfig {
     pub heuristic: HeuristicGains,
     pub eval: EvalSettings,
     pub targets: TargetArea,
+    pub qlearn: QLearnConfig,
+    pub neuro: NeuroConfig,
 }
 
 impl TrainerConfig {
@@ -45,6 +52,8 @@ impl TrainerConfig {
         let config: Self = toml::from_str(text)?;
         config.sim().validate()?;
         config.heuristic.validate()?;
+        config.qlearn.validate()?;
+        config.neuro.validate()?;
         anyhow::ensure!(
             config.eval.duration_secs.is_finite() && config.eval.duration_secs > 0.0,
             "field `eval.duration_secs` = {}: must be > 0",

@@ -1,13 +1,15 @@
-//! `trainer`: target sets, the benchmark, and raw-speed measurement.
+//! `trainer`: target sets, the benchmark, training, and raw-speed measurement.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use autopilot::Heuristic;
+use autopilot::policy_file::Provenance;
+use autopilot::{Heuristic, Policy, PolicyFile};
 use clap::{Parser, Subcommand};
-use trainer::{TrainerConfig, eval};
+use trainer::progress::Progress;
+use trainer::{TrainerConfig, benchmark, curve, eval, neuro, qlearn};
 use vehicle_sim::targets;
 
 #[derive(Debug, Parser)]
@@ -35,9 +37,14 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Train a policy and write its policy file, plus a learning curve `<out>.curve.png`.
+    Train {
+        #[command(subcommand)]
+        algorithm: Algorithm,
+    },
     /// Fly the benchmark: a policy through a target set for 120 s.
     Eval {
-        /// `heuristic` (the seed's controller, gains from [heuristic]).
+        /// `heuristic` (the seed's controller, gains from [heuristic]) or a policy file.
         #[arg(long)]
         policy: String,
         /// Target set CSV (`x,y` header).
@@ -57,6 +64,28 @@ enum Command {
         steps: u64,
         #[arg(long)]
         json: bool,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum Algorithm {
+    /// Q-learning of the report's table policy ([qlearn] in the config).
+    Qlearn {
+        /// Policy file to write (JSON).
+        #[arg(long)]
+        out: PathBuf,
+        /// Training seed (default: [qlearn] seed, 1).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Neuroevolution of the report's 8-64-2 network ([neuro] in the config), on all cores.
+    Neuro {
+        /// Policy file to write (JSON).
+        #[arg(long)]
+        out: PathBuf,
+        /// Training seed (default: [neuro] seed, 1).
+        #[arg(long)]
+        seed: Option<u64>,
     },
 }
 
@@ -99,14 +128,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
                 settings.duration_secs = secs;
             }
-            let mut policy = match policy.as_str() {
-                "heuristic" => Heuristic::new(config.heuristic)?,
-                other => anyhow::bail!("--policy {other:?}: unknown policy (expected `heuristic`)"),
-            };
-            let report = eval::fly(&mut policy, &config.sim(), &set, &settings);
+            let mut flier = load_policy(&policy, &config)?;
+            let report = eval::fly(flier.as_mut(), &config.sim(), &set, &settings);
             if json {
                 let out = serde_json::json!({
-                    "policy": "heuristic",
+                    "policy": policy,
+                    "policy_kind": flier.name(),
                     "targets": targets.display().to_string(),
                     "target_count": set.len(),
                     "hits": report.hits,
@@ -120,7 +147,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 });
                 println!("{out}");
             } else {
-                println!("policy:             heuristic");
+                println!("policy:             {policy} ({})", flier.name());
                 println!(
                     "targets:            {} ({} targets)",
                     targets.display(),
@@ -146,6 +173,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+        Command::Train { algorithm } => train(algorithm, &config),
         Command::BenchSim { steps, json } => {
             let results = trainer::bench::bench_sim(&config.sim(), steps);
             for r in &results {
@@ -163,6 +191,148 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
+    }
+}
+
+/// `heuristic`, or a policy file path.
+fn load_policy(name: &str, config: &TrainerConfig) -> anyhow::Result<Box<dyn Policy>> {
+    if name == "heuristic" {
+        return Ok(Box::new(Heuristic::new(config.heuristic)?));
+    }
+    let path = Path::new(name);
+    if !path.exists() && !name.ends_with(".json") {
+        anyhow::bail!("--policy {name:?}: not `heuristic` and no such policy file");
+    }
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading policy file {name}"))?;
+    let file = PolicyFile::from_json_str(&text).with_context(|| format!("policy file {name}"))?;
+    Ok(file.to_policy()?)
+}
+
+/// A progress bar on stderr (hidden when stderr is not a terminal).
+struct Bar(indicatif::ProgressBar);
+
+impl Progress for Bar {
+    fn update(&self, done: u64, message: &str) {
+        self.0.set_position(done);
+        self.0.set_message(message.to_owned());
+    }
+}
+
+fn progress_bar(total: u64, unit: &str) -> Bar {
+    let bar = indicatif::ProgressBar::new(total);
+    let template =
+        format!("{{elapsed_precise}} [{{bar:30}}] {{pos}}/{{len}} {unit} ETA {{eta}}  {{msg}}");
+    if let Ok(style) = indicatif::ProgressStyle::with_template(&template) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    Bar(bar)
+}
+
+/// `git describe` of the working tree, when run inside one.
+fn git_revision() -> Option<String> {
+    let out = std::process::Command::new("git")
+        .args(["describe", "--always", "--dirty"])
+        .output()
+        .ok()?;
+    out.status
+        .success()
+        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
+        .filter(|s| !s.is_empty())
+}
+
+fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
+    let sim = config.sim();
+    let started = std::time::Instant::now();
+    let (out, mut file, curve_points, steps, title, unit) = match algorithm {
+        Algorithm::Qlearn { out, seed } => {
+            let mut q = config.qlearn.clone();
+            q.seed = seed.unwrap_or(q.seed);
+            let bar = progress_bar(q.episodes, "episodes");
+            let outcome = qlearn::train(&q, &sim, config.targets, &bar);
+            bar.0.finish();
+            let provenance = provenance(
+                "q-learning",
+                q.seed,
+                serde_json::to_value(&q)?,
+                outcome.steps,
+            );
+            let file = qlearn::policy_file(&q, &outcome, provenance);
+            (
+                out,
+                file,
+                outcome.curve,
+                outcome.steps,
+                "Q-learning",
+                "episodes",
+            )
+        }
+        Algorithm::Neuro { out, seed } => {
+            let mut n = config.neuro.clone();
+            n.seed = seed.unwrap_or(n.seed);
+            let bar = progress_bar(n.generations / n.restarts * n.restarts, "generations");
+            let outcome = neuro::train(&n, &sim, config.targets, &bar);
+            bar.0.finish();
+            tracing::info!(selection_hits = ?outcome.restart_selection_hits, "restarts compared");
+            let provenance = provenance(
+                "neuroevolution",
+                n.seed,
+                serde_json::to_value(&n)?,
+                outcome.steps,
+            );
+            let file = neuro::policy_file(&outcome, provenance);
+            (
+                out,
+                file,
+                outcome.curve,
+                outcome.steps,
+                "Neuroevolution",
+                "generations",
+            )
+        }
+    };
+    let wall_secs = started.elapsed().as_secs_f64();
+    let mut policy = file.to_policy()?;
+    let summary = benchmark::evaluate(policy.as_mut(), &sim, config.targets, &config.eval);
+    let provenance = file.provenance_mut();
+    provenance.training_wall_secs = wall_secs;
+    provenance.benchmark = Some(summary.clone());
+    std::fs::write(&out, file.to_json_string())
+        .with_context(|| format!("writing policy file {}", out.display()))?;
+    let png = out.with_extension("curve.png");
+    curve::write_png(&png, title, unit, &curve_points)?;
+    println!("wrote {} and {}", out.display(), png.display());
+    println!(
+        "trained in {wall_secs:.1} s: {steps} model steps ({:.1} M steps/s)",
+        steps as f64 / wall_secs / 1e6
+    );
+    for set in &summary.sets {
+        println!(
+            "evaluation set seed {}: {} hits, {:.2} s out of bounds{}",
+            set.target_seed,
+            set.hits,
+            set.out_of_bounds_secs,
+            if set.diverged { ", diverged" } else { "" }
+        );
+    }
+    Ok(())
+}
+
+fn provenance(
+    algorithm: &str,
+    seed: u64,
+    hyperparameters: serde_json::Value,
+    steps: u64,
+) -> Provenance {
+    Provenance {
+        algorithm: algorithm.into(),
+        seed,
+        hyperparameters,
+        git_revision: git_revision(),
+        training_wall_secs: 0.0,
+        training_steps: steps,
+        created_by: format!("trainer {}", env!("CARGO_PKG_VERSION")),
+        benchmark: None,
     }
 }
 

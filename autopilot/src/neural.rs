@@ -1,0 +1,404 @@
+//! The report's neural policy: inputs dx, dy, velocity_x, velocity_y, pitch, pitch_velocity and
+//! the network's own last two outputs; one hidden layer (64 by default); two sigmoid outputs
+//! that are the thrusts. Sigmoid hidden units.
+//!
+//! Arithmetic is `f32` with a branch-free `exp`, so the hidden layer vectorises on baseline
+//! x86-64 (the trainer runs 6e8 of these steps) and gives the same bits on every machine.
+
+use serde::{Deserialize, Serialize};
+use vehicle_sim::Thrusts;
+
+use crate::error::PolicyError;
+use crate::policy::{Observation, Policy};
+
+/// Inputs: six observed values and two fed-back outputs.
+pub const INPUT_COUNT: usize = 8;
+/// Outputs: left and right thrust.
+pub const OUTPUT_COUNT: usize = 2;
+/// The names of the inputs, in order.
+pub const INPUT_NAMES: [&str; INPUT_COUNT] = [
+    "dx_m",
+    "dy_m",
+    "velocity_x_mps",
+    "velocity_y_mps",
+    "pitch_rad",
+    "pitch_velocity_radps",
+    "last_thrust_left",
+    "last_thrust_right",
+];
+
+/// The network's topology.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Topology {
+    pub inputs: usize,
+    pub hidden: usize,
+    pub outputs: usize,
+}
+
+impl Topology {
+    /// The report's 8-64-2.
+    pub const REPORT: Topology = Topology {
+        inputs: INPUT_COUNT,
+        hidden: 64,
+        outputs: OUTPUT_COUNT,
+    };
+
+    /// Number of parameters: `w1` (inputs x hidden), `b1`, `w2` (outputs x hidden), `b2`.
+    pub fn parameter_count(&self) -> usize {
+        self.inputs * self.hidden + self.hidden + self.outputs * self.hidden + self.outputs
+    }
+
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        if self.inputs != INPUT_COUNT || self.outputs != OUTPUT_COUNT || self.hidden == 0 {
+            return Err(PolicyError::Shape {
+                field: "topology",
+                reason: format!(
+                    "expected {INPUT_COUNT} inputs, >= 1 hidden and {OUTPUT_COUNT} outputs, found {}-{}-{}",
+                    self.inputs, self.hidden, self.outputs
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// `e^x` for `f32`, branch-free (Cephes `expf`: split by ln 2, degree-5 polynomial, exponent
+/// by bit assembly); relative error about 2e-7. Inputs are clamped to the finite range.
+#[inline(always)]
+fn exp_f32(x: f32) -> f32 {
+    const LOG2_E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const SHIFT: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer.
+    let x = x.clamp(-87.0, 88.0);
+    let shifted = x * LOG2_E + SHIFT;
+    let n = shifted - SHIFT;
+    let r = x - n * LN2_HI - n * LN2_LO;
+    let p = 1.987_569_1e-4_f32;
+    let p = p * r + 1.398_2e-3;
+    let p = p * r + 8.333_452e-3;
+    let p = p * r + 4.166_579_6e-2;
+    let p = p * r + 1.666_666_5e-1;
+    let p = p * r + 0.5; // Cephes writes 5.0000001e-1, which is 0.5 in f32.
+    let e_r = p * r * r + r + 1.0;
+    // The integer n sits in the low mantissa bits of `shifted`; integer ops vectorise where a
+    // float-to-int cast (saturating in Rust) would not.
+    let n_bits = shifted.to_bits().wrapping_sub(SHIFT.to_bits());
+    let scale = f32::from_bits(n_bits.wrapping_add(127) << 23);
+    e_r * scale
+}
+
+/// The logistic function.
+#[inline(always)]
+pub fn sigmoid(x: f32) -> f32 {
+    1.0 / (1.0 + exp_f32(-x))
+}
+
+/// A feed-forward network with one hidden layer and its parameters in one flat vector (the
+/// genome neuroevolution mutates).
+///
+/// Layout of `parameters`: `w1[input][hidden]` (input-major, so the hidden layer is a sum of
+/// scaled contiguous rows), `b1[hidden]`, `w2[output][hidden]`, `b2[output]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Network {
+    topology: Topology,
+    parameters: Vec<f32>,
+}
+
+impl Network {
+    pub fn new(topology: Topology, parameters: Vec<f32>) -> Result<Self, PolicyError> {
+        topology.validate()?;
+        if parameters.len() != topology.parameter_count() {
+            return Err(PolicyError::Shape {
+                field: "parameters",
+                reason: format!(
+                    "topology {}-{}-{} needs {} parameters, found {}",
+                    topology.inputs,
+                    topology.hidden,
+                    topology.outputs,
+                    topology.parameter_count(),
+                    parameters.len()
+                ),
+            });
+        }
+        if let Some(index) = parameters.iter().position(|p| !p.is_finite()) {
+            return Err(PolicyError::Shape {
+                field: "parameters",
+                reason: format!("parameter {index} is not finite"),
+            });
+        }
+        Ok(Self {
+            topology,
+            parameters,
+        })
+    }
+
+    pub fn topology(&self) -> Topology {
+        self.topology
+    }
+
+    pub fn parameters(&self) -> &[f32] {
+        &self.parameters
+    }
+
+    /// One forward pass. `hidden` is scratch space of `topology.hidden` values (kept by the
+    /// caller so the hot loop does not allocate).
+    #[inline]
+    pub fn forward(&self, inputs: &[f32; INPUT_COUNT], hidden: &mut [f32]) -> [f32; OUTPUT_COUNT] {
+        // The report's width gets a copy with every length known at compile time, which the
+        // compiler unrolls and vectorises fully; other widths take the general loop. Both do
+        // the same operations in the same order, so they give the same bits.
+        match self.topology.hidden {
+            64 => self.forward_sized::<64>(inputs),
+            _ => self.forward_any(inputs, hidden),
+        }
+    }
+
+    #[inline]
+    fn forward_sized<const H: usize>(&self, inputs: &[f32; INPUT_COUNT]) -> [f32; OUTPUT_COUNT] {
+        let p = &self.parameters;
+        let mut hidden = [0.0f32; H];
+        hidden.copy_from_slice(&p[INPUT_COUNT * H..(INPUT_COUNT + 1) * H]);
+        for (i, &input) in inputs.iter().enumerate() {
+            let row: &[f32; H] = p[i * H..(i + 1) * H].try_into().expect("length H");
+            for j in 0..H {
+                hidden[j] += row[j] * input;
+            }
+        }
+        for value in hidden.iter_mut() {
+            *value = sigmoid(*value);
+        }
+        let w2 = &p[(INPUT_COUNT + 1) * H..];
+        let mut outputs = [0.0f32; OUTPUT_COUNT];
+        for (k, out) in outputs.iter_mut().enumerate() {
+            let row: &[f32; H] = w2[k * H..(k + 1) * H].try_into().expect("length H");
+            *out = sigmoid(w2[OUTPUT_COUNT * H + k] + dot(row, &hidden));
+        }
+        outputs
+    }
+
+    fn forward_any(&self, inputs: &[f32; INPUT_COUNT], hidden: &mut [f32]) -> [f32; OUTPUT_COUNT] {
+        let h = self.topology.hidden;
+        let (w1, rest) = self.parameters.split_at(INPUT_COUNT * h);
+        let (b1, rest) = rest.split_at(h);
+        let (w2, b2) = rest.split_at(OUTPUT_COUNT * h);
+        let hidden = &mut hidden[..h];
+        hidden.copy_from_slice(b1);
+        for (row, &input) in w1.chunks_exact(h).zip(inputs) {
+            for (acc, &w) in hidden.iter_mut().zip(row) {
+                *acc += w * input;
+            }
+        }
+        for value in hidden.iter_mut() {
+            *value = sigmoid(*value);
+        }
+        let mut outputs = [0.0f32; OUTPUT_COUNT];
+        for ((out, row), &bias) in outputs.iter_mut().zip(w2.chunks_exact(h)).zip(b2) {
+            *out = sigmoid(bias + dot(row, hidden));
+        }
+        outputs
+    }
+}
+
+/// Dot product with eight partial sums: vectorisable, and one fixed order of additions.
+#[inline(always)]
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut partial = [0.0f32; 8];
+    let chunks = a.chunks_exact(8).zip(b.chunks_exact(8));
+    for (x, y) in chunks {
+        for k in 0..8 {
+            partial[k] += x[k] * y[k];
+        }
+    }
+    let tail: f32 = a
+        .chunks_exact(8)
+        .remainder()
+        .iter()
+        .zip(b.chunks_exact(8).remainder())
+        .map(|(x, y)| x * y)
+        .sum();
+    ((partial[0] + partial[4]) + (partial[1] + partial[5]))
+        + ((partial[2] + partial[6]) + (partial[3] + partial[7]))
+        + tail
+}
+
+/// A network flying as a [`Policy`], feeding its last outputs back as inputs.
+#[derive(Debug, Clone)]
+pub struct NeuralPolicy {
+    network: Network,
+    last_outputs: [f32; OUTPUT_COUNT],
+    hidden: Vec<f32>,
+}
+
+impl NeuralPolicy {
+    /// What the fed-back inputs hold before the first step: hover thrust.
+    pub const INITIAL_OUTPUTS: [f32; OUTPUT_COUNT] = [0.5, 0.5];
+
+    pub fn new(network: Network) -> Self {
+        let hidden = vec![0.0; network.topology().hidden];
+        Self {
+            network,
+            last_outputs: Self::INITIAL_OUTPUTS,
+            hidden,
+        }
+    }
+
+    pub fn network(&self) -> &Network {
+        &self.network
+    }
+
+    /// The network's inputs for an observation.
+    #[inline]
+    pub fn inputs(
+        observation: &Observation,
+        last_outputs: [f32; OUTPUT_COUNT],
+    ) -> [f32; INPUT_COUNT] {
+        let (dx, dy) = observation.offset_to_target_m();
+        let s = &observation.state;
+        [
+            dx as f32,
+            dy as f32,
+            s.velocity_x_mps as f32,
+            s.velocity_y_mps as f32,
+            s.pitch_rad as f32,
+            s.pitch_velocity_radps as f32,
+            last_outputs[0],
+            last_outputs[1],
+        ]
+    }
+}
+
+impl Policy for NeuralPolicy {
+    fn name(&self) -> &str {
+        "neural"
+    }
+
+    fn reset(&mut self) {
+        self.last_outputs = Self::INITIAL_OUTPUTS;
+    }
+
+    #[inline]
+    fn act(&mut self, observation: &Observation) -> Thrusts {
+        let inputs = Self::inputs(observation, self.last_outputs);
+        let outputs = self.network.forward(&inputs, &mut self.hidden);
+        self.last_outputs = outputs;
+        Thrusts::new(f64::from(outputs[0]), f64::from(outputs[1]))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_exp_is_accurate() {
+        let mut x = -80.0f32;
+        while x < 80.0 {
+            let ours = exp_f32(x);
+            let reference = x.exp();
+            assert!(
+                ((ours - reference) / reference).abs() < 5e-7,
+                "exp({x}) = {ours}, std {reference}"
+            );
+            x += 0.0137;
+        }
+        assert!(exp_f32(-1000.0) >= 0.0 && exp_f32(-1000.0) < 1e-37);
+        assert!(sigmoid(1000.0) == 1.0 && sigmoid(-1000.0) < 1e-37);
+        assert_eq!(sigmoid(0.0), 0.5);
+    }
+
+    #[test]
+    fn forward_matches_a_plain_implementation() {
+        let topology = Topology::REPORT;
+        let parameters: Vec<f32> = (0..topology.parameter_count())
+            .map(|i| ((i * 7919) % 200) as f32 / 100.0 - 1.0)
+            .collect();
+        let network = Network::new(topology, parameters.clone()).unwrap();
+        let inputs = [0.3, -0.2, 0.1, 0.05, -0.01, 0.2, 0.5, 0.4];
+        let outputs = network.forward(&inputs, &mut vec![0.0; 64]);
+
+        let h = 64;
+        let plain_sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
+        let hidden: Vec<f64> = (0..h)
+            .map(|j| {
+                let b = parameters[8 * h + j] as f64;
+                plain_sigmoid(
+                    b + (0..8)
+                        .map(|i| parameters[i * h + j] as f64 * inputs[i] as f64)
+                        .sum::<f64>(),
+                )
+            })
+            .collect();
+        for k in 0..2 {
+            let w2 = &parameters[9 * h + k * h..9 * h + (k + 1) * h];
+            let b2 = parameters[11 * h + k] as f64;
+            let expected = plain_sigmoid(
+                b2 + w2
+                    .iter()
+                    .zip(&hidden)
+                    .map(|(w, x)| *w as f64 * x)
+                    .sum::<f64>(),
+            );
+            assert!(
+                (outputs[k] as f64 - expected).abs() < 1e-5,
+                "output {k}: {} vs {expected}",
+                outputs[k]
+            );
+        }
+    }
+
+    #[test]
+    fn sized_and_general_paths_agree_bit_for_bit() {
+        let topology = Topology::REPORT;
+        let parameters: Vec<f32> = (0..topology.parameter_count())
+            .map(|i| ((i * 104_729) % 1000) as f32 / 500.0 - 1.0)
+            .collect();
+        let network = Network::new(topology, parameters).unwrap();
+        let inputs = [0.31, -0.2, 0.17, 0.05, -0.013, 0.2, 0.52, 0.4];
+        let sized = network.forward_sized::<64>(&inputs);
+        let general = network.forward_any(&inputs, &mut [0.0; 64]);
+        assert_eq!(sized.map(f32::to_bits), general.map(f32::to_bits));
+    }
+
+    #[test]
+    fn shapes_are_checked() {
+        let topology = Topology::REPORT;
+        assert_eq!(topology.parameter_count(), 8 * 64 + 64 + 2 * 64 + 2);
+        assert!(Network::new(topology, vec![0.0; 5]).is_err());
+        let mut p = vec![0.0; topology.parameter_count()];
+        p[3] = f32::NAN;
+        assert!(Network::new(topology, p).is_err());
+        assert!(
+            Network::new(
+                Topology {
+                    inputs: 6,
+                    ..topology
+                },
+                vec![]
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn outputs_feed_back() {
+        let topology = Topology::REPORT;
+        let mut p = vec![0.0; topology.parameter_count()];
+        // Output 0 depends only on input 6 (its own last value) through every hidden unit.
+        for j in 0..64 {
+            p[6 * 64 + j] = 4.0;
+            p[9 * 64 + j] = 1.0 / 64.0;
+        }
+        let mut policy = NeuralPolicy::new(Network::new(topology, p).unwrap());
+        let obs = Observation {
+            state: vehicle_sim::State::START,
+            target: vehicle_sim::Target::ORIGIN,
+        };
+        let first = policy.act(&obs);
+        let second = policy.act(&obs);
+        assert_ne!(first, second, "the fed-back output changes the next step");
+        policy.reset();
+        assert_eq!(policy.act(&obs), first);
+    }
+}

@@ -1,0 +1,401 @@
+//! Policy files: self-describing JSON that says what the numbers are and where they came from.
+//!
+//! ```json
+//! {
+//!   "kind": "qtable" | "neural",
+//!   "format_version": 1,
+//!   "observation": ["dx_m", ...],      // what the policy reads, in order
+//!   "action": [...],                   // what it chooses between / outputs
+//!   ... the shape (Q-table: "spec" with bin edges; neural: "topology", "activation")
+//!   ... the numbers ("q_values" / "parameters")
+//!   "provenance": { "algorithm", "seed", "hyperparameters", "git_revision",
+//!                   "training_wall_secs", "training_steps", "created_by", "benchmark" }
+//! }
+//! ```
+//!
+//! Parsing checks, in order: valid JSON, a known `kind`, the supported `format_version`, the
+//! fields of that kind (unknown ones refused), then the shape and finiteness of the numbers.
+//! Serialising what was parsed gives the same bytes.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::PolicyError;
+use crate::neural::{INPUT_NAMES, Network, NeuralPolicy, Topology};
+use crate::policy::Policy;
+use crate::qtable::{ACTION_NAMES, QTablePolicy, QTableSpec};
+
+/// The one format version this build reads and writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// How a policy was made.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// "q-learning" or "neuroevolution".
+    pub algorithm: String,
+    /// The training seed; with `hyperparameters` it reproduces the numbers.
+    pub seed: u64,
+    /// The training configuration, every field as used.
+    pub hyperparameters: serde_json::Value,
+    /// `git describe` of the tree that trained it, when known.
+    pub git_revision: Option<String>,
+    /// Wall time of training, s (the only field that differs between two identical runs).
+    pub training_wall_secs: f64,
+    /// Model steps simulated during training.
+    pub training_steps: u64,
+    /// Program and version that wrote the file.
+    pub created_by: String,
+    /// Benchmark of the trained policy on evaluation sets it never saw.
+    pub benchmark: Option<BenchmarkSummary>,
+}
+
+/// The benchmark of a policy on a few generated evaluation sets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BenchmarkSummary {
+    pub duration_secs: f64,
+    pub sets: Vec<SetScore>,
+}
+
+/// One evaluation set's result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetScore {
+    /// Seed of the generated set (`trainer targets --seed`).
+    pub target_seed: u64,
+    pub target_count: usize,
+    pub hits: usize,
+    pub out_of_bounds_secs: f64,
+    pub diverged: bool,
+}
+
+/// A Q-table policy file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct QTableFile {
+    pub format_version: u32,
+    pub observation: Vec<String>,
+    pub action: Vec<String>,
+    pub spec: QTableSpec,
+    /// Row-major, `q_values[state * 9 + action]`; the state index is documented in
+    /// `QTableSpec::state_index` (dx slowest, velocity_y fastest).
+    pub q_values: Vec<f64>,
+    pub provenance: Provenance,
+}
+
+/// A neural policy file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NeuralFile {
+    pub format_version: u32,
+    pub observation: Vec<String>,
+    pub action: Vec<String>,
+    pub topology: Topology,
+    /// Hidden and output activation; only "sigmoid" exists.
+    pub activation: String,
+    /// Flat parameters, layout in `Network`: w1[input][hidden], b1, w2[output][hidden], b2.
+    pub parameters: Vec<f32>,
+    pub provenance: Provenance,
+}
+
+/// Either kind of policy file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PolicyFile {
+    QTable(QTableFile),
+    Neural(NeuralFile),
+}
+
+/// Why a policy file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum PolicyFileError {
+    #[error("not valid JSON: {0}")]
+    Json(#[source] serde_json::Error),
+    #[error("field `kind` is missing or not a string (expected \"qtable\" or \"neural\")")]
+    MissingKind,
+    #[error("field `kind` = {0:?}: unknown policy kind (expected \"qtable\" or \"neural\")")]
+    UnknownKind(String),
+    #[error("field `format_version` = {found}: this build reads version {FORMAT_VERSION}")]
+    Version { found: String },
+    #[error("{kind} policy: {source}")]
+    Fields {
+        kind: &'static str,
+        #[source]
+        source: serde_json::Error,
+    },
+    #[error("field `{field}`: expected {expected:?}, found {found:?}")]
+    Spec {
+        field: &'static str,
+        expected: Vec<String>,
+        found: Vec<String>,
+    },
+    #[error("{0}")]
+    Shape(#[from] PolicyError),
+}
+
+fn names(list: &[&str]) -> Vec<String> {
+    list.iter().map(|s| (*s).to_owned()).collect()
+}
+
+fn check_names(
+    field: &'static str,
+    expected: &[&str],
+    found: &[String],
+) -> Result<(), PolicyFileError> {
+    if found
+        .iter()
+        .map(String::as_str)
+        .eq(expected.iter().copied())
+    {
+        Ok(())
+    } else {
+        Err(PolicyFileError::Spec {
+            field,
+            expected: names(expected),
+            found: found.to_vec(),
+        })
+    }
+}
+
+/// The observation a Q-table reads.
+pub const QTABLE_OBSERVATION: [&str; 4] = ["dx_m", "dy_m", "velocity_x_mps", "velocity_y_mps"];
+/// What the network outputs.
+pub const NEURAL_ACTION: [&str; 2] = ["thrust_left", "thrust_right"];
+
+impl QTableFile {
+    /// A file for a trained table, with the standard observation and action names.
+    pub fn new(spec: QTableSpec, q_values: Vec<f64>, provenance: Provenance) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            observation: names(&QTABLE_OBSERVATION),
+            action: names(&ACTION_NAMES),
+            spec,
+            q_values,
+            provenance,
+        }
+    }
+}
+
+impl NeuralFile {
+    /// A file for a trained network, with the standard observation and action names.
+    pub fn new(network: &Network, provenance: Provenance) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            observation: names(&INPUT_NAMES),
+            action: names(&NEURAL_ACTION),
+            topology: network.topology(),
+            activation: "sigmoid".into(),
+            parameters: network.parameters().to_vec(),
+            provenance,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct Tagged<'a, T> {
+    kind: &'static str,
+    #[serde(flatten)]
+    file: &'a T,
+}
+
+impl PolicyFile {
+    pub fn kind(&self) -> &'static str {
+        match self {
+            PolicyFile::QTable(_) => "qtable",
+            PolicyFile::Neural(_) => "neural",
+        }
+    }
+
+    pub fn provenance(&self) -> &Provenance {
+        match self {
+            PolicyFile::QTable(f) => &f.provenance,
+            PolicyFile::Neural(f) => &f.provenance,
+        }
+    }
+
+    pub fn provenance_mut(&mut self) -> &mut Provenance {
+        match self {
+            PolicyFile::QTable(f) => &mut f.provenance,
+            PolicyFile::Neural(f) => &mut f.provenance,
+        }
+    }
+
+    /// Parses and fully checks a policy file (kind, version, fields, names, shape, numbers).
+    pub fn from_json_str(text: &str) -> Result<Self, PolicyFileError> {
+        let mut value: serde_json::Value =
+            serde_json::from_str(text).map_err(PolicyFileError::Json)?;
+        let object = value.as_object_mut().ok_or(PolicyFileError::MissingKind)?;
+        let kind = match object.remove("kind") {
+            Some(serde_json::Value::String(kind)) => kind,
+            _ => return Err(PolicyFileError::MissingKind),
+        };
+        match object.get("format_version") {
+            Some(v) if v.as_u64() == Some(u64::from(FORMAT_VERSION)) => {}
+            other => {
+                return Err(PolicyFileError::Version {
+                    found: other.map_or("missing".into(), ToString::to_string),
+                });
+            }
+        }
+        let file = match kind.as_str() {
+            "qtable" => {
+                let file: QTableFile =
+                    serde_json::from_value(value).map_err(|source| PolicyFileError::Fields {
+                        kind: "qtable",
+                        source,
+                    })?;
+                check_names("observation", &QTABLE_OBSERVATION, &file.observation)?;
+                check_names("action", &ACTION_NAMES, &file.action)?;
+                PolicyFile::QTable(file)
+            }
+            "neural" => {
+                let file: NeuralFile =
+                    serde_json::from_value(value).map_err(|source| PolicyFileError::Fields {
+                        kind: "neural",
+                        source,
+                    })?;
+                check_names("observation", &INPUT_NAMES, &file.observation)?;
+                check_names("action", &NEURAL_ACTION, &file.action)?;
+                check_names(
+                    "activation",
+                    &["sigmoid"],
+                    std::slice::from_ref(&file.activation),
+                )?;
+                PolicyFile::Neural(file)
+            }
+            _ => return Err(PolicyFileError::UnknownKind(kind)),
+        };
+        // Building the policy checks shapes and finiteness; a file that parses always flies.
+        file.to_policy()?;
+        Ok(file)
+    }
+
+    /// Pretty JSON with a trailing newline; parsing it back gives an equal file.
+    pub fn to_json_string(&self) -> String {
+        let text = match self {
+            PolicyFile::QTable(file) => serde_json::to_string_pretty(&Tagged {
+                kind: "qtable",
+                file,
+            }),
+            PolicyFile::Neural(file) => serde_json::to_string_pretty(&Tagged {
+                kind: "neural",
+                file,
+            }),
+        };
+        // Serialising plain data structures cannot fail (no maps with non-string keys).
+        let mut text = text.unwrap_or_default();
+        text.push('\n');
+        text
+    }
+
+    /// The policy the file describes.
+    pub fn to_policy(&self) -> Result<Box<dyn Policy>, PolicyFileError> {
+        Ok(match self {
+            PolicyFile::QTable(f) => {
+                Box::new(QTablePolicy::new(f.spec.clone(), f.q_values.clone())?)
+            }
+            PolicyFile::Neural(f) => Box::new(NeuralPolicy::new(Network::new(
+                f.topology,
+                f.parameters.clone(),
+            )?)),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn provenance() -> Provenance {
+        Provenance {
+            algorithm: "test".into(),
+            seed: 7,
+            hyperparameters: serde_json::json!({"alpha": 0.1, "episodes": 3}),
+            git_revision: None,
+            training_wall_secs: 1.25,
+            training_steps: 100,
+            created_by: "unit test".into(),
+            benchmark: None,
+        }
+    }
+
+    fn qtable_file() -> PolicyFile {
+        let spec = QTableSpec::default();
+        let q: Vec<f64> = (0..spec.state_count() * 9)
+            .map(|i| (i as f64).sin() * 1e-3)
+            .collect();
+        PolicyFile::QTable(QTableFile::new(spec, q, provenance()))
+    }
+
+    fn neural_file() -> PolicyFile {
+        let t = Topology::REPORT;
+        let p: Vec<f32> = (0..t.parameter_count())
+            .map(|i| (i as f32 * 0.37).cos())
+            .collect();
+        PolicyFile::Neural(NeuralFile::new(&Network::new(t, p).unwrap(), provenance()))
+    }
+
+    #[test]
+    fn save_load_save_gives_the_same_bytes() {
+        for file in [qtable_file(), neural_file()] {
+            let first = file.to_json_string();
+            let loaded = PolicyFile::from_json_str(&first).unwrap();
+            assert!(
+                loaded == file,
+                "{} file changed in the round trip",
+                file.kind()
+            );
+            assert_eq!(loaded.to_json_string(), first);
+            assert!(first.starts_with("{\n  \"kind\": "), "kind comes first");
+        }
+    }
+
+    #[test]
+    fn truncated_and_corrupted_files_are_refused() {
+        let text = neural_file().to_json_string();
+        for cut in [0, 1, text.len() / 3, text.len() - 3] {
+            assert!(
+                PolicyFile::from_json_str(&text[..cut]).is_err(),
+                "cut at {cut}"
+            );
+        }
+        let nan = text.replacen("\"parameters\": [\n", "\"parameters\": [\n    1e999,\n", 1);
+        assert!(PolicyFile::from_json_str(&nan).is_err(), "overflow to inf");
+    }
+
+    #[test]
+    fn wrong_kind_version_and_shape_are_named() {
+        let text = qtable_file().to_json_string();
+        let err =
+            PolicyFile::from_json_str(&text.replacen("\"qtable\"", "\"lookup\"", 1)).unwrap_err();
+        assert!(err.to_string().contains("lookup"), "{err}");
+        let err = PolicyFile::from_json_str(&text.replacen(
+            "\"format_version\": 1",
+            "\"format_version\": 2",
+            1,
+        ))
+        .unwrap_err();
+        assert!(err.to_string().contains("format_version"), "{err}");
+        let short = text.replacen("\"q_values\": [\n", "\"q_values\": [\n    0.5,\n", 1);
+        let err = PolicyFile::from_json_str(&short).unwrap_err();
+        assert!(err.to_string().contains("q_values"), "{err}");
+        // A neural file's body under the Q-table's kind: the fields say why.
+        let neural = neural_file()
+            .to_json_string()
+            .replacen("\"neural\"", "\"qtable\"", 1);
+        let err = PolicyFile::from_json_str(&neural).unwrap_err();
+        assert!(err.to_string().contains("qtable policy"), "{err}");
+    }
+
+    #[test]
+    fn loaded_policies_fly() {
+        for file in [qtable_file(), neural_file()] {
+            let mut policy = file.to_policy().unwrap();
+            assert_eq!(policy.name(), file.kind());
+            let t = policy.act(&crate::Observation {
+                state: vehicle_sim::State::START,
+                target: vehicle_sim::Target::new(0.3, 0.1),
+            });
+            assert!((0.0..=1.0).contains(&t.left) && (0.0..=1.0).contains(&t.right));
+        }
+    }
+}

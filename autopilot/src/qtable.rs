@@ -1,0 +1,364 @@
+//! The report's Q-table policy: four state dimensions (dx, dy, velocity_x, velocity_y) each cut
+//! into bins, nine actions that are small velocity controllers (the eight compass directions and
+//! "drift"), one decision every 25 steps (0.25 s) held in between.
+
+use serde::{Deserialize, Serialize};
+use vehicle_sim::Thrusts;
+
+use crate::error::PolicyError;
+use crate::policy::{Observation, Policy};
+
+/// Number of actions: eight directions and drift.
+pub const ACTION_COUNT: usize = 9;
+
+/// Names of the actions, in table order. Directions are in the sim plane: "up" is +y.
+pub const ACTION_NAMES: [&str; ACTION_COUNT] = [
+    "up",
+    "up_right",
+    "right",
+    "down_right",
+    "down",
+    "down_left",
+    "left",
+    "up_left",
+    "drift",
+];
+
+/// Unit direction of each action (drift: none).
+const ACTION_DIRECTIONS: [(f64, f64); ACTION_COUNT] = {
+    const D: f64 = std::f64::consts::FRAC_1_SQRT_2;
+    [
+        (0.0, 1.0),
+        (D, D),
+        (1.0, 0.0),
+        (D, -D),
+        (0.0, -1.0),
+        (-D, -D),
+        (-1.0, 0.0),
+        (-D, D),
+        (0.0, 0.0),
+    ]
+};
+
+/// The action controllers: each action commands a velocity `speed_mps` in its direction (drift
+/// commands zero: the drone levels out and bleeds speed) and this tracks it the way the seed's
+/// heuristic tracks a position.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ActionController {
+    /// Commanded speed of a direction action, m/s. Default 0.6.
+    pub speed_mps: f64,
+    /// Thrust change per m/s of vertical velocity error. Default 1.0.
+    pub velocity_gain_y: f64,
+    /// Target pitch per m/s of horizontal velocity error, rad/(m/s). Default 0.5.
+    pub velocity_gain_x: f64,
+    /// Largest target pitch magnitude, rad. Default 0.2.
+    pub abs_pitch_limit_rad: f64,
+    /// Largest thrust change from hover, fraction. Default 0.3.
+    pub abs_thrust_delta: f64,
+    /// Pitch-rate damping, thrust difference per rad/s. Default 0.6 (less lets the pitch oscillate
+    /// and the drone leave the screen).
+    pub pitch_rate_damping: f64,
+}
+
+impl Default for ActionController {
+    fn default() -> Self {
+        Self {
+            speed_mps: 0.6,
+            velocity_gain_y: 1.0,
+            velocity_gain_x: 0.5,
+            abs_pitch_limit_rad: 0.2,
+            abs_thrust_delta: 0.3,
+            pitch_rate_damping: 0.6,
+        }
+    }
+}
+
+impl ActionController {
+    /// Thrusts that move the drone in `action`'s direction from the observed state.
+    #[inline]
+    pub fn thrusts(&self, action: usize, observation: &Observation) -> Thrusts {
+        let (ux, uy) = ACTION_DIRECTIONS[action % ACTION_COUNT];
+        let state = &observation.state;
+        let error_x = ux * self.speed_mps - state.velocity_x_mps;
+        let error_y = uy * self.speed_mps - state.velocity_y_mps;
+        let thrust_adj =
+            (error_y * self.velocity_gain_y).clamp(-self.abs_thrust_delta, self.abs_thrust_delta);
+        let target_pitch = (error_x * self.velocity_gain_x)
+            .clamp(-self.abs_pitch_limit_rad, self.abs_pitch_limit_rad);
+        let delta_pitch =
+            target_pitch - state.pitch_rad - self.pitch_rate_damping * state.pitch_velocity_radps;
+        Thrusts::new(
+            (0.5 + thrust_adj + delta_pitch).clamp(0.0, 1.0),
+            (0.5 + thrust_adj - delta_pitch).clamp(0.0, 1.0),
+        )
+    }
+
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        let fields = [
+            ("actions.speed_mps", self.speed_mps),
+            ("actions.velocity_gain_y", self.velocity_gain_y),
+            ("actions.velocity_gain_x", self.velocity_gain_x),
+            ("actions.abs_pitch_limit_rad", self.abs_pitch_limit_rad),
+            ("actions.abs_thrust_delta", self.abs_thrust_delta),
+            ("actions.pitch_rate_damping", self.pitch_rate_damping),
+        ];
+        for (field, value) in fields {
+            if !value.is_finite() || value < 0.0 {
+                return Err(PolicyError::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be finite and >= 0",
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How observations become table rows: the bin edges of each dimension and the decision period.
+/// `n` edges make `n + 1` bins; a value equal to an edge falls in the upper bin.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QTableSpec {
+    /// Edges for dx = target x - x, m. Default 6 edges (7 bins).
+    pub dx_edges_m: Vec<f64>,
+    /// Edges for dy = target y - y, m. Default 6 edges (7 bins).
+    pub dy_edges_m: Vec<f64>,
+    /// Edges for velocity_x, m/s. Default 6 edges (7 bins).
+    pub velocity_x_edges_mps: Vec<f64>,
+    /// Edges for velocity_y, m/s. Default 6 edges (7 bins).
+    pub velocity_y_edges_mps: Vec<f64>,
+    /// Model steps between decisions. Default 25 (0.25 s at dt 0.01 s).
+    pub decision_steps: u32,
+    /// The action controllers.
+    pub actions: ActionController,
+}
+
+impl Default for QTableSpec {
+    fn default() -> Self {
+        let position = vec![-0.4, -0.15, -0.04, 0.04, 0.15, 0.4];
+        let velocity = vec![-0.5, -0.25, -0.08, 0.08, 0.25, 0.5];
+        Self {
+            dx_edges_m: position.clone(),
+            dy_edges_m: position,
+            velocity_x_edges_mps: velocity.clone(),
+            velocity_y_edges_mps: velocity,
+            decision_steps: 25,
+            actions: ActionController::default(),
+        }
+    }
+}
+
+fn bin(edges: &[f64], value: f64) -> usize {
+    // NaN compares false everywhere and lands in bin 0; the policy still flies.
+    edges.partition_point(|&edge| edge <= value)
+}
+
+impl QTableSpec {
+    fn dimensions(&self) -> [(&'static str, &[f64]); 4] {
+        [
+            ("dx_edges_m", &self.dx_edges_m),
+            ("dy_edges_m", &self.dy_edges_m),
+            ("velocity_x_edges_mps", &self.velocity_x_edges_mps),
+            ("velocity_y_edges_mps", &self.velocity_y_edges_mps),
+        ]
+    }
+
+    /// Number of table rows: the product of the bin counts (7^4 = 2401 by default).
+    pub fn state_count(&self) -> usize {
+        self.dimensions().iter().map(|(_, e)| e.len() + 1).product()
+    }
+
+    /// The table row for an observation.
+    #[inline]
+    pub fn state_index(&self, observation: &Observation) -> usize {
+        let (dx, dy) = observation.offset_to_target_m();
+        let state = &observation.state;
+        let mut index = bin(&self.dx_edges_m, dx);
+        for (edges, value) in [
+            (&self.dy_edges_m, dy),
+            (&self.velocity_x_edges_mps, state.velocity_x_mps),
+            (&self.velocity_y_edges_mps, state.velocity_y_mps),
+        ] {
+            index = index * (edges.len() + 1) + bin(edges, value);
+        }
+        index
+    }
+
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        for (name, edges) in self.dimensions() {
+            let sorted = edges.windows(2).all(|w| w[0] < w[1]);
+            if edges.is_empty() || !sorted || edges.iter().any(|e| !e.is_finite()) {
+                return Err(PolicyError::Shape {
+                    field: name,
+                    reason: "bin edges must be finite, strictly increasing and not empty".into(),
+                });
+            }
+        }
+        if self.decision_steps == 0 {
+            return Err(PolicyError::Shape {
+                field: "decision_steps",
+                reason: "must be at least 1".into(),
+            });
+        }
+        self.actions.validate()
+    }
+}
+
+/// A trained table flying as a [`Policy`].
+#[derive(Debug, Clone)]
+pub struct QTablePolicy {
+    spec: QTableSpec,
+    /// Row-major: `q_values[state * ACTION_COUNT + action]`.
+    q_values: Vec<f64>,
+    held_action: usize,
+    steps_until_decision: u32,
+}
+
+impl QTablePolicy {
+    /// Checks the shape (rows x 9 finite values) and builds the policy.
+    pub fn new(spec: QTableSpec, q_values: Vec<f64>) -> Result<Self, PolicyError> {
+        spec.validate()?;
+        let expected = spec.state_count() * ACTION_COUNT;
+        if q_values.len() != expected {
+            return Err(PolicyError::Shape {
+                field: "q_values",
+                reason: format!(
+                    "expected {expected} values (states x 9 actions), found {}",
+                    q_values.len()
+                ),
+            });
+        }
+        if let Some(index) = q_values.iter().position(|q| !q.is_finite()) {
+            return Err(PolicyError::Shape {
+                field: "q_values",
+                reason: format!("value {index} is not finite"),
+            });
+        }
+        Ok(Self {
+            spec,
+            q_values,
+            held_action: ACTION_COUNT - 1,
+            steps_until_decision: 0,
+        })
+    }
+
+    pub fn spec(&self) -> &QTableSpec {
+        &self.spec
+    }
+
+    pub fn q_values(&self) -> &[f64] {
+        &self.q_values
+    }
+
+    /// The greedy action of a table row (ties: the lowest index).
+    pub fn greedy(q_values: &[f64], state: usize) -> usize {
+        let row = &q_values[state * ACTION_COUNT..(state + 1) * ACTION_COUNT];
+        let mut best = 0;
+        for (action, &q) in row.iter().enumerate() {
+            if q > row[best] {
+                best = action;
+            }
+        }
+        best
+    }
+}
+
+impl Policy for QTablePolicy {
+    fn name(&self) -> &str {
+        "qtable"
+    }
+
+    fn reset(&mut self) {
+        self.held_action = ACTION_COUNT - 1;
+        self.steps_until_decision = 0;
+    }
+
+    fn act(&mut self, observation: &Observation) -> Thrusts {
+        if self.steps_until_decision == 0 {
+            let state = self.spec.state_index(observation);
+            self.held_action = Self::greedy(&self.q_values, state);
+            self.steps_until_decision = self.spec.decision_steps;
+        }
+        self.steps_until_decision -= 1;
+        self.spec.actions.thrusts(self.held_action, observation)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use vehicle_sim::{State, Target};
+
+    fn obs(dx: f64, dy: f64) -> Observation {
+        Observation {
+            state: State::START,
+            target: Target::new(dx, dy),
+        }
+    }
+
+    #[test]
+    fn default_spec_is_the_report_shape() {
+        let spec = QTableSpec::default();
+        assert_eq!(spec.state_count(), 2401);
+        assert_eq!(spec.decision_steps, 25);
+        spec.validate().unwrap();
+    }
+
+    #[test]
+    fn state_index_covers_every_row_once() {
+        let spec = QTableSpec::default();
+        assert_eq!(spec.state_index(&obs(-10.0, -10.0)), 3 * 7 + 3);
+        let top = spec.state_index(&Observation {
+            state: State {
+                velocity_x_mps: 9.0,
+                velocity_y_mps: 9.0,
+                ..State::START
+            },
+            target: Target::new(9.0, 9.0),
+        });
+        assert_eq!(top, 2400);
+    }
+
+    #[test]
+    fn actions_push_the_way_they_are_named() {
+        let controller = ActionController::default();
+        let o = obs(0.0, 0.0);
+        let up = controller.thrusts(0, &o);
+        assert!(up.left > 0.5 && up.right > 0.5 && up.left == up.right);
+        let right = controller.thrusts(2, &o);
+        assert!(right.left > right.right, "more left thrust pitches to +x");
+        let drift = controller.thrusts(8, &o);
+        assert_eq!(drift, Thrusts::HALF, "at rest, drift hovers");
+    }
+
+    #[test]
+    fn decisions_are_held_for_the_decision_period() {
+        let spec = QTableSpec::default();
+        let mut q = vec![0.0; spec.state_count() * ACTION_COUNT];
+        let s = spec.state_index(&obs(0.5, 0.5));
+        q[s * ACTION_COUNT + 1] = 1.0; // up_right
+        let mut policy = QTablePolicy::new(spec.clone(), q).unwrap();
+        let first = policy.act(&obs(0.5, 0.5));
+        assert!(first.left > first.right);
+        // For the rest of the 25 steps the held action ignores the (now different) row.
+        for _ in 1..25 {
+            assert_eq!(policy.act(&obs(0.5, 0.5)), first);
+        }
+    }
+
+    #[test]
+    fn wrong_shapes_are_refused() {
+        let spec = QTableSpec::default();
+        assert!(QTablePolicy::new(spec.clone(), vec![0.0; 10]).is_err());
+        let mut q = vec![0.0; 2401 * 9];
+        q[7] = f64::NAN;
+        assert!(QTablePolicy::new(spec.clone(), q).is_err());
+        let bad = QTableSpec {
+            dx_edges_m: vec![0.1, 0.0],
+            ..spec
+        };
+        assert!(bad.validate().is_err());
+    }
+}

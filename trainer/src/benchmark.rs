@@ -1,0 +1,41 @@
+//! The benchmark a trained policy is scored on: the report's 120 s test on generated
+//! evaluation sets whose seeds training never uses (training draws from another stream).
+
+use autopilot::Policy;
+use autopilot::policy_file::{BenchmarkSummary, SetScore};
+use vehicle_sim::SimConfig;
+use vehicle_sim::targets::{TargetArea, generate};
+
+use crate::eval::{EvalSettings, fly};
+
+/// Seeds of the evaluation sets in the README table and in policy provenance.
+pub const EVALUATION_SEEDS: [u64; 3] = [101, 102, 103];
+/// Targets per evaluation set: more than any policy hits in 120 s.
+pub const EVALUATION_SET_SIZE: usize = 200;
+
+/// Flies `policy` on each evaluation set.
+pub fn evaluate(
+    policy: &mut dyn Policy,
+    sim: &SimConfig,
+    area: TargetArea,
+    settings: &EvalSettings,
+) -> BenchmarkSummary {
+    let sets = EVALUATION_SEEDS
+        .iter()
+        .map(|&seed| {
+            let targets = generate(seed, EVALUATION_SET_SIZE, area);
+            let report = fly(policy, sim, &targets, settings);
+            SetScore {
+                target_seed: seed,
+                target_count: targets.len(),
+                hits: report.hits,
+                out_of_bounds_secs: report.out_of_bounds_secs,
+                diverged: report.diverged,
+            }
+        })
+        .collect();
+    BenchmarkSummary {
+        duration_secs: settings.duration_secs,
+        sets,
+    }
+}

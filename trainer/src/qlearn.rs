@@ -1,0 +1,325 @@
+//! Q-learning as in the report (section II.C): a table over binned (dx, dy, velocity_x,
+//! velocity_y), nine controller actions, one decision per 25 steps, epsilon-greedy exploration
+//! decaying linearly, each episode on fresh training targets.
+
+use autopilot::policy_file::{Provenance, QTableFile};
+use autopilot::qtable::{ACTION_COUNT, QTablePolicy, QTableSpec};
+use autopilot::{Observation, PolicyFile};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use vehicle_sim::targets::{TargetArea, generate_with};
+use vehicle_sim::{SimConfig, State, TargetQueue, World, step};
+
+use crate::curve::CurvePoint;
+use crate::progress::Progress;
+
+/// Rewards of one decision (0.25 s).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QRewards {
+    /// Reward per target hit. Default 100 (the report's "large reward").
+    pub hit: f64,
+    /// Penalty when the drone passed its target: it was closing in at the start of the
+    /// decision and is moving away at the end. Default 1 (the report's "small penalty").
+    pub overshoot: f64,
+    /// Penalty per metre of distance to the target at the end of a decision. Default 0.1 (the
+    /// report's "smaller penalty proportional to distance").
+    pub distance_per_m: f64,
+    /// Penalty per decision ended off screen. Default 0 (not in the report).
+    pub out_of_bounds: f64,
+}
+
+impl Default for QRewards {
+    fn default() -> Self {
+        Self {
+            hit: 100.0,
+            overshoot: 1.0,
+            distance_per_m: 0.1,
+            out_of_bounds: 0.0,
+        }
+    }
+}
+
+/// Every hyper-parameter of Q-learning; defaults are the report's.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QLearnConfig {
+    /// Seed of the training stream (targets and exploration). Default 1.
+    pub seed: u64,
+    /// Training episodes. Default 100,000.
+    pub episodes: u64,
+    /// Model steps per episode. Default 6,000 (60 s).
+    pub episode_steps: u64,
+    /// Learning rate. Default 0.1.
+    pub alpha: f64,
+    /// Discount per decision. Default 0.9.
+    pub gamma: f64,
+    /// Exploration at the first episode. Default 0.9.
+    pub epsilon_start: f64,
+    /// Exploration at the last episode (linear in between). Default 0.
+    pub epsilon_end: f64,
+    /// End an episode when the drone leaves the screen (no bootstrap from there). Default false.
+    pub end_episode_out_of_bounds: bool,
+    /// Training targets drawn per episode (more than an episode can hit). Default 100.
+    pub targets_per_episode: usize,
+    pub rewards: QRewards,
+    /// State bins, decision period and action controllers.
+    pub spec: QTableSpec,
+}
+
+impl Default for QLearnConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            episodes: 100_000,
+            episode_steps: 6_000,
+            alpha: 0.1,
+            gamma: 0.9,
+            epsilon_start: 0.9,
+            epsilon_end: 0.0,
+            end_episode_out_of_bounds: false,
+            targets_per_episode: 100,
+            rewards: QRewards::default(),
+            spec: QTableSpec::default(),
+        }
+    }
+}
+
+impl QLearnConfig {
+    pub fn validate(&self) -> anyhow::Result<()> {
+        self.spec.validate()?;
+        anyhow::ensure!(self.episodes > 0, "field `qlearn.episodes` must be >= 1");
+        anyhow::ensure!(
+            self.episode_steps > 0,
+            "field `qlearn.episode_steps` must be >= 1"
+        );
+        anyhow::ensure!(
+            self.targets_per_episode > 0,
+            "field `qlearn.targets_per_episode` must be >= 1"
+        );
+        for (field, value) in [
+            ("qlearn.alpha", self.alpha),
+            ("qlearn.gamma", self.gamma),
+            ("qlearn.epsilon_start", self.epsilon_start),
+            ("qlearn.epsilon_end", self.epsilon_end),
+        ] {
+            anyhow::ensure!(
+                (0.0..=1.0).contains(&value),
+                "field `{field}` = {value}: must be in [0, 1]"
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Separates the training stream from `targets::generate` (stream 0) so that a training seed
+/// can never replay an evaluation set made with the same number.
+pub const TRAINING_STREAM: u64 = 1;
+
+fn epsilon_greedy(q: &[f64], state: usize, epsilon: f64, rng: &mut ChaCha8Rng) -> usize {
+    if rng.random::<f64>() < epsilon {
+        rng.random_range(0..ACTION_COUNT)
+    } else {
+        QTablePolicy::greedy(q, state)
+    }
+}
+
+/// Velocity component towards the target, m/s (positive: closing in).
+fn closing_speed(state: &State, target: vehicle_sim::Target) -> f64 {
+    let (dx, dy) = (target.x_m - state.x_m, target.y_m - state.y_m);
+    let distance = (dx * dx + dy * dy).sqrt().max(1e-12);
+    (state.velocity_x_mps * dx + state.velocity_y_mps * dy) / distance
+}
+
+/// What training produced.
+#[derive(Debug)]
+pub struct QLearnOutcome {
+    pub q_values: Vec<f64>,
+    pub curve: Vec<CurvePoint>,
+    pub steps: u64,
+}
+
+/// Runs Q-learning. Deterministic: the same config gives the same table, bit for bit.
+pub fn train(
+    config: &QLearnConfig,
+    sim: &SimConfig,
+    area: TargetArea,
+    progress: &dyn Progress,
+) -> QLearnOutcome {
+    let spec = &config.spec;
+    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+    rng.set_stream(TRAINING_STREAM);
+    let mut q = vec![0.0f64; spec.state_count() * ACTION_COUNT];
+    let decision_steps = u64::from(spec.decision_steps);
+    let decisions = config.episode_steps.div_ceil(decision_steps);
+    let world: World = sim.world;
+    let window = (config.episodes / 200).max(1);
+    let mut curve = Vec::new();
+    let (mut window_hits, mut window_reward, mut window_episodes) = (0u64, 0.0f64, 0u64);
+    let mut steps_total = 0u64;
+
+    for episode in 0..config.episodes {
+        let fraction = if config.episodes > 1 {
+            episode as f64 / (config.episodes - 1) as f64
+        } else {
+            1.0
+        };
+        let epsilon = config.epsilon_start + (config.epsilon_end - config.epsilon_start) * fraction;
+        let targets = generate_with(&mut rng, config.targets_per_episode, area);
+        let mut queue = TargetQueue::new(&targets);
+        let mut state = State::START;
+        let mut observation = Observation {
+            state,
+            target: queue.aim(),
+        };
+        let mut s = spec.state_index(&observation);
+        let mut a = epsilon_greedy(&q, s, epsilon, &mut rng);
+        let mut episode_reward = 0.0;
+        let mut steps_left = config.episode_steps;
+
+        for _ in 0..decisions {
+            let target_at_start = queue.aim();
+            let closing_at_start = closing_speed(&state, target_at_start);
+            let mut hits = 0u32;
+            let steps_now = decision_steps.min(steps_left);
+            for _ in 0..steps_now {
+                let thrusts = spec.actions.thrusts(a, &observation);
+                state = step(&sim.model, &state, thrusts);
+                if queue.update(&world, &state) {
+                    hits += 1;
+                }
+                observation = Observation {
+                    state,
+                    target: queue.aim(),
+                };
+            }
+            steps_left -= steps_now;
+            steps_total += steps_now;
+            if !state.is_finite() {
+                break;
+            }
+            let target = queue.aim();
+            let (dx, dy) = observation.offset_to_target_m();
+            let distance = (dx * dx + dy * dy).sqrt();
+            let overshot = hits == 0
+                && target == target_at_start
+                && closing_at_start > 0.0
+                && closing_speed(&state, target) < 0.0;
+            let off_screen = !world.in_bounds(&state);
+            let reward = config.rewards.hit * f64::from(hits)
+                - if overshot {
+                    config.rewards.overshoot
+                } else {
+                    0.0
+                }
+                - config.rewards.distance_per_m * distance
+                - if off_screen {
+                    config.rewards.out_of_bounds
+                } else {
+                    0.0
+                };
+            episode_reward += reward;
+
+            let s_next = spec.state_index(&observation);
+            let terminal = off_screen && config.end_episode_out_of_bounds;
+            let future = if terminal {
+                0.0
+            } else {
+                q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)]
+            };
+            let cell = &mut q[s * ACTION_COUNT + a];
+            *cell += config.alpha * (reward + config.gamma * future - *cell);
+            if terminal {
+                break;
+            }
+            s = s_next;
+            a = epsilon_greedy(&q, s, epsilon, &mut rng);
+        }
+
+        window_hits += queue.hits() as u64;
+        window_reward += episode_reward;
+        window_episodes += 1;
+        if window_episodes == window || episode + 1 == config.episodes {
+            curve.push(CurvePoint {
+                iteration: episode + 1,
+                mean_hits: window_hits as f64 / window_episodes as f64,
+                mean_reward: window_reward / window_episodes as f64,
+                exploration: epsilon,
+            });
+            progress.update(
+                episode + 1,
+                &format!(
+                    "hits/episode {:.1}, epsilon {epsilon:.2}",
+                    window_hits as f64 / window_episodes as f64
+                ),
+            );
+            (window_hits, window_reward, window_episodes) = (0, 0.0, 0);
+        }
+    }
+    QLearnOutcome {
+        q_values: q,
+        curve,
+        steps: steps_total,
+    }
+}
+
+/// The policy file for a trained table.
+pub fn policy_file(
+    config: &QLearnConfig,
+    outcome: &QLearnOutcome,
+    provenance: Provenance,
+) -> PolicyFile {
+    PolicyFile::QTable(QTableFile::new(
+        config.spec.clone(),
+        outcome.q_values.clone(),
+        provenance,
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::progress::Silent;
+
+    fn small() -> QLearnConfig {
+        QLearnConfig {
+            episodes: 200,
+            episode_steps: 1_000,
+            ..QLearnConfig::default()
+        }
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        let sim = SimConfig::default();
+        let a = train(&small(), &sim, TargetArea::default(), &Silent);
+        let b = train(&small(), &sim, TargetArea::default(), &Silent);
+        assert_eq!(
+            a.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>(),
+            b.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>()
+        );
+        assert_eq!(a.steps, 200 * 1_000);
+        let c = train(
+            &QLearnConfig { seed: 2, ..small() },
+            &sim,
+            TargetArea::default(),
+            &Silent,
+        );
+        assert_ne!(a.q_values, c.q_values);
+    }
+
+    #[test]
+    fn learning_visits_and_updates_the_table() {
+        let outcome = train(
+            &small(),
+            &SimConfig::default(),
+            TargetArea::default(),
+            &Silent,
+        );
+        let touched = outcome.q_values.iter().filter(|q| **q != 0.0).count();
+        assert!(touched > 100, "only {touched} cells updated");
+        assert!(!outcome.curve.is_empty());
+        QTablePolicy::new(QTableSpec::default(), outcome.q_values).unwrap();
+    }
+}
