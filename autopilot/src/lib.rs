@@ -6,16 +6,24 @@
 //! - [`qtable`]: the report's Q-table policy (binned state, nine controller actions).
 //! - [`neural`]: the report's 8-64-2 sigmoid network with its outputs fed back.
 //! - [`policy_file`]: the self-describing JSON policy files and loading them.
+//! - [`frames`]: the sim plane and MAVLink's frames (home, north offsets).
+//! - [`mission`]: mission items in the plane, the upload state machine, the mission run.
+//! - `service` (feature `service`): the autopilot as a MAVLink UDP service, the only module
+//!   with I/O and async.
 //!
 //! Policies are pure: no I/O, no clocks, no globals. The same object flies in the trainer's
 //! benchmark and in the autopilot service.
 
 pub mod error;
+pub mod frames;
 pub mod heuristic;
+pub mod mission;
 pub mod neural;
 pub mod policy;
 pub mod policy_file;
 pub mod qtable;
+#[cfg(feature = "service")]
+pub mod service;
 
 pub use error::PolicyError;
 pub use heuristic::{Heuristic, HeuristicGains};

@@ -29,7 +29,9 @@ pub struct NeuroRewards {
     pub distance_per_m_s: f64,
     /// Penalty per second off screen. Default 0 (not in the report).
     pub out_of_bounds_per_s: f64,
-    /// A flight ends early once its cumulative reward falls below this. Default -100.
+    /// A flight ends early once its cumulative reward falls below this; the steps it did not
+    /// fly are charged at the rate of its last step, so a drone that falls away fast scores
+    /// lower than one that falls slowly (otherwise every early stop would tie). Default -100.
     pub early_stop_below: f64,
 }
 
@@ -174,6 +176,13 @@ pub fn fitness(
             break;
         }
         if reward < rewards.early_stop_below {
+            let last_step = -distance_weight * (dx * dx + dy * dy).sqrt()
+                - if sim.world.in_bounds(&state) {
+                    0.0
+                } else {
+                    out_of_bounds_weight
+                };
+            reward += last_step * (steps - flown) as f64;
             break;
         }
     }

@@ -148,3 +148,86 @@ fn bad_config_and_policy_fail_cleanly() {
     assert!(!out.status.success());
     assert!(stderr(&out).contains("nonsense"));
 }
+
+/// A policy file's JSON without the fields that differ between identical runs.
+fn without_run_fields(path: &std::path::Path) -> serde_json::Value {
+    let mut value: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let provenance = value["provenance"].as_object_mut().unwrap();
+    provenance.remove("training_wall_secs");
+    provenance.remove("git_revision");
+    value
+}
+
+#[test]
+fn training_twice_with_the_same_seed_gives_the_same_policy_and_eval_flies_it() {
+    let config = temp_file(
+        "small.toml",
+        "[qlearn]\nepisodes = 300\nepisode_steps = 2000\n[neuro]\ncandidates = 6\ngenerations = 4\nrestarts = 2\nepisode_steps = 600\nselection_flights = 1\n",
+    );
+    let set = temp_file("eval.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.1,-0.3\n");
+    for algorithm in ["qlearn", "neuro"] {
+        let outs: Vec<PathBuf> = (0..2)
+            .map(|run| {
+                let out = std::env::temp_dir()
+                    .join(format!("trainer-cli-{}", std::process::id()))
+                    .join(format!("{algorithm}-{run}.json"));
+                let result = trainer(&[
+                    "--config",
+                    config.to_str().unwrap(),
+                    "train",
+                    algorithm,
+                    "--seed",
+                    "9",
+                    "--out",
+                    out.to_str().unwrap(),
+                ]);
+                assert!(result.status.success(), "{}", stderr(&result));
+                assert!(
+                    out.with_extension("curve.png").exists(),
+                    "learning curve beside the file"
+                );
+                out
+            })
+            .collect();
+        assert_eq!(
+            without_run_fields(&outs[0]),
+            without_run_fields(&outs[1]),
+            "{algorithm}"
+        );
+        let provenance = &without_run_fields(&outs[0])["provenance"];
+        assert_eq!(provenance["seed"], 9);
+        assert_eq!(provenance["benchmark"]["sets"].as_array().unwrap().len(), 3);
+
+        let eval = trainer(&[
+            "eval",
+            "--policy",
+            outs[0].to_str().unwrap(),
+            "--targets",
+            set.to_str().unwrap(),
+            "--json",
+        ]);
+        assert!(eval.status.success(), "{}", stderr(&eval));
+        let report: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+        let kind = if algorithm == "qlearn" {
+            "qtable"
+        } else {
+            "neural"
+        };
+        assert_eq!(report["policy_kind"], kind);
+        assert_eq!(report["steps"], 12_000);
+
+        // Truncated: refused with the file named.
+        let text = std::fs::read_to_string(&outs[0]).unwrap();
+        let broken = temp_file(&format!("{algorithm}-broken.json"), &text[..text.len() / 2]);
+        let eval = trainer(&[
+            "eval",
+            "--policy",
+            broken.to_str().unwrap(),
+            "--targets",
+            set.to_str().unwrap(),
+        ]);
+        assert!(!eval.status.success());
+        assert!(stderr(&eval).contains("broken.json"), "{}", stderr(&eval));
+    }
+}

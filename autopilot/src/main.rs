@@ -1,0 +1,147 @@
+//! `autopilot`: flies a policy on the sim link and serves GCS links, PX4-SITL style.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Context;
+use autopilot::service::{self, AutopilotConfig, GcsLink, SimLink};
+use autopilot::{Heuristic, Policy, PolicyFile};
+use clap::Parser;
+use tokio::net::UdpSocket;
+use vehicle_sim::link::Endpoint;
+
+#[derive(Debug, Parser)]
+#[command(
+    version,
+    about = "Autopilot for the 2D drone: policies, missions, MAVLink"
+)]
+struct Cli {
+    /// TOML with [home], [geofence], [heuristic], [link]; defaults when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// `heuristic` (the seed's controller) or a policy file (JSON) from `trainer train`.
+    #[arg(long, default_value = "heuristic")]
+    policy: String,
+    /// The simulator (udpout:HOST:PORT).
+    #[arg(long, default_value = "udpout:127.0.0.1:4560")]
+    sim: String,
+    /// A GCS link; repeat for more. Default: udpout:127.0.0.1:14550 (GCS) and
+    /// udpout:127.0.0.1:14540 (API, MAVSDK), as PX4 SITL. udpin:HOST:PORT listens instead.
+    #[arg(long)]
+    gcs: Vec<String>,
+    /// MAVLink system id.
+    #[arg(long, default_value_t = 1)]
+    sysid: u8,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load_policy(name: &str, config: &AutopilotConfig) -> anyhow::Result<Box<dyn Policy>> {
+    if name == "heuristic" {
+        return Ok(Box::new(Heuristic::new(config.heuristic)?));
+    }
+    let text = std::fs::read_to_string(Path::new(name))
+        .with_context(|| format!("reading policy file {name}"))?;
+    let file = PolicyFile::from_json_str(&text).with_context(|| format!("policy file {name}"))?;
+    Ok(file.to_policy()?)
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    // Everything that can be wrong with the input is found before a socket opens.
+    let config = match &cli.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading config {}", path.display()))?;
+            AutopilotConfig::from_toml_str(&text)
+                .with_context(|| format!("config {}", path.display()))?
+        }
+        None => AutopilotConfig::default(),
+    };
+    let policy = load_policy(&cli.policy, &config)?;
+    let sim_address = match cli.sim.parse::<Endpoint>().context("--sim")? {
+        Endpoint::Out(address) => address,
+        Endpoint::In(_) => anyhow::bail!(
+            "--sim {}: the autopilot connects to the sim; use udpout:",
+            cli.sim
+        ),
+    };
+    let gcs_specs = if cli.gcs.is_empty() {
+        vec![
+            "udpout:127.0.0.1:14550".to_owned(),
+            "udpout:127.0.0.1:14540".to_owned(),
+        ]
+    } else {
+        cli.gcs.clone()
+    };
+    let endpoints = gcs_specs
+        .iter()
+        .map(|s| s.parse::<Endpoint>().with_context(|| format!("--gcs {s}")))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let any: SocketAddr = "0.0.0.0:0".parse()?;
+        let sim_socket = UdpSocket::bind(any).await.context("binding the sim link")?;
+        let mut gcs = Vec::new();
+        for endpoint in endpoints {
+            let (bind, default_peer) = match endpoint {
+                Endpoint::In(address) => (address, None),
+                Endpoint::Out(address) => (any, Some(address)),
+            };
+            let socket = UdpSocket::bind(bind)
+                .await
+                .with_context(|| format!("binding {endpoint}"))?;
+            tracing::info!(%endpoint, local = %socket.local_addr()?, "GCS link");
+            gcs.push(GcsLink {
+                socket,
+                default_peer,
+            });
+        }
+        let sim = SimLink {
+            socket: sim_socket,
+            address: sim_address,
+        };
+        service::run(config, cli.sysid, policy, sim, gcs, shutdown_signal()).await;
+        Ok(())
+    })
+}
+
+/// Resolves on SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    let interrupt = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut terminate =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(signal) => signal,
+                Err(error) => {
+                    tracing::warn!(%error, "no SIGTERM handler; SIGINT only");
+                    let _ = interrupt.await;
+                    return;
+                }
+            };
+        tokio::select! {
+            _ = interrupt => {}
+            _ = terminate.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = interrupt.await;
+}

@@ -1,0 +1,118 @@
+//! The autopilot service's TOML configuration; every field defaults to PX4-SITL-like values.
+//!
+//! ```toml
+//! [home]        # latitude_deg = 47.397742, longitude_deg = 8.545594, altitude_amsl_m = 488.0
+//! [geofence]    # the world: x_min_m = -0.75 ... hit_radius_m = 0.1 (the seed's screen)
+//! [heuristic]   # gains of `--policy heuristic`
+//! [link]
+//! telemetry_interval_ms = 100   # ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT (wall clock)
+//! status_interval_ms = 1000     # SYS_STATUS, EXTENDED_SYS_STATE, MISSION_CURRENT, HOME_POSITION
+//! sim_retry_ms = 20             # re-send the last actuator message after this much silence
+//! sim_lost_ms = 2000            # report the sim link lost after this much silence
+//! ```
+
+use serde::{Deserialize, Serialize};
+use vehicle_sim::World;
+
+use crate::frames::Home;
+use crate::heuristic::HeuristicGains;
+
+/// Timings of the links.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LinkTimings {
+    /// Interval of the fast telemetry, ms of wall time. Default 100 (10 Hz).
+    pub telemetry_interval_ms: u64,
+    /// Interval of the status messages, ms. Default 1000.
+    pub status_interval_ms: u64,
+    /// Lockstep recovery: re-send the last actuator message after this silence, ms. Default 20.
+    pub sim_retry_ms: u64,
+    /// Silence after which the sim link is reported lost, ms. Default 2000.
+    pub sim_lost_ms: u64,
+}
+
+impl Default for LinkTimings {
+    fn default() -> Self {
+        Self {
+            telemetry_interval_ms: 100,
+            status_interval_ms: 1000,
+            sim_retry_ms: 20,
+            sim_lost_ms: 2000,
+        }
+    }
+}
+
+/// The autopilot's configuration file.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AutopilotConfig {
+    pub home: Home,
+    /// Mission items outside this are refused; its hit radius is not used (items carry theirs).
+    pub geofence: World,
+    pub heuristic: HeuristicGains,
+    pub link: LinkTimings,
+}
+
+/// Why a configuration was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("{0}")]
+    Toml(#[from] toml::de::Error),
+    #[error("{0}")]
+    Invalid(String),
+}
+
+impl AutopilotConfig {
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+        let config: Self = toml::from_str(text)?;
+        config
+            .geofence
+            .validate()
+            .map_err(|e| ConfigError::Invalid(e.to_string().replace("world.", "geofence.")))?;
+        config
+            .heuristic
+            .validate()
+            .map_err(|e| ConfigError::Invalid(e.to_string()))?;
+        let h = &config.home;
+        if !(-90.0..=90.0).contains(&h.latitude_deg) || !(-180.0..=180.0).contains(&h.longitude_deg)
+        {
+            return Err(ConfigError::Invalid(format!(
+                "field `home`: latitude {} / longitude {} out of range",
+                h.latitude_deg, h.longitude_deg
+            )));
+        }
+        let l = &config.link;
+        for (field, value) in [
+            ("link.telemetry_interval_ms", l.telemetry_interval_ms),
+            ("link.status_interval_ms", l.status_interval_ms),
+            ("link.sim_retry_ms", l.sim_retry_ms),
+            ("link.sim_lost_ms", l.sim_lost_ms),
+        ] {
+            if value == 0 {
+                return Err(ConfigError::Invalid(format!(
+                    "field `{field}` = 0: must be >= 1"
+                )));
+            }
+        }
+        Ok(config)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_and_errors() {
+        assert_eq!(
+            AutopilotConfig::from_toml_str("").unwrap(),
+            AutopilotConfig::default()
+        );
+        let err = AutopilotConfig::from_toml_str("[link]\nsim_retry_ms = 0\n").unwrap_err();
+        assert!(err.to_string().contains("link.sim_retry_ms"), "{err}");
+        let err = AutopilotConfig::from_toml_str("[geofence]\nx_min_m = 1.0\n").unwrap_err();
+        assert!(err.to_string().contains("geofence.x_min_m"), "{err}");
+        let err = AutopilotConfig::from_toml_str("[home]\nlat = 1.0\n").unwrap_err();
+        assert!(err.to_string().contains("lat"), "{err}");
+    }
+}

@@ -1,0 +1,925 @@
+//! The autopilot as a MAVLink service: one sim link and any number of GCS links over UDP.
+//!
+//! One task owns all state (policy, mission, vehicle state) and reacts to: a state from the sim
+//! (run the mission and the policy, answer with actuators), a datagram from a GCS (commands,
+//! mission protocol), and wall-clock ticks (heartbeat, telemetry, upload retries, link
+//! watchdogs). Receiving sockets feed it through a bounded channel.
+//!
+//! Conventions (DESIGN.md): system 1, component 1, MAVLink 2 out, v1 and v2 in; target 0 is
+//! addressed to us; each GCS link answers the peer it last heard from.
+
+#![allow(
+    deprecated,
+    reason = "clients still send MISSION_ITEM, MISSION_REQUEST, MISSION_SET_CURRENT and old commands"
+)]
+
+pub mod config;
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use mavlink::dialects::common::{
+    ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA,
+    GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
+    MISSION_ACK_DATA, MISSION_COUNT_DATA, MISSION_CURRENT_DATA, MISSION_ITEM_INT_DATA,
+    MISSION_ITEM_REACHED_DATA, MavAutopilot, MavCmd, MavLandedState, MavMissionResult,
+    MavMissionType, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity, MavState,
+    MavSysStatusSensor, MavType, MavVtolState, MissionState, STATUSTEXT_DATA, SYS_STATUS_DATA,
+};
+use mavlink::{MavHeader, MavlinkVersion, Message};
+use tokio::net::UdpSocket;
+use tokio::sync::mpsc;
+use tokio::time::{Instant, MissedTickBehavior, interval};
+use vehicle_sim::link::{self, DecodeStats, Frame, MavMessage};
+use vehicle_sim::{State, Target, Thrusts};
+
+pub use self::config::{AutopilotConfig, LinkTimings};
+use crate::mission::{self, MissionRun, Peer, RunEvent, RunState, Upload, UploadOutput};
+use crate::policy::{Observation, Policy};
+
+/// PX4's main modes and AUTO sub-modes (custom_mode = main << 16 | sub << 24).
+pub mod px4 {
+    pub const MAIN_POSCTL: u8 = 3;
+    pub const MAIN_AUTO: u8 = 4;
+    pub const SUB_AUTO_LOITER: u8 = 3;
+    pub const SUB_AUTO_MISSION: u8 = 4;
+
+    pub const fn custom_mode(main: u8, sub: u8) -> u32 {
+        ((main as u32) << 16) | ((sub as u32) << 24)
+    }
+}
+
+/// The flight mode, reported in HEARTBEAT in PX4's layout.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FlightMode {
+    /// AUTO.LOITER: hold position (the start mode, and after a mission completes).
+    Hold,
+    /// AUTO.MISSION: fly the stored mission.
+    Mission,
+    /// POSCTL: hold position (accepted for clients that switch to it).
+    Position,
+}
+
+impl FlightMode {
+    pub fn custom_mode(self) -> u32 {
+        match self {
+            FlightMode::Hold => px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_LOITER),
+            FlightMode::Mission => px4::custom_mode(px4::MAIN_AUTO, px4::SUB_AUTO_MISSION),
+            FlightMode::Position => px4::custom_mode(px4::MAIN_POSCTL, 0),
+        }
+    }
+}
+
+/// Magic param2 of a forced disarm (MAVLink's convention).
+pub const FORCE_DISARM: f32 = 21196.0;
+
+/// The sim link: a socket and the simulator's address.
+#[derive(Debug)]
+pub struct SimLink {
+    pub socket: UdpSocket,
+    pub address: SocketAddr,
+}
+
+/// One GCS link: a socket and, for udpout, where to send before anyone speaks.
+#[derive(Debug)]
+pub struct GcsLink {
+    pub socket: UdpSocket,
+    pub default_peer: Option<SocketAddr>,
+}
+
+/// Counters of a run, for logs and tests.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ServiceReport {
+    pub sim_states: u64,
+    pub actuator_retries: u64,
+    /// States received twice (answered once).
+    pub duplicate_states: u64,
+    pub sim_decode: DecodeStats,
+    pub gcs_decode: DecodeStats,
+    pub waypoints_reached: u64,
+    pub send_errors: u64,
+    pub final_state: State,
+    pub sim_time_usec: u64,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Dest {
+    All,
+    Link(usize),
+}
+
+struct Gcs {
+    socket: Arc<UdpSocket>,
+    peer: Option<SocketAddr>,
+}
+
+struct Streams {
+    telemetry: Duration,
+    status: Duration,
+    next_telemetry: Instant,
+    next_status: Instant,
+}
+
+struct Autopilot {
+    config: AutopilotConfig,
+    system_id: u8,
+    policy: Box<dyn Policy>,
+    run: MissionRun,
+    upload: Upload,
+    upload_link: usize,
+    mode: FlightMode,
+    armed: bool,
+    hold_point: Target,
+    state: State,
+    sim_time_usec: Option<u64>,
+    last_actuator: Option<(u64, Thrusts)>,
+    last_sim_rx: Instant,
+    last_sim_tx: Instant,
+    sim_lost: bool,
+    started: Instant,
+    sequence: u8,
+    statustext_id: u16,
+    outbox: Vec<(Dest, MavMessage)>,
+    report: ServiceReport,
+}
+
+fn statustext_chunks(text: &str, id: u16) -> Vec<STATUSTEXT_DATA> {
+    let bytes = text.as_bytes();
+    if bytes.len() <= 50 {
+        return vec![STATUSTEXT_DATA {
+            severity: MavSeverity::MAV_SEVERITY_INFO,
+            text: text.into(),
+            id: 0,
+            chunk_seq: 0,
+        }];
+    }
+    // Longer texts go out in 50-byte chunks sharing an id (MAVLink 2 STATUSTEXT chunking).
+    bytes
+        .chunks(50)
+        .enumerate()
+        .map(|(i, chunk)| STATUSTEXT_DATA {
+            severity: MavSeverity::MAV_SEVERITY_INFO,
+            text: String::from_utf8_lossy(chunk).as_ref().into(),
+            id,
+            chunk_seq: i as u8,
+        })
+        .collect()
+}
+
+impl Autopilot {
+    fn now_ms(&self) -> u64 {
+        self.started.elapsed().as_millis() as u64
+    }
+
+    fn time_boot_ms(&self) -> u32 {
+        // Sim time is the vehicle's boot time: telemetry stamps match the flight, not the wall.
+        (self.sim_time_usec.unwrap_or(0) / 1000) as u32
+    }
+
+    fn header(&mut self) -> MavHeader {
+        self.sequence = self.sequence.wrapping_add(1);
+        MavHeader {
+            system_id: u32::from(self.system_id),
+            component_id: COMPONENT_ID,
+            sequence: self.sequence,
+        }
+    }
+
+    fn status(&mut self, severity: MavSeverity, text: &str) {
+        match severity {
+            MavSeverity::MAV_SEVERITY_ERROR | MavSeverity::MAV_SEVERITY_WARNING => {
+                tracing::warn!("{text}")
+            }
+            _ => tracing::info!("{text}"),
+        }
+        self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
+        for mut chunk in statustext_chunks(text, self.statustext_id) {
+            chunk.severity = severity;
+            self.outbox.push((Dest::All, MavMessage::STATUSTEXT(chunk)));
+        }
+    }
+
+    fn target(&self) -> Target {
+        self.run.target(self.hold_point)
+    }
+
+    // --- telemetry -------------------------------------------------------------------------
+
+    fn heartbeat(&self) -> MavMessage {
+        let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
+            | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
+        if self.mode == FlightMode::Mission || self.mode == FlightMode::Hold {
+            base_mode |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED;
+        }
+        if self.armed {
+            base_mode |= MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
+        }
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: self.mode.custom_mode(),
+            // The closest type clients fly as a multicopter; there is no bicopter in MAV_TYPE.
+            mavtype: MavType::MAV_TYPE_QUADROTOR,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_PX4,
+            base_mode,
+            system_status: if self.armed {
+                MavState::MAV_STATE_ACTIVE
+            } else {
+                MavState::MAV_STATE_STANDBY
+            },
+            mavlink_version: 3,
+        })
+    }
+
+    fn telemetry(&self) -> Vec<MavMessage> {
+        let s = &self.state;
+        let home = &self.config.home;
+        let time_boot_ms = self.time_boot_ms();
+        vec![
+            MavMessage::ATTITUDE(ATTITUDE_DATA {
+                time_boot_ms,
+                roll: 0.0,
+                // Aerospace pitch is -(sim pitch): +sim pitch tilts thrust to North, nose down.
+                pitch: -s.pitch_rad as f32,
+                yaw: 0.0,
+                rollspeed: 0.0,
+                pitchspeed: -s.pitch_velocity_radps as f32,
+                yawspeed: 0.0,
+            }),
+            MavMessage::LOCAL_POSITION_NED(LOCAL_POSITION_NED_DATA {
+                time_boot_ms,
+                x: s.x_m as f32,
+                y: 0.0,
+                z: -s.y_m as f32,
+                vx: s.velocity_x_mps as f32,
+                vy: 0.0,
+                vz: -s.velocity_y_mps as f32,
+            }),
+            MavMessage::GLOBAL_POSITION_INT(GLOBAL_POSITION_INT_DATA {
+                time_boot_ms,
+                lat: (home.latitude_deg_at(s.x_m) * 1e7).round() as i32,
+                lon: (home.longitude_deg * 1e7).round() as i32,
+                alt: ((home.altitude_amsl_m + s.y_m) * 1000.0).round() as i32,
+                relative_alt: (s.y_m * 1000.0).round() as i32,
+                vx: (s.velocity_x_mps * 100.0).round() as i16,
+                vy: 0,
+                vz: (-s.velocity_y_mps * 100.0).round() as i16,
+                hdg: 0,
+            }),
+        ]
+    }
+
+    fn mission_current(&self) -> MavMessage {
+        let state = match self.run.state {
+            RunState::NoMission => MissionState::MISSION_STATE_NO_MISSION,
+            RunState::NotStarted => MissionState::MISSION_STATE_NOT_STARTED,
+            RunState::Active => MissionState::MISSION_STATE_ACTIVE,
+            RunState::Paused => MissionState::MISSION_STATE_PAUSED,
+            RunState::Complete => MissionState::MISSION_STATE_COMPLETE,
+        };
+        MavMessage::MISSION_CURRENT(MISSION_CURRENT_DATA {
+            seq: self.run.current as u16,
+            total: self.run.mission.len() as u16,
+            mission_state: state,
+            mission_mode: if self.mode == FlightMode::Mission {
+                1
+            } else {
+                2
+            },
+            mission_id: 0,
+            fence_id: 0,
+            rally_points_id: 0,
+        })
+    }
+
+    fn home_position(&self) -> MavMessage {
+        let home = &self.config.home;
+        MavMessage::HOME_POSITION(HOME_POSITION_DATA {
+            latitude: (home.latitude_deg * 1e7).round() as i32,
+            longitude: (home.longitude_deg * 1e7).round() as i32,
+            altitude: (home.altitude_amsl_m * 1000.0).round() as i32,
+            q: [1.0, 0.0, 0.0, 0.0],
+            time_usec: self.sim_time_usec.unwrap_or(0),
+            ..Default::default()
+        })
+    }
+
+    fn status_messages(&self) -> Vec<MavMessage> {
+        let errors = self.report.gcs_decode.errors() + self.report.sim_decode.errors();
+        vec![
+            MavMessage::SYS_STATUS(SYS_STATUS_DATA {
+                onboard_control_sensors_present: MavSysStatusSensor::empty(),
+                onboard_control_sensors_enabled: MavSysStatusSensor::empty(),
+                onboard_control_sensors_health: MavSysStatusSensor::empty(),
+                voltage_battery: u16::MAX,
+                current_battery: -1,
+                battery_remaining: -1,
+                // Frames refused on any link (bad CRC, truncated, unknown, garbage).
+                errors_comm: errors.min(u64::from(u16::MAX)) as u16,
+                ..Default::default()
+            }),
+            MavMessage::EXTENDED_SYS_STATE(EXTENDED_SYS_STATE_DATA {
+                vtol_state: MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                landed_state: MavLandedState::MAV_LANDED_STATE_IN_AIR,
+            }),
+            self.mission_current(),
+            self.home_position(),
+        ]
+    }
+
+    fn autopilot_version(&self) -> MavMessage {
+        let version = env!("CARGO_PKG_VERSION")
+            .split('.')
+            .map(|p| p.parse::<u32>().unwrap_or(0))
+            .chain(std::iter::repeat(0))
+            .take(3)
+            .fold(0u32, |acc, part| (acc << 8) | (part & 0xFF));
+        MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
+            // MISSION_INT is the one MAVSDK insists on before it uploads anything.
+            capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+            uid: 1,
+            // major.minor.patch in the top three bytes, 255 = release.
+            flight_sw_version: (version << 8) | 0xFF,
+            ..Default::default()
+        })
+    }
+
+    // --- the sim link ----------------------------------------------------------------------
+
+    /// A state from the sim: run the mission, then the policy; returns the actuator message.
+    fn on_sim_state(&mut self, time_usec: u64, state: State) -> Option<MavMessage> {
+        self.last_sim_rx = Instant::now();
+        if self.sim_lost {
+            self.sim_lost = false;
+            self.status(MavSeverity::MAV_SEVERITY_NOTICE, "Sim link restored");
+        }
+        self.report.sim_states += 1;
+        match self.sim_time_usec {
+            Some(known) if time_usec == known => {
+                // A copy (the sim answers heartbeats and stale commands with its state).
+                // Answering copies would double the exchange for good; lost messages are
+                // recovered by the retry timer instead.
+                self.report.duplicate_states += 1;
+                return None;
+            }
+            Some(known) if time_usec < known => {
+                self.status(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!(
+                        "Sim time went back to {:.2} s (sim restarted?); resyncing",
+                        time_usec as f64 / 1e6
+                    ),
+                );
+            }
+            _ => {}
+        }
+        self.sim_time_usec = Some(time_usec);
+        self.state = state;
+        let time_secs = time_usec as f64 / 1e6;
+        for event in self.run.update(&state, time_secs) {
+            match event {
+                RunEvent::Reached(seq) => {
+                    self.report.waypoints_reached += 1;
+                    // A position stamped with the hit's sim time, then the event.
+                    for message in self.telemetry() {
+                        self.outbox.push((Dest::All, message));
+                    }
+                    self.outbox.push((
+                        Dest::All,
+                        MavMessage::MISSION_ITEM_REACHED(MISSION_ITEM_REACHED_DATA { seq }),
+                    ));
+                }
+                RunEvent::Current(_) => self.outbox.push((Dest::All, self.mission_current())),
+                RunEvent::Complete => {
+                    self.mode = FlightMode::Hold;
+                    self.outbox.push((Dest::All, self.mission_current()));
+                    self.status(
+                        MavSeverity::MAV_SEVERITY_INFO,
+                        "Mission complete, holding at the last waypoint",
+                    );
+                }
+            }
+        }
+        let thrusts = if self.armed {
+            self.policy.act(&Observation {
+                state,
+                target: self.target(),
+            })
+        } else {
+            Thrusts::new(0.0, 0.0)
+        };
+        self.last_actuator = Some((time_usec, thrusts));
+        Some(link::actuator_message(time_usec, thrusts))
+    }
+
+    // --- GCS messages ----------------------------------------------------------------------
+
+    fn addressed_to_us(&self, message: &MavMessage) -> bool {
+        let system_ok = message
+            .target_system_id()
+            .is_none_or(|s| s == 0 || s == self.system_id);
+        let component_ok = message
+            .target_component_id()
+            .is_none_or(|c| c == 0 || c == COMPONENT_ID);
+        system_ok && component_ok
+    }
+
+    fn on_gcs_frame(&mut self, link: usize, frame: Frame) {
+        if !self.addressed_to_us(&frame.message) {
+            return;
+        }
+        let peer = Peer {
+            system_id: frame.header.system_id as u8,
+            component_id: frame.header.component_id,
+        };
+        let now_ms = self.now_ms();
+        match frame.message {
+            MavMessage::COMMAND_LONG(c) => {
+                let params = [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ];
+                let result = self.on_command(link, c.command, params);
+                self.ack_command(link, peer, c.command, result);
+            }
+            MavMessage::COMMAND_INT(c) => {
+                let params = [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ];
+                let result = self.on_command(link, c.command, params);
+                self.ack_command(link, peer, c.command, result);
+            }
+            MavMessage::MISSION_COUNT(count) => {
+                self.upload_link = link;
+                let out = self.upload.on_count(peer, &count, now_ms);
+                self.apply_upload(out);
+            }
+            MavMessage::MISSION_ITEM_INT(item) => self.on_item(link, peer, item, now_ms),
+            #[allow(deprecated, reason = "pymavlink clients still send MISSION_ITEM")]
+            MavMessage::MISSION_ITEM(item) => {
+                self.on_item(link, peer, mission::item_to_int(&item), now_ms)
+            }
+            MavMessage::MISSION_REQUEST_LIST(r) => {
+                let count = if r.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION {
+                    self.run.mission.len() as u16
+                } else {
+                    0
+                };
+                self.outbox.push((
+                    Dest::Link(link),
+                    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                        count,
+                        target_system: peer.system_id,
+                        target_component: peer.component_id,
+                        mission_type: r.mission_type,
+                        opaque_id: 0,
+                    }),
+                ));
+            }
+            MavMessage::MISSION_REQUEST_INT(r) => self.on_download_request(link, peer, r.seq, true),
+            #[allow(deprecated, reason = "pymavlink clients still send MISSION_REQUEST")]
+            MavMessage::MISSION_REQUEST(r) => self.on_download_request(link, peer, r.seq, false),
+            MavMessage::MISSION_CLEAR_ALL(_) => {
+                self.run.replace(mission::Mission::default());
+                self.mission_ack(link, peer, MavMissionResult::MAV_MISSION_ACCEPTED);
+                self.status(MavSeverity::MAV_SEVERITY_INFO, "Mission cleared");
+                self.outbox.push((Dest::All, self.mission_current()));
+            }
+            MavMessage::MISSION_SET_CURRENT(s) => {
+                self.set_current(s.seq);
+            }
+            _ => {}
+        }
+    }
+
+    fn set_current(&mut self, seq: u16) -> bool {
+        let ok = self.run.set_current(usize::from(seq));
+        if ok {
+            self.status(
+                MavSeverity::MAV_SEVERITY_INFO,
+                &format!("Current mission item set to {seq}"),
+            );
+        } else {
+            let len = self.run.mission.len();
+            self.status(
+                MavSeverity::MAV_SEVERITY_ERROR,
+                &format!("Set current {seq} refused: mission has {len} items"),
+            );
+        }
+        self.outbox.push((Dest::All, self.mission_current()));
+        ok
+    }
+
+    fn on_item(&mut self, link: usize, peer: Peer, item: MISSION_ITEM_INT_DATA, now_ms: u64) {
+        let upload_link = if self.upload.in_progress() {
+            self.upload_link
+        } else {
+            link
+        };
+        if upload_link != link {
+            return;
+        }
+        self.upload_link = link;
+        let out = self.upload.on_item(
+            peer,
+            &item,
+            &self.run.mission,
+            &self.config.home,
+            &self.config.geofence,
+            now_ms,
+        );
+        self.apply_upload(out);
+    }
+
+    fn apply_upload(&mut self, out: Vec<UploadOutput>) {
+        for output in out {
+            match output {
+                UploadOutput::Send(message) => {
+                    self.outbox.push((Dest::Link(self.upload_link), message))
+                }
+                UploadOutput::Status(severity, text) => self.status(severity, &text),
+                UploadOutput::Committed(new_mission) => {
+                    self.run.replace(new_mission);
+                    if self.run.state == RunState::NoMission && self.mode == FlightMode::Mission {
+                        self.mode = FlightMode::Hold;
+                    }
+                    self.outbox.push((Dest::All, self.mission_current()));
+                }
+            }
+        }
+    }
+
+    fn on_download_request(&mut self, link: usize, peer: Peer, seq: u16, int: bool) {
+        let Some(stored) = self.run.mission.items.get(usize::from(seq)) else {
+            self.mission_ack(link, peer, MavMissionResult::MAV_MISSION_INVALID_SEQUENCE);
+            return;
+        };
+        let mut item = stored.item.clone();
+        item.target_system = peer.system_id;
+        item.target_component = peer.component_id;
+        item.current = u8::from(usize::from(seq) == self.run.current);
+        #[allow(deprecated, reason = "answering MISSION_REQUEST needs MISSION_ITEM")]
+        let message = if int {
+            MavMessage::MISSION_ITEM_INT(item)
+        } else {
+            MavMessage::MISSION_ITEM(mission::item_to_float(&item))
+        };
+        self.outbox.push((Dest::Link(link), message));
+    }
+
+    fn mission_ack(&mut self, link: usize, peer: Peer, result: MavMissionResult) {
+        self.outbox.push((
+            Dest::Link(link),
+            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
+                target_system: peer.system_id,
+                target_component: peer.component_id,
+                mavtype: result,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                opaque_id: 0,
+            }),
+        ));
+    }
+
+    fn ack_command(&mut self, link: usize, peer: Peer, command: MavCmd, result: MavResult) {
+        self.outbox.push((
+            Dest::Link(link),
+            MavMessage::COMMAND_ACK(COMMAND_ACK_DATA {
+                command,
+                result,
+                progress: 0,
+                result_param2: 0,
+                target_system: peer.system_id,
+                target_component: peer.component_id,
+            }),
+        ));
+    }
+
+    fn start_mission(&mut self, first: Option<usize>) -> MavResult {
+        if !self.run.start(first) {
+            self.status(
+                MavSeverity::MAV_SEVERITY_ERROR,
+                "Mission start refused: no mission uploaded",
+            );
+            return MavResult::MAV_RESULT_DENIED;
+        }
+        self.mode = FlightMode::Mission;
+        // Like every mission event: first a position stamped with its sim time.
+        for message in self.telemetry() {
+            self.outbox.push((Dest::All, message));
+        }
+        self.status(
+            MavSeverity::MAV_SEVERITY_INFO,
+            &format!(
+                "Mission started at item {} of {}",
+                self.run.current,
+                self.run.mission.len()
+            ),
+        );
+        self.outbox.push((Dest::All, self.mission_current()));
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    fn hold(&mut self, mode: FlightMode) -> MavResult {
+        if self.run.state == RunState::Active {
+            self.hold_point = Target::new(self.state.x_m, self.state.y_m);
+            self.run.pause();
+        }
+        self.mode = mode;
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    fn on_command(&mut self, link: usize, command: MavCmd, p: [f32; 7]) -> MavResult {
+        match command {
+            MavCmd::MAV_CMD_MISSION_START => {
+                let first = (p[0].is_finite() && p[0] >= 0.0)
+                    .then_some(p[0] as usize)
+                    .filter(|&f| f > 0);
+                self.start_mission(first)
+            }
+            MavCmd::MAV_CMD_DO_SET_MODE => {
+                let main = if p[1].is_finite() { p[1] as u8 } else { 0 };
+                let sub = if p[2].is_finite() { p[2] as u8 } else { 0 };
+                match (main, sub) {
+                    (px4::MAIN_AUTO, px4::SUB_AUTO_MISSION) => self.start_mission(None),
+                    (px4::MAIN_AUTO, px4::SUB_AUTO_LOITER) => self.hold(FlightMode::Hold),
+                    (px4::MAIN_POSCTL, _) => self.hold(FlightMode::Position),
+                    _ => {
+                        self.status(
+                            MavSeverity::MAV_SEVERITY_WARNING,
+                            &format!("Mode {main}.{sub} not supported (AUTO.MISSION, AUTO.LOITER, POSCTL are)"),
+                        );
+                        MavResult::MAV_RESULT_UNSUPPORTED
+                    }
+                }
+            }
+            MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+                if p[0] >= 0.5 {
+                    if !self.armed {
+                        self.armed = true;
+                        self.status(MavSeverity::MAV_SEVERITY_INFO, "Armed");
+                    }
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else if p[1] == FORCE_DISARM {
+                    self.armed = false;
+                    self.status(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        "Disarmed in the air (forced): motors off",
+                    );
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    self.status(
+                        MavSeverity::MAV_SEVERITY_ERROR,
+                        "Disarm refused: in the air (force with 21196)",
+                    );
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
+            MavCmd::MAV_CMD_REQUEST_MESSAGE => {
+                let id = if p[0].is_finite() {
+                    p[0] as u32
+                } else {
+                    u32::MAX
+                };
+                let message = match id {
+                    148 => Some(self.autopilot_version()),
+                    242 => Some(self.home_position()),
+                    1 | 245 | 42 => self
+                        .status_messages()
+                        .into_iter()
+                        .find(|m| m.message_id() == id),
+                    30 | 32 | 33 => self.telemetry().into_iter().find(|m| m.message_id() == id),
+                    0 => Some(self.heartbeat()),
+                    _ => None,
+                };
+                match message {
+                    Some(message) => {
+                        self.outbox.push((Dest::Link(link), message));
+                        MavResult::MAV_RESULT_ACCEPTED
+                    }
+                    None => MavResult::MAV_RESULT_UNSUPPORTED,
+                }
+            }
+            MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT => {
+                let ok = p[0].is_finite() && p[0] >= 0.0 && self.set_current(p[0] as u16);
+                if ok {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_DENIED
+                }
+            }
+            MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES => {
+                self.outbox
+                    .push((Dest::Link(link), self.autopilot_version()));
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_GET_HOME_POSITION => {
+                self.outbox.push((Dest::Link(link), self.home_position()));
+                MavResult::MAV_RESULT_ACCEPTED
+            }
+            MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
+                // Telemetry runs on two shared clocks; the request is acknowledged for the
+                // messages we stream (their rate stays the configured one).
+                let id = if p[0].is_finite() {
+                    p[0] as u32
+                } else {
+                    u32::MAX
+                };
+                if matches!(id, 0 | 1 | 30 | 32 | 33 | 42 | 242 | 245) {
+                    MavResult::MAV_RESULT_ACCEPTED
+                } else {
+                    MavResult::MAV_RESULT_UNSUPPORTED
+                }
+            }
+            _ => MavResult::MAV_RESULT_UNSUPPORTED,
+        }
+    }
+}
+
+/// The autopilot's component id: MAVSDK only discovers an autopilot speaking from 1.
+const COMPONENT_ID: u8 = 1;
+
+/// Runs the autopilot until `shutdown` resolves.
+pub async fn run(
+    config: AutopilotConfig,
+    system_id: u8,
+    policy: Box<dyn Policy>,
+    sim: SimLink,
+    gcs: Vec<GcsLink>,
+    shutdown: impl Future<Output = ()>,
+) -> ServiceReport {
+    let timings = config.link;
+    let now = Instant::now();
+    let mut autopilot = Autopilot {
+        config,
+        system_id,
+        policy,
+        run: MissionRun::default(),
+        upload: Upload::default(),
+        upload_link: 0,
+        mode: FlightMode::Hold,
+        // As in the seed, the vehicle starts in the air at home, armed, holding position.
+        armed: true,
+        hold_point: Target::ORIGIN,
+        state: State::START,
+        sim_time_usec: None,
+        last_actuator: None,
+        last_sim_rx: now,
+        last_sim_tx: now,
+        sim_lost: false,
+        started: now,
+        sequence: 0,
+        statustext_id: 0,
+        outbox: Vec::new(),
+        report: ServiceReport::default(),
+    };
+    let mut links: Vec<Gcs> = Vec::new();
+    let (tx, mut rx) = mpsc::channel::<(usize, Vec<u8>, SocketAddr)>(1024);
+    let mut readers = tokio::task::JoinSet::new();
+    for (index, spec) in gcs.into_iter().enumerate() {
+        let socket = Arc::new(spec.socket);
+        links.push(Gcs {
+            socket: socket.clone(),
+            peer: spec.default_peer,
+        });
+        let tx = tx.clone();
+        readers.spawn(async move {
+            let mut buffer = vec![0u8; 2048];
+            loop {
+                match socket.recv_from(&mut buffer).await {
+                    Ok((len, from)) => {
+                        if tx
+                            .send((index, buffer[..len].to_vec(), from))
+                            .await
+                            .is_err()
+                        {
+                            break;
+                        }
+                    }
+                    Err(error) => tracing::debug!(link = index, %error, "receive failed"),
+                }
+            }
+        });
+    }
+    drop(tx);
+
+    let mut ticks = interval(Duration::from_millis(10));
+    ticks.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let mut heartbeat = interval(Duration::from_secs(1));
+    heartbeat.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    let mut streams = Streams {
+        telemetry: Duration::from_millis(timings.telemetry_interval_ms),
+        status: Duration::from_millis(timings.status_interval_ms),
+        next_telemetry: now,
+        next_status: now,
+    };
+    let sim_retry = Duration::from_millis(timings.sim_retry_ms);
+    let sim_lost_after = Duration::from_millis(timings.sim_lost_ms);
+    let mut sim_buffer = vec![0u8; 2048];
+    tokio::pin!(shutdown);
+    tracing::info!(policy = autopilot.policy.name(), sim = %sim.address, links = links.len(), "autopilot running");
+
+    loop {
+        tokio::select! {
+            () = &mut shutdown => break,
+            received = sim.socket.recv_from(&mut sim_buffer) => {
+                let Ok((len, _from)) = received else { continue };
+                let frames = link::decode_datagram(&sim_buffer[..len], &mut autopilot.report.sim_decode);
+                let mut reply = None;
+                for frame in frames {
+                    if let Some((time_usec, state)) = link::parse_state(&frame.message) {
+                        reply = autopilot.on_sim_state(time_usec, state).or(reply);
+                    }
+                }
+                if let Some(message) = reply {
+                    send_sim(&mut autopilot, &sim, &message).await;
+                }
+            }
+            Some((index, bytes, from)) = rx.recv() => {
+                let frames = link::decode_datagram(&bytes, &mut autopilot.report.gcs_decode);
+                if !frames.is_empty() {
+                    links[index].peer = Some(from);
+                }
+                for frame in frames {
+                    autopilot.on_gcs_frame(index, frame);
+                }
+            }
+            _ = heartbeat.tick() => {
+                let beat = autopilot.heartbeat();
+                autopilot.outbox.push((Dest::All, beat.clone()));
+                // The sim answers a heartbeat with its state: how a flight (re)starts.
+                send_sim(&mut autopilot, &sim, &beat).await;
+            }
+            _ = ticks.tick() => {
+                let now = Instant::now();
+                if now >= streams.next_telemetry {
+                    streams.next_telemetry = now + streams.telemetry;
+                    for message in autopilot.telemetry() {
+                        autopilot.outbox.push((Dest::All, message));
+                    }
+                }
+                if now >= streams.next_status {
+                    streams.next_status = now + streams.status;
+                    for message in autopilot.status_messages() {
+                        autopilot.outbox.push((Dest::All, message));
+                    }
+                }
+                let out = autopilot.upload.on_tick(autopilot.now_ms());
+                autopilot.apply_upload(out);
+                if now.duration_since(autopilot.last_sim_rx) >= sim_lost_after && !autopilot.sim_lost {
+                    autopilot.sim_lost = true;
+                    autopilot.status(MavSeverity::MAV_SEVERITY_CRITICAL, "Sim link lost: no state for 2 s");
+                }
+                if now.duration_since(autopilot.last_sim_tx) >= sim_retry {
+                    // Lockstep recovery: the state or our answer was lost; ask again.
+                    if autopilot.last_actuator.is_some() {
+                        autopilot.report.actuator_retries += 1;
+                    }
+                    let message = autopilot
+                        .last_actuator
+                        .map(|(t, thrusts)| link::actuator_message(t, thrusts))
+                        .unwrap_or_else(|| autopilot.heartbeat());
+                    send_sim(&mut autopilot, &sim, &message).await;
+                }
+            }
+        }
+        flush(&mut autopilot, &links).await;
+    }
+    readers.abort_all();
+    autopilot.report.final_state = autopilot.state;
+    autopilot.report.sim_time_usec = autopilot.sim_time_usec.unwrap_or(0);
+    tracing::info!(report = ?autopilot.report, "autopilot stopped");
+    autopilot.report
+}
+
+async fn send_sim(autopilot: &mut Autopilot, sim: &SimLink, message: &MavMessage) {
+    let header = autopilot.header();
+    let bytes = link::encode(MavlinkVersion::V2, header, message);
+    autopilot.last_sim_tx = Instant::now();
+    if let Err(error) = sim.socket.send_to(&bytes, sim.address).await {
+        autopilot.report.send_errors += 1;
+        tracing::debug!(%error, "sim send failed");
+    }
+}
+
+async fn flush(autopilot: &mut Autopilot, links: &[Gcs]) {
+    let outbox = std::mem::take(&mut autopilot.outbox);
+    for (dest, message) in outbox {
+        let header = autopilot.header();
+        let bytes = link::encode(MavlinkVersion::V2, header, &message);
+        let targets: Vec<usize> = match dest {
+            Dest::All => (0..links.len()).collect(),
+            Dest::Link(i) => vec![i],
+        };
+        for i in targets {
+            let Some(link) = links.get(i) else { continue };
+            let Some(peer) = link.peer else { continue };
+            if let Err(error) = link.socket.send_to(&bytes, peer).await {
+                autopilot.report.send_errors += 1;
+                tracing::debug!(link = i, %peer, %error, "send failed");
+            }
+        }
+    }
+}

@@ -1,0 +1,101 @@
+//! Parity: 120 s of a generated target set flown through SITL (lockstep) hits what
+//! `trainer eval` reports for the same policy and set, within 10%.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+mod util;
+
+use std::process::Command;
+use std::time::Duration;
+
+use util::*;
+
+fn eval_hits(policy: &str, targets: &std::path::Path) -> u64 {
+    let out = Command::new(bin("trainer"))
+        .args([
+            "eval",
+            "--policy",
+            policy,
+            "--targets",
+            targets.to_str().unwrap(),
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", describe(&out));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    report["hits"].as_u64().unwrap()
+}
+
+fn sitl_hits(policy: &str, targets: &std::path::Path) -> u64 {
+    let stack = Stack::start(policy, 1);
+    let out = script(
+        "upload_mission.py",
+        &[
+            targets.to_str().unwrap(),
+            "--connect",
+            &stack.connect(0),
+            "--sim-seconds",
+            "120",
+            "--timeout",
+            "200",
+        ],
+        Duration::from_secs(240),
+    );
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    let line = text
+        .lines()
+        .find(|l| l.starts_with("window 120.00s: "))
+        .unwrap_or_else(|| panic!("no window line:\n{text}"));
+    line.trim_start_matches("window 120.00s: ")
+        .split_whitespace()
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap()
+}
+
+fn check(policy: &str, seed: &str) {
+    let dir = temp_dir(&format!("parity-{seed}"));
+    let targets = dir.join("targets.csv");
+    let made = Command::new(bin("trainer"))
+        .args([
+            "targets",
+            "--seed",
+            seed,
+            "--count",
+            "200",
+            "--out",
+            targets.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", describe(&made));
+    let offline = eval_hits(policy, &targets);
+    let through_sitl = sitl_hits(policy, &targets);
+    let tolerance = (offline as f64 * 0.1).max(1.0);
+    assert!(
+        (through_sitl as f64 - offline as f64).abs() <= tolerance,
+        "{policy}: trainer eval {offline} hits, SITL {through_sitl}"
+    );
+    eprintln!("{policy} on set {seed}: trainer eval {offline} hits, SITL {through_sitl}");
+}
+
+#[test]
+fn heuristic_through_sitl_hits_what_trainer_eval_reports() {
+    check("heuristic", "101");
+}
+
+#[test]
+fn shipped_neural_policy_through_sitl_hits_what_trainer_eval_reports() {
+    check(&shipped_policy("neural"), "102");
+}
+
+#[test]
+fn shipped_qtable_policy_through_sitl_hits_what_trainer_eval_reports() {
+    check(&shipped_policy("qtable"), "103");
+}

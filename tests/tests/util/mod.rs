@@ -1,0 +1,216 @@
+//! Shared helpers of the end-to-end tests: the real binaries on free ports, the Python
+//! scripts in the pinned venv, temporary files.
+
+#![allow(dead_code, reason = "each test binary uses a different subset")]
+
+use std::io::{BufRead, BufReader};
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// A built binary of the workspace (`scripts/test` builds them before testing).
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps");
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: build the binaries first (`cargo build --workspace --bins`, as scripts/test does)",
+        path.display()
+    );
+    path
+}
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("repo root")
+        .to_path_buf()
+}
+
+/// A shipped policy file, `policies/<name>.json`.
+pub fn shipped_policy(name: &str) -> String {
+    let path = repo().join("policies").join(format!("{name}.json"));
+    assert!(
+        path.exists(),
+        "{} is missing (scripts/train-policies makes it)",
+        path.display()
+    );
+    path.to_str().expect("UTF-8 path").to_owned()
+}
+
+/// The Python of the pinned venv (`SITL_PYTHON`, set by scripts/test).
+pub fn python() -> PathBuf {
+    let path = std::env::var_os("SITL_PYTHON").map(PathBuf::from).expect(
+        "SITL_PYTHON is not set: run the tests with scripts/test, which makes the venv of gcs-scripts/requirements.txt",
+    );
+    assert!(
+        path.exists(),
+        "SITL_PYTHON={} does not exist",
+        path.display()
+    );
+    path
+}
+
+/// A UDP port free right now on 127.0.0.1 (the OS picks it).
+pub fn free_udp_port() -> u16 {
+    let socket = UdpSocket::bind("127.0.0.1:0").expect("bind an ephemeral port");
+    socket.local_addr().expect("local address").port()
+}
+
+/// A fresh directory for one test's files.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sitl-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create temp dir");
+    dir
+}
+
+/// Kills the child when dropped, so a failing test leaves no process behind.
+pub struct Guard(pub Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// vehicle-sim (lockstep) and autopilot on free ports, with `gcs_links` GCS links.
+pub struct Stack {
+    pub sim_port: u16,
+    pub gcs_ports: Vec<u16>,
+    pub autopilot: Guard,
+    pub sim: Guard,
+}
+
+impl Stack {
+    pub fn start(policy: &str, gcs_links: usize) -> Stack {
+        Self::start_with(policy, gcs_links, &[])
+    }
+
+    pub fn start_with(policy: &str, gcs_links: usize, sim_args: &[&str]) -> Stack {
+        let mut sim = Command::new(bin("vehicle-sim"))
+            .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
+            .args(sim_args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start vehicle-sim");
+        let stdout = sim.stdout.take().expect("sim stdout");
+        let mut line = String::new();
+        BufReader::new(stdout)
+            .read_line(&mut line)
+            .expect("sim prints its address");
+        let sim_port: u16 = line
+            .trim()
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .unwrap_or_else(|| panic!("unexpected first line from vehicle-sim: {line:?}"));
+        let sim = Guard(sim);
+        let gcs_ports: Vec<u16> = (0..gcs_links).map(|_| free_udp_port()).collect();
+        let mut autopilot = Command::new(bin("autopilot"));
+        autopilot.args([
+            "--sim",
+            &format!("udpout:127.0.0.1:{sim_port}"),
+            "--policy",
+            policy,
+        ]);
+        for port in &gcs_ports {
+            autopilot.args(["--gcs", &format!("udpout:127.0.0.1:{port}")]);
+        }
+        let autopilot = Guard(
+            autopilot
+                .stdout(Stdio::null())
+                .stderr(Stdio::null())
+                .spawn()
+                .expect("start autopilot"),
+        );
+        Stack {
+            sim_port,
+            gcs_ports,
+            autopilot,
+            sim,
+        }
+    }
+
+    pub fn connect(&self, link: usize) -> String {
+        format!("udpin:127.0.0.1:{}", self.gcs_ports[link])
+    }
+}
+
+/// Runs a gcs-scripts script to completion (or `timeout`), returning its output.
+pub fn script(name: &str, args: &[&str], timeout: Duration) -> Output {
+    let child = spawn_script(name, args);
+    wait_with_timeout(child, timeout)
+}
+
+pub fn spawn_script(name: &str, args: &[&str]) -> Child {
+    Command::new(python())
+        .arg(repo().join("gcs-scripts").join(name))
+        .args(args)
+        .current_dir(repo().join("gcs-scripts"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start python")
+}
+
+pub fn wait_with_timeout(mut child: Child, timeout: Duration) -> Output {
+    let deadline = Instant::now() + timeout;
+    loop {
+        match child.try_wait().expect("poll child") {
+            Some(_) => return child.wait_with_output().expect("collect output"),
+            None if Instant::now() >= deadline => {
+                let _ = child.kill();
+                let out = child.wait_with_output().expect("collect output");
+                panic!(
+                    "script timed out after {timeout:?}\nstdout:\n{}\nstderr:\n{}",
+                    String::from_utf8_lossy(&out.stdout),
+                    String::from_utf8_lossy(&out.stderr)
+                );
+            }
+            // Polling a child process: there is no message to await here.
+            None => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+pub fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// stdout and stderr, for assertion messages.
+pub fn describe(out: &Output) -> String {
+    format!(
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// The `seq=` of every `reached` line, in order.
+pub fn reached_seqs(text: &str) -> Vec<u32> {
+    text.lines()
+        .filter_map(|l| l.strip_prefix("reached seq="))
+        .filter_map(|rest| rest.split_whitespace().next()?.parse().ok())
+        .collect()
+}
+
+/// Writes a waypoint CSV (`x,y`).
+pub fn waypoints_csv(dir: &Path, name: &str, points: &[(f64, f64)]) -> PathBuf {
+    let mut text = String::from("x,y\n");
+    for (x, y) in points {
+        text.push_str(&format!("{x},{y}\n"));
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write waypoints");
+    path
+}

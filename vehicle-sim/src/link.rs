@@ -1,0 +1,437 @@
+//! MAVLink on a datagram link: frame decoding with counted failures, encoding, connection
+//! strings, and the sim link's two messages. Pure: bytes in, bytes out; sockets belong to the
+//! services.
+//!
+//! The sim link (vehicle-sim <-> autopilot):
+//! - autopilot -> sim: `HIL_ACTUATOR_CONTROLS`, `controls[0]` / `controls[1]` = left / right
+//!   thrust in [0, 1], `time_usec` = the sim time of the state the command answers.
+//! - sim -> autopilot: `DEBUG_FLOAT_ARRAY` named `SIM_STATE`, `time_usec` = sim time,
+//!   `data[0..6]` = x, y, velocity_x, velocity_y, pitch, pitch_velocity as `f32` (what any
+//!   MAVLink reader sees), `data[6..12]` = the `f64` remainders (`value - f32(value)`), so the
+//!   autopilot recovers the state to ~1e-15, and `data[12]` = the sim's step index modulo 2^24.
+
+use std::net::SocketAddr;
+
+pub use mavlink::dialects::common::MavMessage;
+use mavlink::dialects::common::{DEBUG_FLOAT_ARRAY_DATA, HIL_ACTUATOR_CONTROLS_DATA};
+use mavlink::{MAVLinkV1MessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
+
+use crate::model::{State, Thrusts};
+
+const STX_V1: u8 = 0xFE;
+const STX_V2: u8 = 0xFD;
+const V2_SIGNED: u8 = 0x01;
+const V2_SIGNATURE_LEN: usize = 13;
+
+/// One decoded frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub header: MavHeader,
+    pub version: MavlinkVersion,
+    pub message: MavMessage,
+    /// True when the frame carried a (not yet checked) MAVLink 2 signature.
+    pub signed: bool,
+}
+
+/// What decoding saw, cumulatively. Nothing is dropped silently: every byte that is not part
+/// of a good frame is counted in one of these.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DecodeStats {
+    /// Frames decoded.
+    pub frames: u64,
+    /// Frames whose checksum did not match.
+    pub bad_crc: u64,
+    /// Frames with a message id this dialect does not know.
+    pub unknown_message: u64,
+    /// Frames cut short by the end of the datagram.
+    pub truncated: u64,
+    /// Frames with MAVLink 2 incompatibility flags this build does not support.
+    pub unsupported_flags: u64,
+    /// Frames that passed the checksum but whose payload did not parse.
+    pub bad_payload: u64,
+    /// Bytes skipped while looking for a frame start.
+    pub garbage_bytes: u64,
+}
+
+impl DecodeStats {
+    /// Frames (or runs of bytes) refused, of any kind.
+    pub fn errors(&self) -> u64 {
+        self.bad_crc
+            + self.unknown_message
+            + self.truncated
+            + self.unsupported_flags
+            + self.bad_payload
+            + u64::from(self.garbage_bytes > 0)
+    }
+}
+
+/// Decodes every frame in one datagram (a datagram may hold several). Bad frames are counted
+/// in `stats` and skipped; decoding resumes at the next possible frame start.
+pub fn decode_datagram(bytes: &[u8], stats: &mut DecodeStats) -> Vec<Frame> {
+    let mut frames = Vec::new();
+    let mut at = 0;
+    while at < bytes.len() {
+        let rest = &bytes[at..];
+        let outcome = match rest[0] {
+            STX_V2 => decode_v2(rest),
+            STX_V1 => decode_v1(rest),
+            _ => {
+                stats.garbage_bytes += 1;
+                at += 1;
+                continue;
+            }
+        };
+        match outcome {
+            Ok((frame, used)) => {
+                stats.frames += 1;
+                frames.push(frame);
+                at += used;
+            }
+            Err(error) => {
+                match error {
+                    FrameError::Truncated => stats.truncated += 1,
+                    FrameError::BadCrc => stats.bad_crc += 1,
+                    FrameError::Unknown => stats.unknown_message += 1,
+                    FrameError::Flags => stats.unsupported_flags += 1,
+                    FrameError::Payload => stats.bad_payload += 1,
+                }
+                // The start byte may have been payload of something else: resync one byte on.
+                at += 1;
+            }
+        }
+    }
+    frames
+}
+
+enum FrameError {
+    Truncated,
+    BadCrc,
+    Unknown,
+    Flags,
+    Payload,
+}
+
+fn check_and_parse(
+    version: MavlinkVersion,
+    message_id: u32,
+    crc_covered: &[u8],
+    crc_bytes: &[u8],
+    payload: &[u8],
+) -> Result<MavMessage, FrameError> {
+    if MavMessage::default_message_from_id(message_id).is_none() {
+        return Err(FrameError::Unknown);
+    }
+    let crc = mavlink::calculate_crc(crc_covered, MavMessage::extra_crc(message_id));
+    if crc != u16::from_le_bytes([crc_bytes[0], crc_bytes[1]]) {
+        return Err(FrameError::BadCrc);
+    }
+    MavMessage::parse(version, message_id, payload).map_err(|_| FrameError::Payload)
+}
+
+fn decode_v2(bytes: &[u8]) -> Result<(Frame, usize), FrameError> {
+    const HEADER: usize = 10;
+    if bytes.len() < HEADER {
+        return Err(FrameError::Truncated);
+    }
+    let len = usize::from(bytes[1]);
+    let flags = bytes[2];
+    if flags & !V2_SIGNED != 0 {
+        return Err(FrameError::Flags);
+    }
+    let signed = flags & V2_SIGNED != 0;
+    let total = HEADER + len + 2 + if signed { V2_SIGNATURE_LEN } else { 0 };
+    if bytes.len() < total {
+        return Err(FrameError::Truncated);
+    }
+    let message_id = u32::from_le_bytes([bytes[7], bytes[8], bytes[9], 0]);
+    let payload = &bytes[HEADER..HEADER + len];
+    let message = check_and_parse(
+        MavlinkVersion::V2,
+        message_id,
+        &bytes[1..HEADER + len],
+        &bytes[HEADER + len..HEADER + len + 2],
+        payload,
+    )?;
+    let header = MavHeader {
+        sequence: bytes[4],
+        system_id: u32::from(bytes[5]),
+        component_id: bytes[6],
+    };
+    Ok((
+        Frame {
+            header,
+            version: MavlinkVersion::V2,
+            message,
+            signed,
+        },
+        total,
+    ))
+}
+
+fn decode_v1(bytes: &[u8]) -> Result<(Frame, usize), FrameError> {
+    const HEADER: usize = 6;
+    if bytes.len() < HEADER {
+        return Err(FrameError::Truncated);
+    }
+    let len = usize::from(bytes[1]);
+    let total = HEADER + len + 2;
+    if bytes.len() < total {
+        return Err(FrameError::Truncated);
+    }
+    let message_id = u32::from(bytes[5]);
+    let message = check_and_parse(
+        MavlinkVersion::V1,
+        message_id,
+        &bytes[1..HEADER + len],
+        &bytes[HEADER + len..total],
+        &bytes[HEADER..HEADER + len],
+    )?;
+    let header = MavHeader {
+        sequence: bytes[2],
+        system_id: u32::from(bytes[3]),
+        component_id: bytes[4],
+    };
+    Ok((
+        Frame {
+            header,
+            version: MavlinkVersion::V1,
+            message,
+            signed: false,
+        },
+        total,
+    ))
+}
+
+/// Encodes one message as a frame of `version`.
+pub fn encode(version: MavlinkVersion, header: MavHeader, message: &MavMessage) -> Vec<u8> {
+    match version {
+        MavlinkVersion::V2 => {
+            let mut raw = MAVLinkV2MessageRaw::new();
+            raw.serialize_message(header, message);
+            raw.raw_bytes().to_vec()
+        }
+        MavlinkVersion::V1 => {
+            let mut raw = MAVLinkV1MessageRaw::new();
+            raw.serialize_message(header, message);
+            raw.raw_bytes().to_vec()
+        }
+    }
+}
+
+/// A UDP endpoint in rust-mavlink / pymavlink connection-string form.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Endpoint {
+    /// `udpin:ADDR:PORT`: bind there and answer whoever speaks.
+    In(SocketAddr),
+    /// `udpout:ADDR:PORT`: bind an ephemeral port and send there (until a peer answers from
+    /// elsewhere).
+    Out(SocketAddr),
+}
+
+/// Why a connection string was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("connection string {text:?}: {reason} (expected udpin:HOST:PORT or udpout:HOST:PORT)")]
+pub struct EndpointError {
+    pub text: String,
+    pub reason: &'static str,
+}
+
+impl std::str::FromStr for Endpoint {
+    type Err = EndpointError;
+
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let error = |reason| EndpointError {
+            text: text.to_owned(),
+            reason,
+        };
+        let (scheme, address) = text.split_once(':').ok_or_else(|| error("no scheme"))?;
+        let address = address.trim_start_matches("//");
+        let address: SocketAddr = address
+            .parse()
+            .map_err(|_| error("not an IP address and port"))?;
+        match scheme {
+            "udpin" => Ok(Endpoint::In(address)),
+            "udpout" | "udp" => Ok(Endpoint::Out(address)),
+            _ => Err(error("unknown scheme")),
+        }
+    }
+}
+
+impl std::fmt::Display for Endpoint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Endpoint::In(a) => write!(f, "udpin:{a}"),
+            Endpoint::Out(a) => write!(f, "udpout:{a}"),
+        }
+    }
+}
+
+/// The `DEBUG_FLOAT_ARRAY` name of the sim's state message.
+pub const SIM_STATE_NAME: &str = "SIM_STATE";
+
+fn split(value: f64) -> (f32, f32) {
+    let high = value as f32;
+    (high, (value - f64::from(high)) as f32)
+}
+
+/// The sim's state message for `time_usec`.
+pub fn state_message(time_usec: u64, step_index: u64, state: &State) -> MavMessage {
+    let mut data = [0.0f32; 58];
+    for (i, value) in state.to_array().into_iter().enumerate() {
+        let (high, low) = split(value);
+        data[i] = high;
+        data[6 + i] = low;
+    }
+    data[12] = (step_index % (1 << 24)) as f32;
+    MavMessage::DEBUG_FLOAT_ARRAY(DEBUG_FLOAT_ARRAY_DATA {
+        time_usec,
+        array_id: 0,
+        name: SIM_STATE_NAME.into(),
+        data,
+    })
+}
+
+/// The state and time of a sim state message, if `message` is one.
+pub fn parse_state(message: &MavMessage) -> Option<(u64, State)> {
+    let MavMessage::DEBUG_FLOAT_ARRAY(d) = message else {
+        return None;
+    };
+    if d.name.to_str().ok()? != SIM_STATE_NAME {
+        return None;
+    }
+    let v = |i: usize| f64::from(d.data[i]) + f64::from(d.data[6 + i]);
+    Some((
+        d.time_usec,
+        State {
+            x_m: v(0),
+            y_m: v(1),
+            velocity_x_mps: v(2),
+            velocity_y_mps: v(3),
+            pitch_rad: v(4),
+            pitch_velocity_radps: v(5),
+        },
+    ))
+}
+
+/// The autopilot's actuator message answering the state at `time_usec`.
+pub fn actuator_message(time_usec: u64, thrusts: Thrusts) -> MavMessage {
+    let mut controls = [0.0f32; 16];
+    controls[0] = thrusts.left as f32;
+    controls[1] = thrusts.right as f32;
+    MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+        time_usec,
+        controls,
+        ..Default::default()
+    })
+}
+
+/// The time and raw (unclamped) thrusts of an actuator message, if `message` is one.
+pub fn parse_actuators(message: &MavMessage) -> Option<(u64, Thrusts)> {
+    let MavMessage::HIL_ACTUATOR_CONTROLS(d) = message else {
+        return None;
+    };
+    Some((
+        d.time_usec,
+        Thrusts::new(f64::from(d.controls[0]), f64::from(d.controls[1])),
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavlink::dialects::common::HEARTBEAT_DATA;
+
+    fn header() -> MavHeader {
+        MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 7,
+        }
+    }
+
+    fn heartbeat() -> MavMessage {
+        MavMessage::HEARTBEAT(HEARTBEAT_DATA::default())
+    }
+
+    #[test]
+    fn v1_and_v2_frames_round_trip_several_per_datagram() {
+        let mut datagram = encode(MavlinkVersion::V2, header(), &heartbeat());
+        datagram.extend(encode(MavlinkVersion::V1, header(), &heartbeat()));
+        let mut stats = DecodeStats::default();
+        let frames = decode_datagram(&datagram, &mut stats);
+        assert_eq!(frames.len(), 2);
+        assert_eq!(frames[0].version, MavlinkVersion::V2);
+        assert_eq!(frames[1].version, MavlinkVersion::V1);
+        assert_eq!(frames[1].header, header());
+        assert_eq!(stats.errors(), 0);
+    }
+
+    #[test]
+    fn bad_crc_truncation_and_garbage_are_counted() {
+        let good = encode(MavlinkVersion::V2, header(), &heartbeat());
+        let mut corrupt = good.clone();
+        let last = corrupt.len() - 1;
+        corrupt[last] ^= 0xFF;
+        let mut stats = DecodeStats::default();
+        assert!(decode_datagram(&corrupt, &mut stats).is_empty());
+        assert_eq!(stats.bad_crc, 1);
+        assert!(decode_datagram(&good[..good.len() - 3], &mut stats).is_empty());
+        assert_eq!(stats.truncated, 1);
+        let mut noisy = vec![0x00, 0x42];
+        noisy.extend(&good);
+        let mut stats = DecodeStats::default();
+        assert_eq!(decode_datagram(&noisy, &mut stats).len(), 1);
+        assert_eq!(stats.garbage_bytes, 2);
+    }
+
+    #[test]
+    fn state_message_carries_f64_precision() {
+        let state = State {
+            x_m: 0.123_456_789_012_345_6,
+            y_m: -0.3,
+            velocity_x_mps: 1e-9,
+            velocity_y_mps: -0.777_777_777_777,
+            pitch_rad: 0.1,
+            pitch_velocity_radps: -2.5,
+        };
+        let bytes = encode(
+            MavlinkVersion::V2,
+            header(),
+            &state_message(1_230_000, 123, &state),
+        );
+        let frames = decode_datagram(&bytes, &mut DecodeStats::default());
+        let (time, decoded) = parse_state(&frames[0].message).unwrap();
+        assert_eq!(time, 1_230_000);
+        for (a, b) in decoded.to_array().iter().zip(state.to_array()) {
+            assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{a} vs {b}");
+        }
+    }
+
+    #[test]
+    fn actuators_round_trip() {
+        let bytes = encode(
+            MavlinkVersion::V2,
+            header(),
+            &actuator_message(10_000, Thrusts::new(0.25, 0.75)),
+        );
+        let frames = decode_datagram(&bytes, &mut DecodeStats::default());
+        assert_eq!(
+            parse_actuators(&frames[0].message),
+            Some((10_000, Thrusts::new(0.25, 0.75)))
+        );
+    }
+
+    #[test]
+    fn connection_strings() {
+        assert_eq!(
+            "udpin:0.0.0.0:14550".parse::<Endpoint>().unwrap(),
+            Endpoint::In("0.0.0.0:14550".parse().unwrap())
+        );
+        assert_eq!(
+            "udpout://127.0.0.1:4560".parse::<Endpoint>().unwrap(),
+            Endpoint::Out("127.0.0.1:4560".parse().unwrap())
+        );
+        assert!("tcp:1.2.3.4:5".parse::<Endpoint>().is_err());
+        assert!("udpin:localhost".parse::<Endpoint>().is_err());
+    }
+}

@@ -1,0 +1,115 @@
+//! `vehicle-sim`: the flight model as a MAVLink 2 peer over UDP.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Context;
+use clap::Parser;
+use vehicle_sim::SimConfig;
+use vehicle_sim::link::Endpoint;
+use vehicle_sim::service::{self, Mode, ServiceConfig};
+
+#[derive(Debug, Parser)]
+#[command(
+    version,
+    about = "The 2D drone's flight model as a MAVLink simulator (UDP)"
+)]
+struct Cli {
+    /// TOML with [model] and [world]; the seed's values when absent.
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Where to listen for the autopilot (udpin:HOST:PORT; port 0 picks a free one).
+    #[arg(long, default_value = "udpin:0.0.0.0:4560")]
+    listen: String,
+    /// Step once per actuator message (deterministic, as fast as the link) [default].
+    #[arg(long, conflicts_with = "realtime")]
+    lockstep: bool,
+    /// Step at 100 Hz of wall time (times --speed), holding the last command.
+    #[arg(long)]
+    realtime: bool,
+    /// Real-time speed factor.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// Print the bound address as `listening on HOST:PORT` on stdout (for scripts and tests).
+    #[arg(long)]
+    print_address: bool,
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    let sim = match &cli.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading config {}", path.display()))?;
+            SimConfig::from_toml_str(&text).with_context(|| format!("config {}", path.display()))?
+        }
+        None => SimConfig::default(),
+    };
+    let address = match cli.listen.parse::<Endpoint>()? {
+        Endpoint::In(address) => address,
+        Endpoint::Out(_) => {
+            anyhow::bail!("--listen {}: the simulator listens; use udpin:", cli.listen)
+        }
+    };
+    anyhow::ensure!(
+        cli.speed.is_finite() && cli.speed > 0.0,
+        "--speed {}: must be > 0",
+        cli.speed
+    );
+    let mode = if cli.realtime {
+        Mode::Realtime { speed: cli.speed }
+    } else {
+        Mode::Lockstep
+    };
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        let socket = tokio::net::UdpSocket::bind(address)
+            .await
+            .with_context(|| format!("binding {address}"))?;
+        if cli.print_address {
+            println!("listening on {}", socket.local_addr()?);
+        }
+        service::run(socket, ServiceConfig::new(sim, mode), shutdown_signal()).await;
+        Ok(())
+    })
+}
+
+/// Resolves on SIGINT or SIGTERM.
+async fn shutdown_signal() {
+    let interrupt = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut terminate =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(signal) => signal,
+                Err(error) => {
+                    tracing::warn!(%error, "no SIGTERM handler; SIGINT only");
+                    let _ = interrupt.await;
+                    return;
+                }
+            };
+        tokio::select! {
+            _ = interrupt => {}
+            _ = terminate.recv() => {}
+        }
+    }
+    #[cfg(not(unix))]
+    let _ = interrupt.await;
+}

@@ -1,0 +1,236 @@
+//! The simulator as a MAVLink peer on UDP: it owns the vehicle state and steps the model.
+//!
+//! - Lockstep: one step per `HIL_ACTUATOR_CONTROLS` whose `time_usec` is the current sim
+//!   time; a command for an earlier time (a retransmit) is answered by re-sending the current
+//!   state, so a lost datagram costs a retry, never a skipped or doubled step. Any other
+//!   message (a heartbeat) also gets the current state: that is how a flight begins.
+//! - Real time: a step every `dt_secs / speed` of wall time with the last command held.
+//!
+//! The peer is whoever spoke last (udpin semantics).
+
+use std::future::Future;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavState, MavType};
+use mavlink::{MavHeader, MavlinkVersion};
+use tokio::net::UdpSocket;
+use tokio::time::{Instant, MissedTickBehavior, interval, interval_at};
+
+use crate::link::{self, DecodeStats, MavMessage};
+use crate::{SimConfig, State, Thrusts, step};
+
+/// How the simulator advances time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Mode {
+    /// One step per actuator message for the current step.
+    Lockstep,
+    /// Wall-clock stepping at `speed` times real time.
+    Realtime { speed: f64 },
+}
+
+/// Everything the service needs besides its socket.
+#[derive(Debug, Clone)]
+pub struct ServiceConfig {
+    pub sim: SimConfig,
+    pub mode: Mode,
+    /// MAVLink system id the sim speaks as. Default 1 (the vehicle it simulates).
+    pub system_id: u8,
+    /// MAVLink component id. Default 25 (MAV_COMP_ID_USER1: not the autopilot's 1).
+    pub component_id: u8,
+}
+
+impl ServiceConfig {
+    pub fn new(sim: SimConfig, mode: Mode) -> Self {
+        Self {
+            sim,
+            mode,
+            system_id: 1,
+            component_id: 25,
+        }
+    }
+}
+
+/// What a run of the service did, for logs and tests.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ServiceReport {
+    pub steps: u64,
+    pub final_state: State,
+    /// Commands outside [0, 1] or NaN, clamped before use.
+    pub clamped_commands: u64,
+    /// Actuator messages for an earlier step, answered with the current state.
+    pub stale_commands: u64,
+    /// Actuator messages for a future step, ignored.
+    pub future_commands: u64,
+    pub decode: DecodeStats,
+    pub datagrams_in: u64,
+    pub send_errors: u64,
+}
+
+/// Sim time of step `index`, µs: exact integer arithmetic so both ends agree.
+pub fn time_usec(index: u64, dt_secs: f64) -> u64 {
+    (index as f64 * dt_secs * 1e6).round() as u64
+}
+
+struct Sim {
+    config: ServiceConfig,
+    state: State,
+    index: u64,
+    held: Thrusts,
+    peer: Option<SocketAddr>,
+    sequence: u8,
+    report: ServiceReport,
+}
+
+impl Sim {
+    fn header(&mut self) -> MavHeader {
+        self.sequence = self.sequence.wrapping_add(1);
+        MavHeader {
+            system_id: u32::from(self.config.system_id),
+            component_id: self.config.component_id,
+            sequence: self.sequence,
+        }
+    }
+
+    fn now_usec(&self) -> u64 {
+        time_usec(self.index, self.config.sim.model.dt_secs)
+    }
+
+    fn advance(&mut self, thrusts: Thrusts) {
+        let (clamped, changed) = thrusts.clamped();
+        if changed {
+            self.report.clamped_commands += 1;
+        }
+        self.state = step(&self.config.sim.model, &self.state, clamped);
+        self.index += 1;
+    }
+
+    async fn send(&mut self, socket: &UdpSocket, message: &MavMessage) {
+        let Some(peer) = self.peer else { return };
+        let header = self.header();
+        let bytes = link::encode(MavlinkVersion::V2, header, message);
+        if let Err(error) = socket.send_to(&bytes, peer).await {
+            self.report.send_errors += 1;
+            tracing::debug!(%peer, %error, "send failed");
+        }
+    }
+
+    async fn publish(&mut self, socket: &UdpSocket) {
+        let message = link::state_message(self.now_usec(), self.index, &self.state);
+        self.send(socket, &message).await;
+    }
+
+    async fn heartbeat(&mut self, socket: &UdpSocket) {
+        let message = MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            custom_mode: 0,
+            mavtype: MavType::MAV_TYPE_GENERIC,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            base_mode: MavModeFlag::MAV_MODE_FLAG_HIL_ENABLED,
+            system_status: MavState::MAV_STATE_ACTIVE,
+            mavlink_version: 3,
+        });
+        self.send(socket, &message).await;
+    }
+
+    /// Handles one datagram; returns whether the state should be published.
+    fn receive(&mut self, bytes: &[u8], from: SocketAddr) -> bool {
+        self.report.datagrams_in += 1;
+        let frames = link::decode_datagram(bytes, &mut self.report.decode);
+        if frames.is_empty() {
+            return false;
+        }
+        self.peer = Some(from);
+        let mut publish = false;
+        for frame in frames {
+            let Some((time, thrusts)) = link::parse_actuators(&frame.message) else {
+                // Anything else (a heartbeat) asks where we are: the start of a flight.
+                publish |= self.config.mode == Mode::Lockstep;
+                continue;
+            };
+            match self.config.mode {
+                Mode::Realtime { .. } => self.held = thrusts,
+                Mode::Lockstep => {
+                    let now = self.now_usec();
+                    if time == now {
+                        self.advance(thrusts);
+                        publish = true;
+                    } else if time < now {
+                        self.report.stale_commands += 1;
+                        publish = true;
+                    } else {
+                        self.report.future_commands += 1;
+                    }
+                }
+            }
+        }
+        publish
+    }
+}
+
+/// Runs the simulator on `socket` until `shutdown` resolves. Never panics on input: bad
+/// datagrams are counted in the report.
+pub async fn run(
+    socket: UdpSocket,
+    config: ServiceConfig,
+    shutdown: impl Future<Output = ()>,
+) -> ServiceReport {
+    let dt_secs = config.sim.model.dt_secs;
+    let mode = config.mode;
+    let mut sim = Sim {
+        config,
+        state: State::START,
+        index: 0,
+        held: Thrusts::HALF,
+        peer: None,
+        sequence: 0,
+        report: ServiceReport::default(),
+    };
+    let mut heartbeat = interval(Duration::from_secs(1));
+    heartbeat.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    let step_period = match mode {
+        Mode::Realtime { speed } => Duration::from_secs_f64(dt_secs / speed),
+        // Unused in lockstep; a long period keeps the select arm idle.
+        Mode::Lockstep => Duration::from_secs(3600),
+    };
+    let mut stepper = interval_at(Instant::now() + step_period, step_period);
+    // Skipping would drop steps; catching up keeps sim time = wall time x speed.
+    stepper.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    let mut log_tick = interval(Duration::from_secs(10));
+    let mut buffer = vec![0u8; 2048];
+    tokio::pin!(shutdown);
+    tracing::info!(?mode, local = ?socket.local_addr().ok(), "vehicle-sim running");
+    loop {
+        tokio::select! {
+            () = &mut shutdown => break,
+            received = socket.recv_from(&mut buffer) => match received {
+                Ok((len, from)) => {
+                    if sim.receive(&buffer[..len], from) {
+                        sim.publish(&socket).await;
+                    }
+                }
+                // ICMP port-unreachable from a vanished peer surfaces here on Linux.
+                Err(error) => tracing::debug!(%error, "receive failed"),
+            },
+            _ = stepper.tick(), if matches!(mode, Mode::Realtime { .. }) => {
+                let held = sim.held;
+                sim.advance(held);
+                sim.publish(&socket).await;
+            }
+            _ = heartbeat.tick() => sim.heartbeat(&socket).await,
+            _ = log_tick.tick() => {
+                let r = &sim.report;
+                tracing::info!(
+                    steps = sim.index,
+                    sim_secs = sim.index as f64 * dt_secs,
+                    bad_frames = r.decode.errors(),
+                    clamped = r.clamped_commands,
+                    "progress"
+                );
+            }
+        }
+    }
+    sim.report.steps = sim.index;
+    sim.report.final_state = sim.state;
+    tracing::info!(report = ?sim.report, "vehicle-sim stopped");
+    sim.report
+}
