@@ -1,3 +1,12 @@
-# Shared set-up for the scripts: where builds go. Sourced, not run.
-# The target directory lives outside the clone so a fresh clone still builds incrementally.
-export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-${XDG_CACHE_HOME:-$HOME/.cache}/learning-to-fly/target}"
+# Shared set-up for the scripts: where builds go, and the Python venv. Sourced, not run.
+# The target directory and the venv live outside the clone so a fresh clone reuses them.
+cache="${XDG_CACHE_HOME:-$HOME/.cache}/learning-to-fly"
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$cache/target}"
+
+# Makes (once) and updates the venv of gcs-scripts/requirements.txt; exports SITL_PYTHON.
+ensure_venv() {
+  local venv="${SITL_VENV:-$cache/venv}"
+  [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+  "$venv/bin/pip" install --quiet --disable-pip-version-check -r gcs-scripts/requirements.txt
+  export SITL_PYTHON="$venv/bin/python"
+}

@@ -20,7 +20,8 @@ struct Cli {
     /// TOML with [home], [geofence], [heuristic], [link]; defaults when absent.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// `heuristic` (the seed's controller) or a policy file (JSON) from `trainer train`.
+    /// `heuristic` (the seed's controller) or a policy file (JSON) from `trainer train`. A file
+    /// is watched: replace it (rename or rewrite) and the new policy flies from then on.
     #[arg(long, default_value = "heuristic")]
     policy: String,
     /// The simulator (udpout:HOST:PORT).
@@ -118,7 +119,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             socket: sim_socket,
             address: sim_address,
         };
-        service::run(config, cli.sysid, policy, sim, gcs, shutdown_signal()).await;
+        let watched = (cli.policy != "heuristic").then(|| PathBuf::from(&cli.policy));
+        service::run(
+            config,
+            cli.sysid,
+            policy,
+            watched,
+            sim,
+            gcs,
+            shutdown_signal(),
+        )
+        .await;
         Ok(())
     })
 }

@@ -1,6 +1,6 @@
 //! The report's neural policy: inputs dx, dy, velocity_x, velocity_y, pitch, pitch_velocity and
 //! the network's own last two outputs; one hidden layer (64 by default); two sigmoid outputs
-//! that are the thrusts. Sigmoid hidden units.
+//! that are the thrusts. Sigmoid hidden units as in the report, or `tanh` (a topology option).
 //!
 //! Arithmetic is `f32` with a branch-free `exp`, so the hidden layer vectorises on baseline
 //! x86-64 (the trainer runs 6e8 of these steps) and gives the same bits on every machine.
@@ -27,6 +27,17 @@ pub const INPUT_NAMES: [&str; INPUT_COUNT] = [
     "last_thrust_right",
 ];
 
+/// The activation of the hidden layer (the outputs are always sigmoid: thrusts in (0, 1)).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Activation {
+    /// The report's choice.
+    #[default]
+    Sigmoid,
+    /// `tanh`, zero-centred.
+    Tanh,
+}
+
 /// The network's topology.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -34,6 +45,9 @@ pub struct Topology {
     pub inputs: usize,
     pub hidden: usize,
     pub outputs: usize,
+    /// Default `sigmoid`.
+    #[serde(default)]
+    pub hidden_activation: Activation,
 }
 
 impl Topology {
@@ -42,6 +56,7 @@ impl Topology {
         inputs: INPUT_COUNT,
         hidden: 64,
         outputs: OUTPUT_COUNT,
+        hidden_activation: Activation::Sigmoid,
     };
 
     /// Number of parameters: `w1` (inputs x hidden), `b1`, `w2` (outputs x hidden), `b2`.
@@ -93,6 +108,20 @@ fn exp_f32(x: f32) -> f32 {
 #[inline(always)]
 pub fn sigmoid(x: f32) -> f32 {
     1.0 / (1.0 + exp_f32(-x))
+}
+
+/// `tanh` from the same `exp` (absolute error about 1e-7).
+#[inline(always)]
+pub fn tanh(x: f32) -> f32 {
+    2.0 / (1.0 + exp_f32(-2.0 * x)) - 1.0
+}
+
+fn activate(values: &mut [f32], activation: Activation) {
+    // One loop per activation, so each stays a straight vectorisable loop.
+    match activation {
+        Activation::Sigmoid => values.iter_mut().for_each(|v| *v = sigmoid(*v)),
+        Activation::Tanh => values.iter_mut().for_each(|v| *v = tanh(*v)),
+    }
 }
 
 /// A feed-forward network with one hidden layer and its parameters in one flat vector (the
@@ -166,9 +195,7 @@ impl Network {
                 hidden[j] += row[j] * input;
             }
         }
-        for value in hidden.iter_mut() {
-            *value = sigmoid(*value);
-        }
+        activate(&mut hidden, self.topology.hidden_activation);
         let w2 = &p[(INPUT_COUNT + 1) * H..];
         let mut outputs = [0.0f32; OUTPUT_COUNT];
         for (k, out) in outputs.iter_mut().enumerate() {
@@ -190,9 +217,7 @@ impl Network {
                 *acc += w * input;
             }
         }
-        for value in hidden.iter_mut() {
-            *value = sigmoid(*value);
-        }
+        activate(hidden, self.topology.hidden_activation);
         let mut outputs = [0.0f32; OUTPUT_COUNT];
         for ((out, row), &bias) in outputs.iter_mut().zip(w2.chunks_exact(h)).zip(b2) {
             *out = sigmoid(bias + dot(row, hidden));

@@ -2,11 +2,11 @@
 //!
 //! ```json
 //! {
-//!   "kind": "qtable" | "neural",
+//!   "kind": "qtable" | "neural" | "heuristic" (gains only, no provenance),
 //!   "format_version": 1,
 //!   "observation": ["dx_m", ...],      // what the policy reads, in order
 //!   "action": [...],                   // what it chooses between / outputs
-//!   ... the shape (Q-table: "spec" with bin edges; neural: "topology", "activation")
+//!   ... the shape (Q-table: "spec" with bin edges; neural: "topology", "output_activation")
 //!   ... the numbers ("q_values" / "parameters")
 //!   "provenance": { "algorithm", "seed", "hyperparameters", "git_revision",
 //!                   "training_wall_secs", "training_steps", "created_by", "benchmark" }
@@ -20,6 +20,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::PolicyError;
+use crate::heuristic::{Heuristic, HeuristicGains};
 use crate::neural::{INPUT_NAMES, Network, NeuralPolicy, Topology};
 use crate::policy::Policy;
 use crate::qtable::{ACTION_NAMES, QTablePolicy, QTableSpec};
@@ -91,18 +92,27 @@ pub struct NeuralFile {
     pub observation: Vec<String>,
     pub action: Vec<String>,
     pub topology: Topology,
-    /// Hidden and output activation; only "sigmoid" exists.
-    pub activation: String,
+    /// Output activation; only "sigmoid" (the hidden one is in `topology`).
+    pub output_activation: String,
     /// Flat parameters, layout in `Network`: w1[input][hidden], b1, w2[output][hidden], b2.
     pub parameters: Vec<f32>,
     pub provenance: Provenance,
 }
 
-/// Either kind of policy file.
+/// The seed's heuristic as a policy file (so a watched policy file can hold it too).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeuristicFile {
+    pub format_version: u32,
+    pub gains: HeuristicGains,
+}
+
+/// Any kind of policy file.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PolicyFile {
     QTable(QTableFile),
     Neural(NeuralFile),
+    Heuristic(HeuristicFile),
 }
 
 /// Why a policy file was refused.
@@ -183,7 +193,7 @@ impl NeuralFile {
             observation: names(&INPUT_NAMES),
             action: names(&NEURAL_ACTION),
             topology: network.topology(),
-            activation: "sigmoid".into(),
+            output_activation: "sigmoid".into(),
             parameters: network.parameters().to_vec(),
             provenance,
         }
@@ -202,20 +212,24 @@ impl PolicyFile {
         match self {
             PolicyFile::QTable(_) => "qtable",
             PolicyFile::Neural(_) => "neural",
+            PolicyFile::Heuristic(_) => "heuristic",
         }
     }
 
-    pub fn provenance(&self) -> &Provenance {
+    /// How a trained policy was made (`None` for the hand-written heuristic).
+    pub fn provenance(&self) -> Option<&Provenance> {
         match self {
-            PolicyFile::QTable(f) => &f.provenance,
-            PolicyFile::Neural(f) => &f.provenance,
+            PolicyFile::QTable(f) => Some(&f.provenance),
+            PolicyFile::Neural(f) => Some(&f.provenance),
+            PolicyFile::Heuristic(_) => None,
         }
     }
 
-    pub fn provenance_mut(&mut self) -> &mut Provenance {
+    pub fn provenance_mut(&mut self) -> Option<&mut Provenance> {
         match self {
-            PolicyFile::QTable(f) => &mut f.provenance,
-            PolicyFile::Neural(f) => &mut f.provenance,
+            PolicyFile::QTable(f) => Some(&mut f.provenance),
+            PolicyFile::Neural(f) => Some(&mut f.provenance),
+            PolicyFile::Heuristic(_) => None,
         }
     }
 
@@ -256,11 +270,19 @@ impl PolicyFile {
                 check_names("observation", &INPUT_NAMES, &file.observation)?;
                 check_names("action", &NEURAL_ACTION, &file.action)?;
                 check_names(
-                    "activation",
+                    "output_activation",
                     &["sigmoid"],
-                    std::slice::from_ref(&file.activation),
+                    std::slice::from_ref(&file.output_activation),
                 )?;
                 PolicyFile::Neural(file)
+            }
+            "heuristic" => {
+                let file: HeuristicFile =
+                    serde_json::from_value(value).map_err(|source| PolicyFileError::Fields {
+                        kind: "heuristic",
+                        source,
+                    })?;
+                PolicyFile::Heuristic(file)
             }
             _ => return Err(PolicyFileError::UnknownKind(kind)),
         };
@@ -280,6 +302,10 @@ impl PolicyFile {
                 kind: "neural",
                 file,
             }),
+            PolicyFile::Heuristic(file) => serde_json::to_string_pretty(&Tagged {
+                kind: "heuristic",
+                file,
+            }),
         };
         // Serialising plain data structures cannot fail (no maps with non-string keys).
         let mut text = text.unwrap_or_default();
@@ -297,6 +323,7 @@ impl PolicyFile {
                 f.topology,
                 f.parameters.clone(),
             )?)),
+            PolicyFile::Heuristic(f) => Box::new(Heuristic::new(f.gains)?),
         })
     }
 }
@@ -334,9 +361,16 @@ mod tests {
         PolicyFile::Neural(NeuralFile::new(&Network::new(t, p).unwrap(), provenance()))
     }
 
+    fn heuristic_file() -> PolicyFile {
+        PolicyFile::Heuristic(HeuristicFile {
+            format_version: FORMAT_VERSION,
+            gains: HeuristicGains::default(),
+        })
+    }
+
     #[test]
     fn save_load_save_gives_the_same_bytes() {
-        for file in [qtable_file(), neural_file()] {
+        for file in [qtable_file(), neural_file(), heuristic_file()] {
             let first = file.to_json_string();
             let loaded = PolicyFile::from_json_str(&first).unwrap();
             assert!(
@@ -388,7 +422,7 @@ mod tests {
 
     #[test]
     fn loaded_policies_fly() {
-        for file in [qtable_file(), neural_file()] {
+        for file in [qtable_file(), neural_file(), heuristic_file()] {
             let mut policy = file.to_policy().unwrap();
             assert_eq!(policy.name(), file.kind());
             let t = policy.act(&crate::Observation {

@@ -294,9 +294,10 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
     let wall_secs = started.elapsed().as_secs_f64();
     let mut policy = file.to_policy()?;
     let summary = benchmark::evaluate(policy.as_mut(), &sim, config.targets, &config.eval);
-    let provenance = file.provenance_mut();
-    provenance.training_wall_secs = wall_secs;
-    provenance.benchmark = Some(summary.clone());
+    if let Some(provenance) = file.provenance_mut() {
+        provenance.training_wall_secs = wall_secs;
+        provenance.benchmark = Some(summary.clone());
+    }
     std::fs::write(&out, file.to_json_string())
         .with_context(|| format!("writing policy file {}", out.display()))?;
     let png = out.with_extension("curve.png");

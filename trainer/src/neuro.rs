@@ -70,6 +70,8 @@ pub struct NeuroConfig {
     pub targets_per_flight: usize,
     /// Hidden units. Default 64.
     pub hidden: usize,
+    /// Hidden activation, `sigmoid` (the report) or `tanh`. Default sigmoid.
+    pub hidden_activation: autopilot::neural::Activation,
     /// Flights of 120 s on training-stream targets used to pick the best restart. Default 4.
     pub selection_flights: usize,
     pub rewards: NeuroRewards,
@@ -88,6 +90,7 @@ impl Default for NeuroConfig {
             episode_steps: 6_000,
             targets_per_flight: 100,
             hidden: 64,
+            hidden_activation: autopilot::neural::Activation::Sigmoid,
             selection_flights: 4,
             rewards: NeuroRewards::default(),
         }
@@ -129,6 +132,7 @@ impl NeuroConfig {
     fn topology(&self) -> Topology {
         Topology {
             hidden: self.hidden,
+            hidden_activation: self.hidden_activation,
             ..Topology::REPORT
         }
     }

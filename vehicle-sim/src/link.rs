@@ -51,6 +51,8 @@ pub struct DecodeStats {
     pub bad_payload: u64,
     /// Bytes skipped while looking for a frame start.
     pub garbage_bytes: u64,
+    /// Runs of such bytes (each counts as one bad frame).
+    pub garbage_runs: u64,
 }
 
 impl DecodeStats {
@@ -61,7 +63,7 @@ impl DecodeStats {
             + self.truncated
             + self.unsupported_flags
             + self.bad_payload
-            + u64::from(self.garbage_bytes > 0)
+            + self.garbage_runs
     }
 }
 
@@ -70,6 +72,7 @@ impl DecodeStats {
 pub fn decode_datagram(bytes: &[u8], stats: &mut DecodeStats) -> Vec<Frame> {
     let mut frames = Vec::new();
     let mut at = 0;
+    let mut in_garbage = false;
     while at < bytes.len() {
         let rest = &bytes[at..];
         let outcome = match rest[0] {
@@ -77,10 +80,13 @@ pub fn decode_datagram(bytes: &[u8], stats: &mut DecodeStats) -> Vec<Frame> {
             STX_V1 => decode_v1(rest),
             _ => {
                 stats.garbage_bytes += 1;
+                stats.garbage_runs += u64::from(!in_garbage);
+                in_garbage = true;
                 at += 1;
                 continue;
             }
         };
+        in_garbage = false;
         match outcome {
             Ok((frame, used)) => {
                 stats.frames += 1;
@@ -382,6 +388,7 @@ mod tests {
         let mut stats = DecodeStats::default();
         assert_eq!(decode_datagram(&noisy, &mut stats).len(), 1);
         assert_eq!(stats.garbage_bytes, 2);
+        assert_eq!(stats.garbage_runs, 1);
     }
 
     #[test]

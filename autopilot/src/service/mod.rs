@@ -72,6 +72,31 @@ impl FlightMode {
     }
 }
 
+/// How often the policy file is looked at, and how long it must stay unchanged before it is
+/// read (an in-place write is not read half-written).
+pub const POLICY_POLL: Duration = Duration::from_millis(250);
+
+/// What identifies one version of a file: length, modification time, inode.
+type Fingerprint = (u64, Option<std::time::SystemTime>, u64);
+
+fn fingerprint(path: &std::path::Path) -> Option<Fingerprint> {
+    let meta = std::fs::metadata(path).ok()?;
+    #[cfg(unix)]
+    let inode = std::os::unix::fs::MetadataExt::ino(&meta);
+    #[cfg(not(unix))]
+    let inode = 0;
+    Some((meta.len(), meta.modified().ok(), inode))
+}
+
+/// The policy file the autopilot flies and watches for replacement.
+#[derive(Debug)]
+struct PolicyWatch {
+    path: std::path::PathBuf,
+    seen: Option<Fingerprint>,
+    pending: Option<Option<Fingerprint>>,
+    next_poll: Instant,
+}
+
 /// Magic param2 of a forced disarm (MAVLink's convention).
 pub const FORCE_DISARM: f32 = 21196.0;
 
@@ -100,6 +125,9 @@ pub struct ServiceReport {
     pub gcs_decode: DecodeStats,
     pub waypoints_reached: u64,
     pub send_errors: u64,
+    /// Policy files loaded while flying, and refused.
+    pub policy_swaps: u64,
+    pub policy_refusals: u64,
     pub final_state: State,
     pub sim_time_usec: u64,
 }
@@ -115,12 +143,19 @@ struct Gcs {
     peer: Option<SocketAddr>,
 }
 
-struct Streams {
-    telemetry: Duration,
-    status: Duration,
-    next_telemetry: Instant,
-    next_status: Instant,
+/// A message streamed at an interval of wall time, changeable with SET_MESSAGE_INTERVAL.
+struct Stream {
+    id: u32,
+    default: Duration,
+    interval: Option<Duration>,
+    next: Instant,
 }
+
+/// Message ids of the fast telemetry and of the status messages.
+const TELEMETRY_IDS: [u32; 3] = [30, 32, 33];
+const STATUS_IDS: [u32; 4] = [1, 245, 42, 242];
+/// Fastest stream SET_MESSAGE_INTERVAL may ask for.
+const MIN_STREAM_INTERVAL: Duration = Duration::from_millis(1);
 
 struct Autopilot {
     config: AutopilotConfig,
@@ -142,6 +177,8 @@ struct Autopilot {
     sequence: u8,
     statustext_id: u16,
     outbox: Vec<(Dest, MavMessage)>,
+    streams: Vec<Stream>,
+    watch: Option<PolicyWatch>,
     report: ServiceReport,
 }
 
@@ -326,6 +363,97 @@ impl Autopilot {
             self.mission_current(),
             self.home_position(),
         ]
+    }
+
+    /// The current value of a message we can send on request or stream, by id.
+    fn message_by_id(&self, id: u32) -> Option<MavMessage> {
+        match id {
+            0 => Some(self.heartbeat()),
+            148 => Some(self.autopilot_version()),
+            242 => Some(self.home_position()),
+            1 | 245 | 42 => self
+                .status_messages()
+                .into_iter()
+                .find(|m| m.message_id() == id),
+            30 | 32 | 33 => self.telemetry().into_iter().find(|m| m.message_id() == id),
+            _ => None,
+        }
+    }
+
+    /// Looks at the watched policy file; loads a new version once it has stayed unchanged for
+    /// one poll. A bad file is refused and the running policy stays.
+    fn poll_policy(&mut self, now: Instant) {
+        let Some(watch) = self.watch.as_mut() else {
+            return;
+        };
+        if now < watch.next_poll {
+            return;
+        }
+        watch.next_poll = now + POLICY_POLL;
+        let current = fingerprint(&watch.path);
+        if current == watch.seen {
+            watch.pending = None;
+            return;
+        }
+        if watch.pending != Some(current) {
+            watch.pending = Some(current);
+            return;
+        }
+        watch.pending = None;
+        watch.seen = current;
+        let path = watch.path.clone();
+        let name = path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        if current.is_none() {
+            let text = format!(
+                "Policy file {name} is gone; still flying {}",
+                self.policy.name()
+            );
+            self.status(MavSeverity::MAV_SEVERITY_WARNING, &text);
+            return;
+        }
+        let loaded = std::fs::read_to_string(&path)
+            .map_err(|e| e.to_string())
+            .and_then(|text| crate::PolicyFile::from_json_str(&text).map_err(|e| e.to_string()))
+            .and_then(|file| file.to_policy().map_err(|e| e.to_string()));
+        match loaded {
+            Ok(policy) => {
+                self.policy = policy;
+                self.report.policy_swaps += 1;
+                let text = format!("Policy now {} from {name}", self.policy.name());
+                self.status(MavSeverity::MAV_SEVERITY_NOTICE, &text);
+            }
+            Err(reason) => {
+                self.report.policy_refusals += 1;
+                let text = format!(
+                    "Policy file {name} refused, still flying {}: {reason}",
+                    self.policy.name()
+                );
+                self.status(MavSeverity::MAV_SEVERITY_ERROR, &text);
+            }
+        }
+    }
+
+    /// Queues every stream that is due.
+    fn stream_due(&mut self, now: Instant) {
+        let due: Vec<u32> = self
+            .streams
+            .iter_mut()
+            .filter_map(|stream| {
+                let interval = stream.interval?;
+                (now >= stream.next).then(|| {
+                    stream.next = now + interval;
+                    stream.id
+                })
+            })
+            .collect();
+        for id in due {
+            if let Some(message) = self.message_by_id(id) {
+                self.outbox.push((Dest::All, message));
+            }
+        }
     }
 
     fn autopilot_version(&self) -> MavMessage {
@@ -683,18 +811,7 @@ impl Autopilot {
                 } else {
                     u32::MAX
                 };
-                let message = match id {
-                    148 => Some(self.autopilot_version()),
-                    242 => Some(self.home_position()),
-                    1 | 245 | 42 => self
-                        .status_messages()
-                        .into_iter()
-                        .find(|m| m.message_id() == id),
-                    30 | 32 | 33 => self.telemetry().into_iter().find(|m| m.message_id() == id),
-                    0 => Some(self.heartbeat()),
-                    _ => None,
-                };
-                match message {
+                match self.message_by_id(id) {
                     Some(message) => {
                         self.outbox.push((Dest::Link(link), message));
                         MavResult::MAV_RESULT_ACCEPTED
@@ -720,18 +837,27 @@ impl Autopilot {
                 MavResult::MAV_RESULT_ACCEPTED
             }
             MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL => {
-                // Telemetry runs on two shared clocks; the request is acknowledged for the
-                // messages we stream (their rate stays the configured one).
                 let id = if p[0].is_finite() {
                     p[0] as u32
                 } else {
                     u32::MAX
                 };
-                if matches!(id, 0 | 1 | 30 | 32 | 33 | 42 | 242 | 245) {
-                    MavResult::MAV_RESULT_ACCEPTED
+                let Some(stream) = self.streams.iter_mut().find(|s| s.id == id) else {
+                    return MavResult::MAV_RESULT_UNSUPPORTED;
+                };
+                // param2: interval in µs; -1 stops the stream, 0 restores the default.
+                let micros = p[1];
+                stream.interval = if !micros.is_finite() {
+                    return MavResult::MAV_RESULT_DENIED;
+                } else if micros < 0.0 {
+                    None
+                } else if micros == 0.0 {
+                    Some(stream.default)
                 } else {
-                    MavResult::MAV_RESULT_UNSUPPORTED
-                }
+                    Some(Duration::from_micros(micros as u64).max(MIN_STREAM_INTERVAL))
+                };
+                stream.next = Instant::now();
+                MavResult::MAV_RESULT_ACCEPTED
             }
             _ => MavResult::MAV_RESULT_UNSUPPORTED,
         }
@@ -741,11 +867,13 @@ impl Autopilot {
 /// The autopilot's component id: MAVSDK only discovers an autopilot speaking from 1.
 const COMPONENT_ID: u8 = 1;
 
-/// Runs the autopilot until `shutdown` resolves.
+/// Runs the autopilot until `shutdown` resolves. With `policy_path`, the file `policy` came
+/// from is watched and a replacement is flown from the next step on.
 pub async fn run(
     config: AutopilotConfig,
     system_id: u8,
     policy: Box<dyn Policy>,
+    policy_path: Option<std::path::PathBuf>,
     sim: SimLink,
     gcs: Vec<GcsLink>,
     shutdown: impl Future<Output = ()>,
@@ -773,6 +901,27 @@ pub async fn run(
         sequence: 0,
         statustext_id: 0,
         outbox: Vec::new(),
+        streams: TELEMETRY_IDS
+            .iter()
+            .map(|&id| (id, timings.telemetry_interval_ms))
+            .chain(
+                STATUS_IDS
+                    .iter()
+                    .map(|&id| (id, timings.status_interval_ms)),
+            )
+            .map(|(id, ms)| Stream {
+                id,
+                default: Duration::from_millis(ms),
+                interval: Some(Duration::from_millis(ms)),
+                next: now,
+            })
+            .collect(),
+        watch: policy_path.map(|path| PolicyWatch {
+            seen: fingerprint(&path),
+            path,
+            pending: None,
+            next_poll: now + POLICY_POLL,
+        }),
         report: ServiceReport::default(),
     };
     let mut links: Vec<Gcs> = Vec::new();
@@ -809,12 +958,6 @@ pub async fn run(
     ticks.set_missed_tick_behavior(MissedTickBehavior::Skip);
     let mut heartbeat = interval(Duration::from_secs(1));
     heartbeat.set_missed_tick_behavior(MissedTickBehavior::Delay);
-    let mut streams = Streams {
-        telemetry: Duration::from_millis(timings.telemetry_interval_ms),
-        status: Duration::from_millis(timings.status_interval_ms),
-        next_telemetry: now,
-        next_status: now,
-    };
     let sim_retry = Duration::from_millis(timings.sim_retry_ms);
     let sim_lost_after = Duration::from_millis(timings.sim_lost_ms);
     let mut sim_buffer = vec![0u8; 2048];
@@ -854,18 +997,8 @@ pub async fn run(
             }
             _ = ticks.tick() => {
                 let now = Instant::now();
-                if now >= streams.next_telemetry {
-                    streams.next_telemetry = now + streams.telemetry;
-                    for message in autopilot.telemetry() {
-                        autopilot.outbox.push((Dest::All, message));
-                    }
-                }
-                if now >= streams.next_status {
-                    streams.next_status = now + streams.status;
-                    for message in autopilot.status_messages() {
-                        autopilot.outbox.push((Dest::All, message));
-                    }
-                }
+                autopilot.stream_due(now);
+                autopilot.poll_policy(now);
                 let out = autopilot.upload.on_tick(autopilot.now_ms());
                 autopilot.apply_upload(out);
                 if now.duration_since(autopilot.last_sim_rx) >= sim_lost_after && !autopilot.sim_lost {

@@ -214,3 +214,71 @@ pub fn waypoints_csv(dir: &Path, name: &str, points: &[(f64, f64)]) -> PathBuf {
     std::fs::write(&path, text).expect("write waypoints");
     path
 }
+
+/// A minimal GCS in Rust (the workspace's own codec) for protocol-level checks.
+pub struct GcsClient {
+    pub socket: UdpSocket,
+    pub autopilot: Option<std::net::SocketAddr>,
+    pub stats: vehicle_sim::link::DecodeStats,
+    sequence: u8,
+}
+
+impl GcsClient {
+    /// Listens on `port`, where the autopilot's GCS link sends (udpin semantics).
+    pub fn listen(port: u16) -> GcsClient {
+        let socket = UdpSocket::bind(("127.0.0.1", port)).expect("bind the GCS port");
+        socket
+            .set_read_timeout(Some(Duration::from_millis(200)))
+            .expect("read timeout");
+        GcsClient {
+            socket,
+            autopilot: None,
+            stats: Default::default(),
+            sequence: 0,
+        }
+    }
+
+    pub fn send(&mut self, message: &vehicle_sim::link::MavMessage) {
+        let bytes = self.encode(message);
+        self.send_raw(&bytes);
+    }
+
+    pub fn encode(&mut self, message: &vehicle_sim::link::MavMessage) -> Vec<u8> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mavlink::MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: self.sequence,
+        };
+        vehicle_sim::link::encode(mavlink::MavlinkVersion::V2, header, message)
+    }
+
+    pub fn send_raw(&self, bytes: &[u8]) {
+        let to = self
+            .autopilot
+            .expect("heard from the autopilot first (wait_for)");
+        self.socket.send_to(bytes, to).expect("send");
+    }
+
+    /// The first message for which `pick` returns Some, within `timeout`.
+    pub fn wait_for<T>(
+        &mut self,
+        timeout: Duration,
+        mut pick: impl FnMut(&vehicle_sim::link::MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = Instant::now() + timeout;
+        let mut buffer = [0u8; 2048];
+        while Instant::now() < deadline {
+            let Ok((n, from)) = self.socket.recv_from(&mut buffer) else {
+                continue;
+            };
+            self.autopilot = Some(from);
+            for frame in vehicle_sim::link::decode_datagram(&buffer[..n], &mut self.stats) {
+                if let Some(found) = pick(&frame.message) {
+                    return Some(found);
+                }
+            }
+        }
+        None
+    }
+}

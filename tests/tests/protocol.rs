@@ -1,0 +1,228 @@
+//! Protocol-level checks of the real binaries with a Rust MAVLink client: what MAVSDK and
+//! QGroundControl rely on, and what bad input must not break.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+mod util;
+
+use std::net::UdpSocket;
+use std::time::Duration;
+
+use mavlink::dialects::common::{
+    COMMAND_LONG_DATA, MavAutopilot, MavCmd, MavModeFlag, MavProtocolCapability, MavResult,
+};
+use util::*;
+use vehicle_sim::Thrusts;
+use vehicle_sim::link::{self, MavMessage};
+
+const WAIT: Duration = Duration::from_secs(5);
+
+fn command(command: MavCmd, params: [f32; 7]) -> MavMessage {
+    MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+        param1: params[0],
+        param2: params[1],
+        param3: params[2],
+        param4: params[3],
+        param5: params[4],
+        param6: params[5],
+        param7: params[6],
+        command,
+        target_system: 1,
+        target_component: 1,
+        confirmation: 0,
+    })
+}
+
+fn ack_for(client: &mut GcsClient, wanted: MavCmd) -> MavResult {
+    client
+        .wait_for(WAIT, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == wanted => Some(a.result),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no COMMAND_ACK for {wanted:?}"))
+}
+
+#[test]
+fn heartbeat_commands_and_capabilities_are_what_mavsdk_needs() {
+    let stack = Stack::start("heuristic", 1);
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    let heartbeat = gcs
+        .wait_for(WAIT, |m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .expect("a heartbeat");
+    assert_eq!(heartbeat.autopilot, MavAutopilot::MAV_AUTOPILOT_PX4);
+    assert!(
+        heartbeat
+            .base_mode
+            .contains(MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED),
+        "starts armed"
+    );
+    assert_eq!(heartbeat.custom_mode, (4 << 16) | (3 << 24), "AUTO.LOITER");
+
+    gcs.send(&command(
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        [
+            148.0,
+            f32::NAN,
+            f32::NAN,
+            f32::NAN,
+            f32::NAN,
+            f32::NAN,
+            f32::NAN,
+        ],
+    ));
+    let capabilities = gcs
+        .wait_for(WAIT, |m| match m {
+            MavMessage::AUTOPILOT_VERSION(v) => Some(v.capabilities),
+            _ => None,
+        })
+        .expect("AUTOPILOT_VERSION");
+    assert!(capabilities.contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_REQUEST_MESSAGE),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+
+    gcs.send(&command(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    gcs.send(&command(MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, [0.0; 7]));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM),
+        MavResult::MAV_RESULT_DENIED,
+        "no disarm in the air"
+    );
+    gcs.send(&command(
+        MavCmd::MAV_CMD_DO_FLIGHTTERMINATION,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_DO_FLIGHTTERMINATION),
+        MavResult::MAV_RESULT_UNSUPPORTED
+    );
+    gcs.send(&command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7]));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_MISSION_START),
+        MavResult::MAV_RESULT_DENIED,
+        "no mission"
+    );
+
+    // SET_MESSAGE_INTERVAL: stop ATTITUDE, and it stops.
+    gcs.send(&command(
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        [30.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let attitude = gcs.wait_for(Duration::from_millis(600), |m| {
+        matches!(m, MavMessage::ATTITUDE(_)).then_some(())
+    });
+    assert!(
+        attitude.is_none(),
+        "ATTITUDE still streaming after interval -1"
+    );
+    assert!(
+        gcs.wait_for(WAIT, |m| matches!(m, MavMessage::LOCAL_POSITION_NED(_))
+            .then_some(()))
+            .is_some(),
+        "the other streams go on"
+    );
+}
+
+#[test]
+fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
+    let stack = Stack::start("heuristic", 1);
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(WAIT, |m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    let good = gcs.encode(&command(
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        [1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    let mut bad_crc = good.clone();
+    let last = bad_crc.len() - 1;
+    bad_crc[last] ^= 0x55;
+    for datagram in [
+        vec![0u8; 300],
+        vec![0xFD, 0x09],
+        bad_crc,
+        b"hello".to_vec(),
+        good[..good.len() - 4].to_vec(),
+    ] {
+        gcs.send_raw(&datagram);
+    }
+    gcs.send_raw(&good);
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_COMPONENT_ARM_DISARM),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let errors = gcs
+        .wait_for(WAIT, |m| match m {
+            MavMessage::SYS_STATUS(s) if s.errors_comm > 0 => Some(s.errors_comm),
+            _ => None,
+        })
+        .expect("SYS_STATUS counts the bad frames");
+    assert!(errors >= 4, "errors_comm {errors}");
+}
+
+#[test]
+fn vehicle_sim_clamps_bad_commands_and_answers_stale_ones() {
+    let stack = Stack::start_with("heuristic", 1, &[]);
+    drop(stack.autopilot);
+    // Talk to the sim directly, as an autopilot would.
+    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+    socket
+        .set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let sim = format!("127.0.0.1:{}", stack.sim_port);
+    let header = mavlink::MavHeader {
+        system_id: 1,
+        component_id: 1,
+        sequence: 0,
+    };
+    let mut stats = link::DecodeStats::default();
+    let mut buffer = [0u8; 2048];
+    let mut exchange = |message: &MavMessage| {
+        socket
+            .send_to(
+                &link::encode(mavlink::MavlinkVersion::V2, header, message),
+                &sim,
+            )
+            .unwrap();
+        for _ in 0..25 {
+            let Ok((n, _)) = socket.recv_from(&mut buffer) else {
+                continue;
+            };
+            for frame in link::decode_datagram(&buffer[..n], &mut stats) {
+                if let Some(found) = link::parse_state(&frame.message) {
+                    return found;
+                }
+            }
+        }
+        panic!("no state from vehicle-sim");
+    };
+    // The autopilot of the stack is gone, but the sim may have stepped while it lived.
+    let (t0, _) = exchange(&MavMessage::HEARTBEAT(Default::default()));
+    let (t1, state) = exchange(&link::actuator_message(t0, Thrusts::new(f64::NAN, 7.0)));
+    assert_eq!(t1, t0 + 10_000, "one step of 10 ms");
+    assert!(state.is_finite(), "NaN and 7.0 were clamped");
+    let (t_stale, _) = exchange(&link::actuator_message(t0, Thrusts::HALF));
+    assert_eq!(
+        t_stale, t1,
+        "a stale command gets the current state, no step"
+    );
+}

@@ -1,0 +1,141 @@
+//! Swapping the autopilot's policy file while it flies (real time at 20x, so the swaps land
+//! mid-mission): good files take over and are announced, bad ones are refused and change nothing.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+mod util;
+
+use std::path::Path;
+use std::time::Duration;
+
+use util::*;
+use vehicle_sim::link::MavMessage;
+
+const WAIT: Duration = Duration::from_secs(20);
+
+fn statustext_starting(client: &mut GcsClient, prefix: &str) -> String {
+    client
+        .wait_for(WAIT, |m| match m {
+            MavMessage::STATUSTEXT(s) => {
+                let text = s.text.to_str().unwrap_or("").to_owned();
+                text.starts_with(prefix).then_some(text)
+            }
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?}"))
+}
+
+fn reached(client: &mut GcsClient) -> u16 {
+    client
+        .wait_for(WAIT, |m| match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
+            _ => None,
+        })
+        .expect("a waypoint reached")
+}
+
+fn long_mission(dir: &Path) -> std::path::PathBuf {
+    let points: Vec<(f64, f64)> = (0..40)
+        .map(|i| match i % 4 {
+            0 => (0.4, 0.25),
+            1 => (-0.4, 0.25),
+            2 => (-0.4, -0.25),
+            _ => (0.4, -0.25),
+        })
+        .collect();
+    waypoints_csv(dir, "long.csv", &points)
+}
+
+#[test]
+fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
+    let dir = temp_dir("swap");
+    let watched = dir.join("policy.json");
+    std::fs::write(
+        &watched,
+        r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
+    )
+    .unwrap();
+    let stack = Stack::start_with(
+        watched.to_str().unwrap(),
+        2,
+        &["--realtime", "--speed", "20"],
+    );
+    let mut observer = GcsClient::listen(stack.gcs_ports[1]);
+    let csv = long_mission(&dir);
+    let flight = spawn_script(
+        "upload_mission.py",
+        &[
+            csv.to_str().unwrap(),
+            "--connect",
+            &stack.connect(0),
+            "--timeout",
+            "100",
+        ],
+    );
+    reached(&mut observer);
+
+    // An atomic rename over the watched file.
+    let staged = dir.join("staged.json");
+    std::fs::copy(shipped_policy("qtable"), &staged).unwrap();
+    std::fs::rename(&staged, &watched).unwrap();
+    statustext_starting(&mut observer, "Policy now qtable from policy.json");
+    reached(&mut observer);
+
+    // An in-place rewrite.
+    std::fs::write(&watched, std::fs::read(shipped_policy("neural")).unwrap()).unwrap();
+    statustext_starting(&mut observer, "Policy now neural from policy.json");
+
+    let out = wait_with_timeout(flight, Duration::from_secs(120));
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    assert_eq!(reached_seqs(&text), (0..40).collect::<Vec<u32>>(), "{text}");
+}
+
+#[test]
+fn broken_policy_files_are_refused_and_the_running_policy_stays() {
+    let dir = temp_dir("broken");
+    let watched = dir.join("policy.json");
+    let good = std::fs::read_to_string(shipped_policy("neural")).unwrap();
+    std::fs::write(&watched, &good).unwrap();
+    let stack = Stack::start_with(
+        watched.to_str().unwrap(),
+        2,
+        &["--realtime", "--speed", "20"],
+    );
+    let mut observer = GcsClient::listen(stack.gcs_ports[1]);
+    observer
+        .wait_for(WAIT, |m| {
+            matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+        })
+        .unwrap();
+
+    let broken = [
+        good[..good.len() / 2].to_owned(),                    // truncated
+        good.replacen("\"neural\"", "\"lookup\"", 1),         // wrong kind
+        good.replacen("\"hidden\": 64", "\"hidden\": 63", 1), // wrong shape
+        good.replacen("\"parameters\": [", "\"parameters\": [\n    NaN,", 1), // not JSON numbers
+    ];
+    for text in broken {
+        std::fs::write(&watched, text).unwrap();
+        statustext_starting(&mut observer, "Policy file policy.json refused");
+    }
+
+    // Nothing changed: the network still flies a mission to the end.
+    let csv = waypoints_csv(&dir, "short.csv", &[(0.3, 0.2), (-0.3, -0.2), (0.0, 0.0)]);
+    let out = script(
+        "upload_mission.py",
+        &[
+            csv.to_str().unwrap(),
+            "--connect",
+            &stack.connect(0),
+            "--timeout",
+            "60",
+        ],
+        Duration::from_secs(90),
+    );
+    assert!(out.status.success(), "{}", describe(&out));
+    assert_eq!(reached_seqs(&stdout(&out)), vec![0, 1, 2]);
+}
