@@ -173,3 +173,52 @@ fn upload_while_flying_replaces_the_mission() {
         describe(&down)
     );
 }
+
+#[test]
+fn mavsdk_discovers_arms_uploads_and_follows_the_mission() {
+    let stack = Stack::start(&shipped_policy("neural"), 1);
+    let dir = temp_dir("mavsdk");
+    let csv = waypoints_csv(
+        &dir,
+        "wp.csv",
+        &[(0.3, 0.2), (-0.3, 0.1), (0.0, -0.2), (0.5, 0.3)],
+    );
+    let connect = format!("udpin://127.0.0.1:{}", stack.gcs_ports[0]);
+    let out = script(
+        "fly_mission_mavsdk.py",
+        &[
+            csv.to_str().unwrap(),
+            "--connect",
+            &connect,
+            "--timeout",
+            "100",
+        ],
+        SCRIPT_TIMEOUT,
+    );
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    assert!(text.contains("autopilot found (system 1)"), "{text}");
+    let telemetry = text
+        .lines()
+        .find(|l| l.starts_with("armed="))
+        .unwrap_or_default();
+    assert!(
+        telemetry.starts_with("armed=True in_air=True position north="),
+        "{text}"
+    );
+    // Hovering at home before the mission: position and pitch are real numbers near zero.
+    let numbers: Vec<f64> = telemetry
+        .split(|c: char| c == '=' || c == ' ')
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    assert_eq!(numbers.len(), 3, "{telemetry}");
+    assert!(
+        numbers[0].abs() < 0.3 && numbers[1].abs() < 0.3 && numbers[2].abs() < 30.0,
+        "{telemetry}"
+    );
+    assert!(text.contains("uploaded 4 items"), "{text}");
+    assert!(
+        text.contains("progress 4/4") && text.trim_end().ends_with("finished"),
+        "{text}"
+    );
+}

@@ -68,6 +68,9 @@ pub struct NeuroConfig {
     pub episode_steps: u64,
     /// Training targets per flight. Default 100.
     pub targets_per_flight: usize,
+    /// Fitness flights per candidate, each on its own targets (the same for every candidate of
+    /// a generation), rewards summed. Default 1 (the report).
+    pub flights_per_candidate: usize,
     /// Hidden units. Default 64.
     pub hidden: usize,
     /// Hidden activation, `sigmoid` (the report) or `tanh`. Default sigmoid.
@@ -89,6 +92,7 @@ impl Default for NeuroConfig {
             init_scale: 1.0,
             episode_steps: 6_000,
             targets_per_flight: 100,
+            flights_per_candidate: 1,
             hidden: 64,
             hidden_activation: autopilot::neural::Activation::Sigmoid,
             selection_flights: 4,
@@ -115,6 +119,10 @@ impl NeuroConfig {
         anyhow::ensure!(
             self.targets_per_flight > 0,
             "field `neuro.targets_per_flight` must be >= 1"
+        );
+        anyhow::ensure!(
+            self.flights_per_candidate > 0,
+            "field `neuro.flights_per_candidate` must be >= 1"
         );
         for (field, value) in [
             ("neuro.mutation_start", self.mutation_start),
@@ -197,6 +205,31 @@ pub fn fitness(
     }
 }
 
+/// The summed fitness of one network over several flights (hits and steps added up too).
+pub fn flights_fitness(
+    network: &Network,
+    sim: &SimConfig,
+    target_sets: &[Vec<Target>],
+    steps: u64,
+    rewards: &NeuroRewards,
+) -> Fitness {
+    target_sets.iter().fold(
+        Fitness {
+            reward: 0.0,
+            hits: 0,
+            steps: 0,
+        },
+        |total, targets| {
+            let f = fitness(network, sim, targets, steps, rewards);
+            Fitness {
+                reward: total.reward + f.reward,
+                hits: total.hits + f.hits,
+                steps: total.steps + f.steps,
+            }
+        },
+    )
+}
+
 /// A generator for one purpose: the stream number keeps every (restart, generation,
 /// candidate) independent and reproducible whatever thread runs it.
 fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
@@ -252,7 +285,12 @@ pub fn train(
             };
             let mutation = config.mutation_start
                 * (config.mutation_end / config.mutation_start).powf(fraction);
-            let targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
+            let target_sets: Vec<Vec<Target>> = (0..config.flights_per_candidate)
+                .map(|_| generate_with(&mut targets_rng, config.targets_per_flight, area))
+                .collect();
+            let score = |network: &Network| {
+                flights_fitness(network, sim, &target_sets, config.episode_steps, &config.rewards)
+            };
             let stream0 = candidate_stream_base
                 + (restart * (per_restart + 1) + generation + 1) * (config.candidates as u64 + 1);
             let incumbent = Network::new(topology, best.clone()).expect("parameters stay finite");
@@ -260,16 +298,7 @@ pub fn train(
                 .into_par_iter()
                 .map(|index| {
                     if index == 0 {
-                        return (
-                            fitness(
-                                &incumbent,
-                                sim,
-                                &targets,
-                                config.episode_steps,
-                                &config.rewards,
-                            ),
-                            None,
-                        );
+                        return (score(&incumbent), None);
                     }
                     let mut rng = rng_for(config.seed, stream0 + index as u64);
                     let half_width = mutation as f32;
@@ -279,16 +308,7 @@ pub fn train(
                         .collect();
                     let network =
                         Network::new(topology, params.clone()).expect("parameters stay finite");
-                    (
-                        fitness(
-                            &network,
-                            sim,
-                            &targets,
-                            config.episode_steps,
-                            &config.rewards,
-                        ),
-                        Some(params),
-                    )
+                    (score(&network), Some(params))
                 })
                 .collect();
             steps_total += results.iter().map(|(f, _)| f.steps).sum::<u64>();

@@ -1,0 +1,156 @@
+#!/usr/bin/env python3
+"""Fly a CSV of waypoints with MAVSDK (the `mavsdk` 4.x package, its bundled library).
+
+Connects like any MAVSDK app (`udpin://0.0.0.0:14540`, the autopilot's API link), waits for
+the autopilot, arms, uploads a mission of waypoints in the global relative-altitude frame
+(MAVSDK's MissionItem), starts it (MAVSDK sends DO_SET_MODE with PX4's AUTO.MISSION) and
+follows mission_progress until finished. The CSV header is `x,y` (sim plane: metres north of
+home and up) or `lat,lon,alt`; `x,y` rows are turned into latitude/altitude around home, which
+is read from the autopilot's telemetry.
+
+Prints, one line each:
+    autopilot found (system 1)
+    armed=True in_air=True position north=0.000 m up=0.000 m pitch=0.0 deg
+    uploaded 4 items
+    progress 1/4
+    ...
+    finished
+and exits 0 when the mission is finished; 2 when MAVSDK reports an error; 3 on a timeout.
+
+    python3 fly_mission_mavsdk.py waypoints.csv --connect udpin://0.0.0.0:14540
+"""
+
+import argparse
+import csv
+import math
+import sys
+import threading
+import time
+
+from mavsdk import ComponentType, Configuration, Mavsdk
+from mavsdk.plugins.action import Action
+from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
+from mavsdk.plugins.telemetry import Telemetry
+
+EARTH_RADIUS_M = 6_371_000.0  # the autopilot's spherical model (autopilot/src/frames.rs)
+
+
+def read_rows(path):
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    if not rows:
+        raise SystemExit(f"{path}: no waypoints")
+    return rows
+
+
+def to_global(rows, home):
+    """(lat, lon, relative alt) of each row."""
+    points = []
+    for line, row in enumerate(rows, start=2):
+        try:
+            if "x" in row and "y" in row:
+                north, up = float(row["x"]), float(row["y"])
+                lat = home.latitude_deg + math.degrees(north / EARTH_RADIUS_M)
+                points.append((lat, home.longitude_deg, up))
+            elif {"lat", "lon", "alt"} <= set(row):
+                points.append((float(row["lat"]), float(row["lon"]), float(row["alt"])))
+            else:
+                raise SystemExit("waypoints: header must be x,y or lat,lon,alt")
+        except ValueError as e:
+            raise SystemExit(f"line {line}: {e}")
+    return points
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
+    parser.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
+    parser.add_argument("--radius", type=float, default=0.1, help="acceptance radius, m")
+    parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
+    args = parser.parse_args()
+    rows = read_rows(args.waypoints)
+
+    mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    mavsdk.add_any_connection(args.connect)
+    system = mavsdk.first_autopilot(timeout_s=min(args.timeout, 30.0))
+    if system is None:
+        print("timed out: no autopilot discovered", flush=True)
+        return 3
+    print(f"autopilot found (system {system.get_system_id()})", flush=True)
+    action, mission, telemetry = Action(system), Mission(system), Telemetry(system)
+
+    deadline = time.monotonic() + args.timeout
+
+    def wait_until(read, valid, what):
+        """Telemetry arrives after discovery: poll until it holds a real value."""
+        while time.monotonic() < deadline:
+            try:
+                value = read()
+                if valid(value):
+                    return value
+            except Exception:  # not received yet
+                pass
+            time.sleep(0.1)
+        raise TimeoutError(f"no {what} from the autopilot")
+
+    try:
+        home = wait_until(telemetry.home, lambda h: math.isfinite(h.latitude_deg), "home position")
+        wait_until(telemetry.position, lambda p: math.isfinite(p.latitude_deg), "position")
+    except TimeoutError as e:
+        print(f"timed out: {e}", flush=True)
+        return 3
+
+    try:
+        action.arm()  # already armed in the air: ACCEPTED, as PX4 does
+        wait_until(telemetry.armed, bool, "armed state")  # from the next HEARTBEAT
+        position, attitude = telemetry.position(), telemetry.attitude_euler()
+        north = math.radians(position.latitude_deg - home.latitude_deg) * EARTH_RADIUS_M
+        print(
+            f"armed={telemetry.armed()} in_air={telemetry.in_air()} position north={north:.3f} m "
+            f"up={position.relative_altitude_m:.3f} m pitch={attitude.pitch_deg:.1f} deg",
+            flush=True,
+        )
+        items = [
+            MissionItem(
+                latitude_deg=lat,
+                longitude_deg=lon,
+                relative_altitude_m=alt,
+                is_fly_through=True,
+                acceptance_radius_m=args.radius,
+            )
+            for lat, lon, alt in to_global(rows, home)
+        ]
+        mission.upload_mission(MissionPlan(items))
+        print(f"uploaded {len(items)} items", flush=True)
+
+        finished = threading.Event()
+        last = [None]
+
+        def on_progress(progress, _user_data=None):
+            if (progress.current, progress.total) != last[0]:
+                last[0] = (progress.current, progress.total)
+                print(f"progress {progress.current}/{progress.total}", flush=True)
+            if progress.total > 0 and progress.current >= progress.total:
+                finished.set()
+
+        mission.subscribe_mission_progress(on_progress)
+        mission.start_mission()
+        while not finished.is_set() and time.monotonic() < deadline:
+            if mission.is_mission_finished():
+                finished.set()
+                break
+            finished.wait(0.2)
+        if not finished.is_set():
+            print("timed out before the mission finished", flush=True)
+            return 3
+        print("finished", flush=True)
+        return 0
+    except Exception as e:  # MAVSDK raises its own errors with the result in them
+        print(f"error: {e}", flush=True)
+        return 2
+    finally:
+        mavsdk.destroy()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
