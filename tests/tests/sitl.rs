@@ -208,7 +208,7 @@ fn mavsdk_discovers_arms_uploads_and_follows_the_mission() {
     );
     // Hovering at home before the mission: position and pitch are real numbers near zero.
     let numbers: Vec<f64> = telemetry
-        .split(|c: char| c == '=' || c == ' ')
+        .split(['=', ' '])
         .filter_map(|w| w.parse().ok())
         .collect();
     assert_eq!(numbers.len(), 3, "{telemetry}");
