@@ -8,6 +8,7 @@
 //! - [`policy_file`]: the self-describing JSON policy files and loading them.
 //! - [`frames`]: the sim plane and MAVLink's frames (home, north offsets).
 //! - [`mission`]: mission items in the plane, the upload state machine, the mission run.
+//! - `rerun_log` (feature `rerun`): flight telemetry to a rerun recording or viewer.
 //! - `service` (feature `service`): the autopilot as a MAVLink UDP service, the only module
 //!   with I/O and async.
 //!
@@ -22,6 +23,8 @@ pub mod neural;
 pub mod policy;
 pub mod policy_file;
 pub mod qtable;
+#[cfg(feature = "rerun")]
+pub mod rerun_log;
 #[cfg(feature = "service")]
 pub mod service;
 

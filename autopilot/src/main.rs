@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
+use autopilot::rerun_log::{FlightLog, Sink};
 use autopilot::service::{self, AutopilotConfig, GcsLink, SimLink};
 use autopilot::{Heuristic, Policy, PolicyFile};
 use clap::Parser;
@@ -34,6 +35,12 @@ struct Cli {
     /// MAVLink system id.
     #[arg(long, default_value_t = 1)]
     sysid: u8,
+    /// Record the flight to this rerun file (.rrd); open it with `rerun FILE.rrd`.
+    #[arg(long, conflicts_with = "rerun_connect")]
+    rerun_save: Option<PathBuf>,
+    /// Stream the flight to a running rerun viewer (default rerun+http://127.0.0.1:9876/proxy).
+    #[arg(long, num_args = 0..=1, default_missing_value = autopilot::rerun_log::DEFAULT_VIEWER)]
+    rerun_connect: Option<String>,
 }
 
 fn main() -> ExitCode {
@@ -119,17 +126,24 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             socket: sim_socket,
             address: sim_address,
         };
-        let watched = (cli.policy != "heuristic").then(|| PathBuf::from(&cli.policy));
-        service::run(
-            config,
-            cli.sysid,
-            policy,
-            watched,
-            sim,
-            gcs,
-            shutdown_signal(),
-        )
-        .await;
+        let sink = match (cli.rerun_save, cli.rerun_connect) {
+            (Some(path), _) => Some(Sink::Save(path)),
+            (None, Some(url)) => Some(Sink::Connect(url)),
+            (None, None) => None,
+        };
+        let flight_log = match sink {
+            Some(sink) => Some(
+                FlightLog::open("learning_to_fly_autopilot", &sink, &config.geofence)
+                    .with_context(|| format!("rerun {sink:?}"))?,
+            ),
+            None => None,
+        };
+        let options = service::Options {
+            system_id: cli.sysid,
+            policy_path: (cli.policy != "heuristic").then(|| PathBuf::from(&cli.policy)),
+            flight_log,
+        };
+        service::run(config, options, policy, sim, gcs, shutdown_signal()).await;
         Ok(())
     })
 }

@@ -142,6 +142,51 @@ fn heartbeat_commands_and_capabilities_are_what_mavsdk_needs() {
 }
 
 #[test]
+fn clear_and_set_current_answer_as_documented() {
+    let stack = Stack::start("heuristic", 1);
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(WAIT, |m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    gcs.send(&MavMessage::MISSION_CLEAR_ALL(
+        mavlink::dialects::common::MISSION_CLEAR_ALL_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: mavlink::dialects::common::MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ));
+    let result = gcs
+        .wait_for(WAIT, |m| match m {
+            MavMessage::MISSION_ACK(a) => Some(a.mavtype),
+            _ => None,
+        })
+        .expect("MISSION_ACK for MISSION_CLEAR_ALL");
+    assert_eq!(
+        result,
+        mavlink::dialects::common::MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    #[allow(deprecated, reason = "clients still send MISSION_SET_CURRENT")]
+    gcs.send(&MavMessage::MISSION_SET_CURRENT(
+        mavlink::dialects::common::MISSION_SET_CURRENT_DATA {
+            seq: 5,
+            target_system: 1,
+            target_component: 1,
+        },
+    ));
+    let text = gcs
+        .wait_for(WAIT, |m| match m {
+            MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_owned()),
+            _ => None,
+        })
+        .expect("a STATUSTEXT");
+    assert!(
+        text.starts_with("Set current 5 refused: mission has 0 items"),
+        "{text}"
+    );
+}
+
+#[test]
 fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
     let stack = Stack::start("heuristic", 1);
     let mut gcs = GcsClient::listen(stack.gcs_ports[0]);

@@ -222,3 +222,25 @@ fn mavsdk_discovers_arms_uploads_and_follows_the_mission() {
         "{text}"
     );
 }
+
+#[test]
+fn watch_prints_position_attitude_and_progress() {
+    let stack = Stack::start(&shipped_policy("neural"), 1);
+    let out = script(
+        "watch.py",
+        &["--connect", &stack.connect(0), "--seconds", "2.5"],
+        SCRIPT_TIMEOUT,
+    );
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    let line = text.lines().last().unwrap_or_default();
+    for part in [
+        "north=",
+        "up=",
+        "pitch=",
+        "mission 0/0 no mission",
+        "reached 0",
+    ] {
+        assert!(line.contains(part), "{part} missing in {line:?}\n{text}");
+    }
+}

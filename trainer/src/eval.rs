@@ -63,6 +63,30 @@ pub fn fly<P: Policy + ?Sized>(
     targets: &[Target],
     settings: &EvalSettings,
 ) -> FlightReport {
+    fly_observed(policy, sim, targets, settings, |_| {})
+}
+
+/// One step of a benchmark flight, for observers (telemetry, plots).
+#[derive(Debug, Clone, Copy)]
+pub struct StepRecord {
+    /// Step index (0-based); the state is after it.
+    pub index: u64,
+    pub state: State,
+    pub thrusts: vehicle_sim::Thrusts,
+    /// The target chased during the step.
+    pub target: Target,
+    /// Targets hit so far, this step's included.
+    pub hits: usize,
+}
+
+/// [`fly`], calling `observe` after every step.
+pub fn fly_observed<P: Policy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    targets: &[Target],
+    settings: &EvalSettings,
+    mut observe: impl FnMut(&StepRecord),
+) -> FlightReport {
     let steps = step_count(settings.duration_secs, sim.model.dt_secs);
     let dt_secs = sim.model.dt_secs;
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
@@ -82,6 +106,13 @@ pub fn fly<P: Policy + ?Sized>(
         if queue.update(&sim.world, &state) {
             hit_steps.push(index);
         }
+        observe(&StepRecord {
+            index,
+            state,
+            thrusts,
+            target: observation.target,
+            hits: queue.hits(),
+        });
         if !sim.world.in_bounds(&state) {
             out_of_bounds_steps += 1;
         }

@@ -9,6 +9,7 @@
 //! - [`neuro`]: neuroevolution (random search) of the report's network.
 //! - [`curve`]: learning-curve points and their PNG.
 //! - [`progress`]: the progress-report trait the learners call.
+//! - [`telemetry`]: rerun output of benchmark flights and learning curves.
 
 pub mod bench;
 pub mod benchmark;
@@ -18,6 +19,7 @@ pub mod eval;
 pub mod neuro;
 pub mod progress;
 pub mod qlearn;
+pub mod telemetry;
 
 pub use config::TrainerConfig;
 pub use eval::{EvalSettings, FlightReport, fly};

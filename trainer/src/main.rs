@@ -56,6 +56,9 @@ enum Command {
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
+        /// Also record the flight to this rerun file (.rrd).
+        #[arg(long)]
+        rerun_save: Option<PathBuf>,
     },
     /// Measure single-core steps per second of the model and of model + heuristic.
     BenchSim {
@@ -77,6 +80,9 @@ enum Algorithm {
         /// Training seed (default: [qlearn] seed, 1).
         #[arg(long)]
         seed: Option<u64>,
+        /// Also record the learning curve and a flight on evaluation set 101 to rerun (.rrd).
+        #[arg(long)]
+        rerun_save: Option<PathBuf>,
     },
     /// Neuroevolution of the report's 8-64-2 network ([neuro] in the config), on all cores.
     Neuro {
@@ -86,6 +92,9 @@ enum Algorithm {
         /// Training seed (default: [neuro] seed, 1).
         #[arg(long)]
         seed: Option<u64>,
+        /// Also record the learning curve and a flight on evaluation set 101 to rerun (.rrd).
+        #[arg(long)]
+        rerun_save: Option<PathBuf>,
     },
 }
 
@@ -118,6 +127,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             targets,
             duration_secs,
             json,
+            rerun_save,
         } => {
             let set = read_targets(&targets)?;
             let mut settings = config.eval;
@@ -129,7 +139,19 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 settings.duration_secs = secs;
             }
             let mut flier = load_policy(&policy, &config)?;
-            let report = eval::fly(flier.as_mut(), &config.sim(), &set, &settings);
+            let report = match &rerun_save {
+                Some(path) => {
+                    let mut log = open_log(path, &config)?;
+                    trainer::telemetry::fly_logged(
+                        &mut log,
+                        flier.as_mut(),
+                        &config.sim(),
+                        &set,
+                        &settings,
+                    )
+                }
+                None => eval::fly(flier.as_mut(), &config.sim(), &set, &settings),
+            };
             if json {
                 let out = serde_json::json!({
                     "policy": policy,
@@ -209,6 +231,15 @@ fn load_policy(name: &str, config: &TrainerConfig) -> anyhow::Result<Box<dyn Pol
     Ok(file.to_policy()?)
 }
 
+fn open_log(
+    path: &Path,
+    config: &TrainerConfig,
+) -> anyhow::Result<autopilot::rerun_log::FlightLog> {
+    let sink = autopilot::rerun_log::Sink::Save(path.to_path_buf());
+    autopilot::rerun_log::FlightLog::open("learning_to_fly_trainer", &sink, &config.world)
+        .with_context(|| format!("opening rerun recording {}", path.display()))
+}
+
 /// A progress bar on stderr (hidden when stderr is not a terminal).
 struct Bar(indicatif::ProgressBar);
 
@@ -244,8 +275,12 @@ fn git_revision() -> Option<String> {
 fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
     let sim = config.sim();
     let started = std::time::Instant::now();
-    let (out, mut file, curve_points, steps, title, unit) = match algorithm {
-        Algorithm::Qlearn { out, seed } => {
+    let (out, mut file, curve_points, steps, title, unit, rerun_save) = match algorithm {
+        Algorithm::Qlearn {
+            out,
+            seed,
+            rerun_save,
+        } => {
             let mut q = config.qlearn.clone();
             q.seed = seed.unwrap_or(q.seed);
             let bar = progress_bar(q.episodes, "episodes");
@@ -265,9 +300,14 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 outcome.steps,
                 "Q-learning",
                 "episodes",
+                rerun_save,
             )
         }
-        Algorithm::Neuro { out, seed } => {
+        Algorithm::Neuro {
+            out,
+            seed,
+            rerun_save,
+        } => {
             let mut n = config.neuro.clone();
             n.seed = seed.unwrap_or(n.seed);
             let bar = progress_bar(n.generations / n.restarts * n.restarts, "generations");
@@ -288,6 +328,7 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 outcome.steps,
                 "Neuroevolution",
                 "generations",
+                rerun_save,
             )
         }
     };
@@ -300,6 +341,21 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
     }
     std::fs::write(&out, file.to_json_string())
         .with_context(|| format!("writing policy file {}", out.display()))?;
+    if let Some(path) = &rerun_save {
+        let mut log = open_log(path, config)?;
+        trainer::telemetry::log_curve(&log, &curve_points);
+        let set = targets::generate(
+            benchmark::EVALUATION_SEEDS[0],
+            benchmark::EVALUATION_SET_SIZE,
+            config.targets,
+        );
+        let mut policy = file.to_policy()?;
+        trainer::telemetry::fly_logged(&mut log, policy.as_mut(), &sim, &set, &config.eval);
+        println!(
+            "recorded the learning curve and a flight on set 101 to {}",
+            path.display()
+        );
+    }
     let png = out.with_extension("curve.png");
     curve::write_png(&png, title, unit, &curve_points)?;
     println!("wrote {} and {}", out.display(), png.display());

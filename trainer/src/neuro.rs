@@ -289,7 +289,13 @@ pub fn train(
                 .map(|_| generate_with(&mut targets_rng, config.targets_per_flight, area))
                 .collect();
             let score = |network: &Network| {
-                flights_fitness(network, sim, &target_sets, config.episode_steps, &config.rewards)
+                flights_fitness(
+                    network,
+                    sim,
+                    &target_sets,
+                    config.episode_steps,
+                    &config.rewards,
+                )
             };
             let stream0 = candidate_stream_base
                 + (restart * (per_restart + 1) + generation + 1) * (config.candidates as u64 + 1);

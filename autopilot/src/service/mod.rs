@@ -178,6 +178,8 @@ struct Autopilot {
     statustext_id: u16,
     outbox: Vec<(Dest, MavMessage)>,
     streams: Vec<Stream>,
+    #[cfg(feature = "rerun")]
+    flight_log: Option<crate::rerun_log::FlightLog>,
     watch: Option<PolicyWatch>,
     report: ServiceReport,
 }
@@ -210,6 +212,40 @@ impl Autopilot {
         self.started.elapsed().as_millis() as u64
     }
 
+    fn time_secs(&self) -> f64 {
+        self.sim_time_usec.unwrap_or(0) as f64 / 1e6
+    }
+
+    /// Logs the mission's waypoints, coloured by where the run stands.
+    #[cfg(feature = "rerun")]
+    fn log_waypoints(&self) {
+        let Some(log) = &self.flight_log else { return };
+        use crate::rerun_log::WaypointStatus;
+        let complete = self.run.state == RunState::Complete;
+        let points: Vec<_> = self
+            .run
+            .mission
+            .items
+            .iter()
+            .enumerate()
+            .filter_map(|(i, item)| {
+                let w = item.waypoint?;
+                let status = if complete || i < self.run.current {
+                    WaypointStatus::Reached
+                } else if i == self.run.current {
+                    WaypointStatus::Current
+                } else {
+                    WaypointStatus::Ahead
+                };
+                Some((w.target, w.acceptance_radius_m, status))
+            })
+            .collect();
+        log.waypoints(self.time_secs(), &points);
+    }
+
+    #[cfg(not(feature = "rerun"))]
+    fn log_waypoints(&self) {}
+
     fn time_boot_ms(&self) -> u32 {
         // Sim time is the vehicle's boot time: telemetry stamps match the flight, not the wall.
         (self.sim_time_usec.unwrap_or(0) / 1000) as u32
@@ -230,6 +266,15 @@ impl Autopilot {
                 tracing::warn!("{text}")
             }
             _ => tracing::info!("{text}"),
+        }
+        #[cfg(feature = "rerun")]
+        if let Some(log) = &self.flight_log {
+            let level = match severity {
+                MavSeverity::MAV_SEVERITY_ERROR | MavSeverity::MAV_SEVERITY_CRITICAL => "ERROR",
+                MavSeverity::MAV_SEVERITY_WARNING => "WARN",
+                _ => "INFO",
+            };
+            log.event(self.time_secs(), level, text);
         }
         self.statustext_id = self.statustext_id.wrapping_add(1).max(1);
         for mut chunk in statustext_chunks(text, self.statustext_id) {
@@ -423,6 +468,10 @@ impl Autopilot {
                 self.policy = policy;
                 self.report.policy_swaps += 1;
                 let text = format!("Policy now {} from {name}", self.policy.name());
+                #[cfg(feature = "rerun")]
+                if let Some(log) = &self.flight_log {
+                    log.policy(self.time_secs(), &text);
+                }
                 self.status(MavSeverity::MAV_SEVERITY_NOTICE, &text);
             }
             Err(reason) => {
@@ -508,10 +557,18 @@ impl Autopilot {
         self.sim_time_usec = Some(time_usec);
         self.state = state;
         let time_secs = time_usec as f64 / 1e6;
-        for event in self.run.update(&state, time_secs) {
+        let events = self.run.update(&state, time_secs);
+        if !events.is_empty() {
+            self.log_waypoints();
+        }
+        for event in events {
             match event {
                 RunEvent::Reached(seq) => {
                     self.report.waypoints_reached += 1;
+                    #[cfg(feature = "rerun")]
+                    if let Some(log) = &self.flight_log {
+                        log.event(time_secs, "INFO", &format!("Reached waypoint {seq}"));
+                    }
                     // A position stamped with the hit's sim time, then the event.
                     for message in self.telemetry() {
                         self.outbox.push((Dest::All, message));
@@ -541,6 +598,10 @@ impl Autopilot {
             Thrusts::new(0.0, 0.0)
         };
         self.last_actuator = Some((time_usec, thrusts));
+        #[cfg(feature = "rerun")]
+        if let Some(log) = self.flight_log.as_mut() {
+            log.step(time_secs, &state, thrusts, self.run.target(self.hold_point));
+        }
         Some(link::actuator_message(time_usec, thrusts))
     }
 
@@ -625,6 +686,7 @@ impl Autopilot {
 
     fn set_current(&mut self, seq: u16) -> bool {
         let ok = self.run.set_current(usize::from(seq));
+        self.log_waypoints();
         if ok {
             self.status(
                 MavSeverity::MAV_SEVERITY_INFO,
@@ -671,6 +733,7 @@ impl Autopilot {
                 UploadOutput::Status(severity, text) => self.status(severity, &text),
                 UploadOutput::Committed(new_mission) => {
                     self.run.replace(new_mission);
+                    self.log_waypoints();
                     if self.run.state == RunState::NoMission && self.mode == FlightMode::Mission {
                         self.mode = FlightMode::Hold;
                     }
@@ -734,6 +797,7 @@ impl Autopilot {
             return MavResult::MAV_RESULT_DENIED;
         }
         self.mode = FlightMode::Mission;
+        self.log_waypoints();
         // Like every mission event: first a position stamped with its sim time.
         for message in self.telemetry() {
             self.outbox.push((Dest::All, message));
@@ -867,13 +931,34 @@ impl Autopilot {
 /// The autopilot's component id: MAVSDK only discovers an autopilot speaking from 1.
 const COMPONENT_ID: u8 = 1;
 
-/// Runs the autopilot until `shutdown` resolves. With `policy_path`, the file `policy` came
-/// from is watched and a replacement is flown from the next step on.
+/// What the autopilot runs with besides its config, policy and links.
+#[derive(Debug)]
+pub struct Options {
+    /// MAVLink system id. Default 1.
+    pub system_id: u8,
+    /// The file the policy came from: watched, and a replacement flown from the next step on.
+    pub policy_path: Option<std::path::PathBuf>,
+    /// Where to log the flight to rerun, if anywhere.
+    #[cfg(feature = "rerun")]
+    pub flight_log: Option<crate::rerun_log::FlightLog>,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            system_id: 1,
+            policy_path: None,
+            #[cfg(feature = "rerun")]
+            flight_log: None,
+        }
+    }
+}
+
+/// Runs the autopilot until `shutdown` resolves.
 pub async fn run(
     config: AutopilotConfig,
-    system_id: u8,
+    options: Options,
     policy: Box<dyn Policy>,
-    policy_path: Option<std::path::PathBuf>,
     sim: SimLink,
     gcs: Vec<GcsLink>,
     shutdown: impl Future<Output = ()>,
@@ -882,7 +967,7 @@ pub async fn run(
     let now = Instant::now();
     let mut autopilot = Autopilot {
         config,
-        system_id,
+        system_id: options.system_id,
         policy,
         run: MissionRun::default(),
         upload: Upload::default(),
@@ -916,7 +1001,9 @@ pub async fn run(
                 next: now,
             })
             .collect(),
-        watch: policy_path.map(|path| PolicyWatch {
+        #[cfg(feature = "rerun")]
+        flight_log: options.flight_log,
+        watch: options.policy_path.map(|path| PolicyWatch {
             seen: fingerprint(&path),
             path,
             pending: None,
@@ -963,6 +1050,10 @@ pub async fn run(
     let mut sim_buffer = vec![0u8; 2048];
     tokio::pin!(shutdown);
     tracing::info!(policy = autopilot.policy.name(), sim = %sim.address, links = links.len(), "autopilot running");
+    #[cfg(feature = "rerun")]
+    if let Some(log) = &autopilot.flight_log {
+        log.policy(0.0, &format!("Policy {}", autopilot.policy.name()));
+    }
 
     loop {
         tokio::select! {

@@ -95,6 +95,15 @@ impl Stack {
     }
 
     pub fn start_with(policy: &str, gcs_links: usize, sim_args: &[&str]) -> Stack {
+        Self::start_full(policy, gcs_links, sim_args, &[])
+    }
+
+    pub fn start_full(
+        policy: &str,
+        gcs_links: usize,
+        sim_args: &[&str],
+        autopilot_args: &[&str],
+    ) -> Stack {
         let mut sim = Command::new(bin("vehicle-sim"))
             .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
             .args(sim_args)
@@ -125,6 +134,7 @@ impl Stack {
         for port in &gcs_ports {
             autopilot.args(["--gcs", &format!("udpout:127.0.0.1:{port}")]);
         }
+        autopilot.args(autopilot_args);
         let autopilot = Guard(
             autopilot
                 .stdout(Stdio::null())
@@ -140,9 +150,49 @@ impl Stack {
         }
     }
 
+    /// Stops the autopilot as a user would (SIGTERM) and waits for it to exit cleanly.
+    pub fn stop_autopilot(&mut self) -> std::process::ExitStatus {
+        let pid = self.autopilot.0.id().to_string();
+        let sent = Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .expect("run kill");
+        assert!(sent.success(), "kill -TERM {pid}");
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = self.autopilot.0.try_wait().expect("poll autopilot") {
+                return status;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "autopilot did not stop within 10 s of SIGTERM"
+            );
+            // Polling a child process: there is no message to await here.
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
     pub fn connect(&self, link: usize) -> String {
         format!("udpin:127.0.0.1:{}", self.gcs_ports[link])
     }
+}
+
+/// What a rerun recording holds: rows per entity path (via tests/scripts/rrd_summary.py and
+/// the pinned rerun-sdk).
+pub fn recording_rows(path: &Path) -> std::collections::BTreeMap<String, u64> {
+    let out = Command::new(python())
+        .arg(repo().join("tests").join("scripts").join("rrd_summary.py"))
+        .arg(path)
+        .output()
+        .expect("run rrd_summary.py");
+    assert!(out.status.success(), "{}", describe(&out));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON summary");
+    summary["rows"]
+        .as_object()
+        .expect("rows")
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_u64().unwrap_or(0)))
+        .collect()
 }
 
 /// Runs a gcs-scripts script to completion (or `timeout`), returning its output.

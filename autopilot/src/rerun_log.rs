@@ -1,0 +1,210 @@
+//! Flight telemetry to rerun: a recording file (`.rrd`) or a live viewer.
+//!
+//! Entity paths, chosen so the viewer's default layout is useful at once (a 2D view of
+//! `world/` and time series of `plots/`):
+//! - `world/bounds`: the screen (static); `world/drone`: the drone as a box rotated by its
+//!   pitch, with `world/drone/thrust` its thrust vector; `world/trail`: the recent path;
+//!   `world/waypoints`: the mission, reached green / current orange / ahead grey.
+//! - `plots/thrust/left`, `plots/thrust/right`, `plots/pitch_rad`, `plots/pitch_rate_radps`,
+//!   `plots/distance_m` (to the current target).
+//! - `events`: mission events and STATUSTEXTs; `policy`: the policy in use.
+//!
+//! Time: the `sim_time` timeline (seconds of sim time).
+
+use std::collections::VecDeque;
+
+use rerun::{Color, RecordingStream, RecordingStreamBuilder};
+use vehicle_sim::{State, Target, Thrusts, World};
+
+pub use rerun::RecordingStreamError;
+
+/// Half sizes of the drawn drone, m (the seed's sprite is about this wide).
+const BODY_HALF_WIDTH_M: f32 = 0.06;
+const BODY_HALF_HEIGHT_M: f32 = 0.012;
+/// Trail length, logged positions.
+const TRAIL_POINTS: usize = 400;
+/// A trail point every this many steps.
+const TRAIL_EVERY: u64 = 5;
+
+/// Where the telemetry goes.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Sink {
+    /// Write a `.rrd` recording.
+    Save(std::path::PathBuf),
+    /// Stream to a viewer (`rerun+http://HOST:PORT/proxy`).
+    Connect(String),
+}
+
+/// The default address of a local viewer (`rerun` started without arguments).
+pub const DEFAULT_VIEWER: &str = "rerun+http://127.0.0.1:9876/proxy";
+
+/// Status of a waypoint for colouring.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WaypointStatus {
+    Reached,
+    Current,
+    Ahead,
+}
+
+/// Logs a flight, step by step.
+#[derive(Debug)]
+pub struct FlightLog {
+    rec: RecordingStream,
+    trail: VecDeque<(f32, f32)>,
+    steps: u64,
+}
+
+fn color(status: WaypointStatus) -> Color {
+    match status {
+        WaypointStatus::Reached => Color::from_rgb(60, 180, 75),
+        WaypointStatus::Current => Color::from_rgb(245, 130, 48),
+        WaypointStatus::Ahead => Color::from_rgb(150, 150, 150),
+    }
+}
+
+impl FlightLog {
+    /// Opens the sink; `application_id` names the recording ("learning_to_fly_autopilot").
+    pub fn open(
+        application_id: &'static str,
+        sink: &Sink,
+        world: &World,
+    ) -> Result<Self, RecordingStreamError> {
+        let builder = RecordingStreamBuilder::new(application_id);
+        let rec = match sink {
+            Sink::Save(path) => builder.save(path)?,
+            Sink::Connect(url) => builder.connect_grpc_opts(url.clone())?,
+        };
+        let (x0, x1, y0, y1) = (
+            world.x_min_m as f32,
+            world.x_max_m as f32,
+            world.y_min_m as f32,
+            world.y_max_m as f32,
+        );
+        let bounds = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter([
+            (x0, y0),
+            (x1, y0),
+            (x1, y1),
+            (x0, y1),
+            (x0, y0),
+        ])])
+        .with_colors([Color::from_rgb(90, 90, 90)]);
+        log_quietly(rec.log_static("world/bounds", &bounds));
+        Ok(Self {
+            rec,
+            trail: VecDeque::with_capacity(TRAIL_POINTS),
+            steps: 0,
+        })
+    }
+
+    /// The state after a step, the thrusts that made it and the target chased.
+    pub fn step(&mut self, time_secs: f64, state: &State, thrusts: Thrusts, target: Target) {
+        self.rec.set_duration_secs("sim_time", time_secs);
+        let (x, y, pitch) = (state.x_m as f32, state.y_m as f32, state.pitch_rad as f32);
+        // Body axes: up is the thrust direction (sin p, cos p), right is (cos p, -sin p).
+        let (s, c) = pitch.sin_cos();
+        let up = (s * BODY_HALF_HEIGHT_M, c * BODY_HALF_HEIGHT_M);
+        let right = (c * BODY_HALF_WIDTH_M, -s * BODY_HALF_WIDTH_M);
+        let corner = |a: f32, b: f32| (x + a * right.0 + b * up.0, y + a * right.1 + b * up.1);
+        let body = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter([
+            corner(-1.0, -1.0),
+            corner(1.0, -1.0),
+            corner(1.0, 1.0),
+            corner(-1.0, 1.0),
+            corner(-1.0, -1.0),
+        ])])
+        .with_colors([Color::from_rgb(30, 100, 220)]);
+        log_quietly(self.rec.log("world/drone", &body));
+        let total = (thrusts.left + thrusts.right) as f32 * 0.1;
+        let arrow = rerun::Arrows2D::from_vectors([(s * total, c * total)])
+            .with_origins([(x, y)])
+            .with_colors([Color::from_rgb(220, 50, 50)]);
+        log_quietly(self.rec.log("world/drone/thrust", &arrow));
+        if self.steps.is_multiple_of(TRAIL_EVERY) {
+            if self.trail.len() == TRAIL_POINTS {
+                self.trail.pop_front();
+            }
+            self.trail.push_back((x, y));
+            let trail = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter(
+                self.trail.iter().copied(),
+            )])
+            .with_colors([Color::from_unmultiplied_rgba(30, 100, 220, 120)]);
+            log_quietly(self.rec.log("world/trail", &trail));
+        }
+        self.steps += 1;
+        let distance = ((target.x_m - state.x_m).powi(2) + (target.y_m - state.y_m).powi(2)).sqrt();
+        for (path, value) in [
+            ("plots/thrust/left", thrusts.left),
+            ("plots/thrust/right", thrusts.right),
+            ("plots/pitch_rad", state.pitch_rad),
+            ("plots/pitch_rate_radps", state.pitch_velocity_radps),
+            ("plots/distance_m", distance),
+        ] {
+            log_quietly(self.rec.log(path, &rerun::Scalars::single(value)));
+        }
+    }
+
+    /// The mission's waypoints with their radii and status.
+    pub fn waypoints(&self, time_secs: f64, waypoints: &[(Target, f64, WaypointStatus)]) {
+        self.rec.set_duration_secs("sim_time", time_secs);
+        let points = rerun::Points2D::new(
+            waypoints
+                .iter()
+                .map(|(t, _, _)| (t.x_m as f32, t.y_m as f32)),
+        )
+        .with_radii(waypoints.iter().map(|(_, r, _)| *r as f32))
+        .with_colors(waypoints.iter().map(|(_, _, s)| color(*s)))
+        .with_labels((0..waypoints.len()).map(|i| i.to_string()));
+        log_quietly(self.rec.log("world/waypoints", &points));
+    }
+
+    /// A mission event or status message.
+    pub fn event(&self, time_secs: f64, level: &str, text: &str) {
+        self.rec.set_duration_secs("sim_time", time_secs);
+        log_quietly(
+            self.rec
+                .log("events", &rerun::TextLog::new(text).with_level(level)),
+        );
+    }
+
+    /// The policy now flying.
+    pub fn policy(&self, time_secs: f64, description: &str) {
+        self.rec.set_duration_secs("sim_time", time_secs);
+        log_quietly(self.rec.log("policy", &rerun::TextLog::new(description)));
+    }
+
+    /// A point of a learning curve, on the `iteration` timeline.
+    pub fn curve_point(&self, iteration: u64, hits: f64, reward: f64, exploration: f64) {
+        self.rec.set_time_sequence("iteration", iteration as i64);
+        for (path, value) in [
+            ("curve/hits", hits),
+            ("curve/reward", reward),
+            ("curve/exploration", exploration),
+        ] {
+            log_quietly(self.rec.log(path, &rerun::Scalars::single(value)));
+        }
+    }
+
+    /// Sends what is buffered (the file or the viewer has everything logged so far).
+    pub fn flush(&self) {
+        if let Err(error) = self.rec.flush_blocking() {
+            tracing_warn(&format!("rerun flush failed: {error}"));
+        }
+    }
+}
+
+impl Drop for FlightLog {
+    fn drop(&mut self) {
+        self.flush();
+    }
+}
+
+/// Telemetry must never stop a flight: a failed log call is reported and dropped.
+fn log_quietly(result: Result<(), RecordingStreamError>) {
+    if let Err(error) = result {
+        tracing_warn(&format!("rerun log failed: {error}"));
+    }
+}
+
+fn tracing_warn(text: &str) {
+    tracing::warn!("{text}");
+}

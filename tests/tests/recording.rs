@@ -1,0 +1,121 @@
+//! Rerun recordings: what the autopilot and the trainer write can be read back with the pinned
+//! rerun-sdk, and holds the entities a viewer shows.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+mod util;
+
+use std::process::Command;
+use std::time::Duration;
+
+use util::*;
+
+const FLIGHT_ENTITIES: [&str; 10] = [
+    "/world/bounds",
+    "/world/drone",
+    "/world/drone/thrust",
+    "/world/trail",
+    "/world/waypoints",
+    "/plots/thrust/left",
+    "/plots/thrust/right",
+    "/plots/pitch_rad",
+    "/plots/pitch_rate_radps",
+    "/plots/distance_m",
+];
+
+#[test]
+fn autopilot_records_a_sitl_flight() {
+    let dir = temp_dir("rrd-autopilot");
+    let rrd = dir.join("flight.rrd");
+    let mut stack = Stack::start_full(
+        &shipped_policy("neural"),
+        1,
+        &[],
+        &["--rerun-save", rrd.to_str().unwrap()],
+    );
+    let csv = waypoints_csv(&dir, "wp.csv", &[(0.3, 0.2), (-0.3, 0.1), (0.0, -0.2)]);
+    let out = script(
+        "upload_mission.py",
+        &[
+            csv.to_str().unwrap(),
+            "--connect",
+            &stack.connect(0),
+            "--timeout",
+            "60",
+        ],
+        Duration::from_secs(90),
+    );
+    assert!(out.status.success(), "{}", describe(&out));
+    assert!(stack.stop_autopilot().success(), "clean exit on SIGTERM");
+
+    let rows = recording_rows(&rrd);
+    for entity in FLIGHT_ENTITIES.iter().chain(&["/events", "/policy"]) {
+        assert!(rows.contains_key(*entity), "{entity} missing: {rows:?}");
+    }
+    // The mission's steps at least: three waypoints take seconds of sim time at 100 steps/s.
+    let steps = rows["/plots/thrust/left"];
+    assert!(steps > 300, "{steps} steps recorded");
+    assert_eq!(rows["/plots/thrust/right"], steps);
+    assert_eq!(rows["/world/drone"], steps);
+    assert!(
+        rows["/events"] >= 5,
+        "accepted, started, 3 reached/complete: {rows:?}"
+    );
+    assert!(rows["/world/waypoints"] >= 4, "{rows:?}");
+}
+
+#[test]
+fn trainer_records_an_eval_flight_and_a_learning_curve() {
+    let dir = temp_dir("rrd-trainer");
+    let set = dir.join("set.csv");
+    let made = Command::new(bin("trainer"))
+        .args(["targets", "--seed", "101", "--out", set.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", describe(&made));
+    let rrd = dir.join("eval.rrd");
+    let eval = Command::new(bin("trainer"))
+        .args([
+            "eval",
+            "--policy",
+            "heuristic",
+            "--targets",
+            set.to_str().unwrap(),
+        ])
+        .args(["--rerun-save", rrd.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(eval.status.success(), "{}", describe(&eval));
+    let rows = recording_rows(&rrd);
+    for entity in FLIGHT_ENTITIES {
+        assert!(rows.contains_key(entity), "{entity} missing: {rows:?}");
+    }
+    assert_eq!(
+        rows["/plots/distance_m"], 12_000,
+        "every step of the 120 s flight"
+    );
+
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[qlearn]\nepisodes = 400\nepisode_steps = 1000\n").unwrap();
+    let curve = dir.join("train.rrd");
+    let train = Command::new(bin("trainer"))
+        .args(["--config", config.to_str().unwrap(), "train", "qlearn"])
+        .args(["--out", dir.join("q.json").to_str().unwrap()])
+        .args(["--rerun-save", curve.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(train.status.success(), "{}", describe(&train));
+    let rows = recording_rows(&curve);
+    for entity in [
+        "/curve/hits",
+        "/curve/reward",
+        "/curve/exploration",
+        "/world/drone",
+    ] {
+        assert!(rows.contains_key(entity), "{entity} missing: {rows:?}");
+    }
+    assert!(rows["/curve/hits"] >= 100, "{rows:?}");
+}
