@@ -131,7 +131,7 @@ fn clamp_fraction(value: f64) -> f64 {
 ///
 /// Commands outside [0, 1] (or NaN) are clamped first, so a bad command never produces a
 /// non-finite state by itself.
-#[inline]
+#[inline(always)]
 pub fn step(params: &ModelParams, state: &State, thrusts: Thrusts) -> State {
     let (thrusts, _) = thrusts.clamped();
     let half_dt = params.dt_secs / 2.0;

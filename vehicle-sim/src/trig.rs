@@ -18,7 +18,7 @@ const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
 /// Above this the two-part reduction loses accuracy; std takes over.
 const REDUCTION_LIMIT: f64 = 1.0e5;
 
-#[inline]
+#[inline(always)]
 fn kernel_sin(x: f64) -> f64 {
     const S1: f64 = -1.666_666_666_666_663_243_48e-1;
     const S2: f64 = 8.333_333_333_322_489_461_24e-3;
@@ -33,7 +33,7 @@ fn kernel_sin(x: f64) -> f64 {
     x + z * x * (S1 + z * r)
 }
 
-#[inline]
+#[inline(always)]
 fn kernel_cos(x: f64) -> f64 {
     const C1: f64 = 4.166_666_666_666_660_190_37e-2;
     const C2: f64 = -1.388_888_888_887_410_957_49e-3;
@@ -50,7 +50,7 @@ fn kernel_cos(x: f64) -> f64 {
 }
 
 /// `(sin x, cos x)`.
-#[inline]
+#[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if x.abs() <= std::f64::consts::FRAC_PI_4 {
         // A drone's usual pitch: no reduction needed (and none on the dependency chain).
