@@ -176,10 +176,13 @@ fn clear_and_set_current_answer_as_documented() {
     ));
     let text = gcs
         .wait_for(WAIT, |m| match m {
-            MavMessage::STATUSTEXT(s) => Some(s.text.to_str().unwrap_or("").to_owned()),
+            MavMessage::STATUSTEXT(s) => {
+                let text = s.text.to_str().unwrap_or("").to_owned();
+                text.starts_with("Set current").then_some(text)
+            }
             _ => None,
         })
-        .expect("a STATUSTEXT");
+        .expect("a STATUSTEXT about the refused set-current");
     assert!(
         text.starts_with("Set current 5 refused: mission has 0 items"),
         "{text}"
