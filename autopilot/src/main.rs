@@ -101,7 +101,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         .map(|s| s.parse::<Endpoint>().with_context(|| format!("--gcs {s}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
 
-    let runtime = tokio::runtime::Builder::new_current_thread()
+    // Multi-threaded: rerun's gRPC sink blocks while it flushes, which a current-thread
+    // runtime forbids (it panics).
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
         .enable_all()
         .build()?;
     runtime.block_on(async {

@@ -119,3 +119,53 @@ fn trainer_records_an_eval_flight_and_a_learning_curve() {
     }
     assert!(rows["/curve/hits"] >= 100, "{rows:?}");
 }
+
+#[test]
+fn autopilot_streams_live_to_a_rerun_server() {
+    let dir = temp_dir("rrd-live");
+    let saved = dir.join("live.rrd");
+    // The pinned rerun-sdk's own server, saving what it receives (no window needed).
+    let rerun = python().parent().unwrap().join("rerun");
+    let port = free_tcp_port();
+    let mut server = Guard(
+        Command::new(&rerun)
+            .args([
+                "--port",
+                &port.to_string(),
+                "--save",
+                saved.to_str().unwrap(),
+            ])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    wait_for_tcp(port);
+    let url = format!("rerun+http://127.0.0.1:{port}/proxy");
+    let mut stack = Stack::start_full(
+        &shipped_policy("neural"),
+        1,
+        &[],
+        &["--rerun-connect", &url],
+    );
+    let csv = waypoints_csv(&dir, "wp.csv", &[(0.3, 0.2), (-0.3, 0.1)]);
+    let out = script(
+        "upload_mission.py",
+        &[
+            csv.to_str().unwrap(),
+            "--connect",
+            &stack.connect(0),
+            "--timeout",
+            "60",
+        ],
+        Duration::from_secs(90),
+    );
+    assert!(out.status.success(), "{}", describe(&out));
+    assert!(stack.stop_autopilot().success(), "clean exit on SIGTERM");
+    interrupt_and_wait(&mut server.0);
+    let rows = recording_rows(&saved);
+    for entity in FLIGHT_ENTITIES {
+        assert!(rows.contains_key(entity), "{entity} missing: {rows:?}");
+    }
+    assert!(rows["/plots/thrust/left"] > 100, "{rows:?}");
+}

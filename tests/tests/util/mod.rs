@@ -332,3 +332,36 @@ impl GcsClient {
         None
     }
 }
+
+/// A TCP port free right now on 127.0.0.1.
+pub fn free_tcp_port() -> u16 {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind an ephemeral port");
+    listener.local_addr().expect("local address").port()
+}
+
+/// Waits until something accepts TCP connections on the port (a server that just started).
+pub fn wait_for_tcp(port: u16) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            Instant::now() < deadline,
+            "nothing listens on port {port} after 30 s"
+        );
+        // Polling a port that has no other way to announce itself.
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// SIGINT (as Ctrl-C) and wait for the process to exit.
+pub fn interrupt_and_wait(child: &mut Child) {
+    let pid = child.id().to_string();
+    let _ = Command::new("kill").args(["-INT", &pid]).status();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while child.try_wait().ok().flatten().is_none() {
+        assert!(
+            Instant::now() < deadline,
+            "process {pid} still running 10 s after SIGINT"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
