@@ -248,7 +248,8 @@ pub struct Upload {
     transfer: Option<Transfer>,
 }
 
-fn ack(peer: Peer, result: MavMissionResult) -> MavMessage {
+/// A MISSION_ACK for the mission (not fence or rally) protocol, addressed to `peer`.
+pub fn ack(peer: Peer, result: MavMissionResult) -> MavMessage {
     MavMessage::MISSION_ACK(MISSION_ACK_DATA {
         target_system: peer.system_id,
         target_component: peer.component_id,

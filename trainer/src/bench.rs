@@ -29,6 +29,25 @@ fn measure(what: &'static str, steps: u64, run: impl FnOnce(u64)) -> BenchResult
     }
 }
 
+/// `n` steps of `policy` chasing `targets`, as in the benchmark. A flight that leaves the
+/// screen restarts from the start state, so the figure never measures a diverged flight.
+fn chase<P: Policy>(policy: &mut P, sim: &SimConfig, targets: &[vehicle_sim::Target], n: u64) {
+    let mut queue = TargetQueue::new(targets);
+    let mut state = State::START;
+    for _ in 0..n {
+        let thrusts = policy.act(&Observation {
+            state,
+            target: queue.aim(),
+        });
+        state = step(&sim.model, &state, thrusts);
+        queue.update(&sim.world, &state);
+        if !sim.world.in_bounds(&state) {
+            state = State::START;
+        }
+    }
+    black_box((state, queue.hits()));
+}
+
 /// Model alone under a bang-bang pitch-levelling command (keeps the pitch in the range flights
 /// see), then model + heuristic chasing a generated target set with the hit test, as in the
 /// benchmark.
@@ -46,25 +65,7 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     });
     let targets = generate(0, 100_000, TargetArea::default());
     let with_heuristic = measure("model+heuristic+hit-test", steps, |n| {
-        let mut policy = Heuristic::default();
-        let mut queue = TargetQueue::new(&targets);
-        let mut state = State::START;
-        for _ in 0..n {
-            let thrusts = policy.act(&Observation {
-                state,
-                target: queue.aim(),
-            });
-            state = step(&sim.model, &state, thrusts);
-            // A diverged heuristic flight would measure NaN arithmetic; restart instead.
-            if queue.update(&sim.world, &state) || !sim.world.in_bounds(&state) {
-                state = if sim.world.in_bounds(&state) {
-                    state
-                } else {
-                    State::START
-                };
-            }
-        }
-        black_box((state, queue.hits()));
+        chase(&mut Heuristic::default(), sim, &targets, n);
     });
     let network = autopilot::Network::new(
         autopilot::Topology::REPORT,
@@ -74,24 +75,12 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     )
     .expect("finite parameters");
     let with_neural = measure("model+neural(8-64-2)", steps / 10, |n| {
-        let mut policy = autopilot::NeuralPolicy::new(network.clone());
-        let mut queue = TargetQueue::new(&targets);
-        let mut state = State::START;
-        for _ in 0..n {
-            let thrusts = policy.act(&Observation {
-                state,
-                target: queue.aim(),
-            });
-            state = step(&sim.model, &state, thrusts);
-            if queue.update(&sim.world, &state) || !sim.world.in_bounds(&state) {
-                state = if sim.world.in_bounds(&state) {
-                    state
-                } else {
-                    State::START
-                };
-            }
-        }
-        black_box((state, queue.hits()));
+        chase(
+            &mut autopilot::NeuralPolicy::new(network.clone()),
+            sim,
+            &targets,
+            n,
+        );
     });
     vec![model_only, with_heuristic, with_neural]
 }

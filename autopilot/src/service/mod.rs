@@ -23,10 +23,10 @@ use std::time::Duration;
 use mavlink::dialects::common::{
     ATTITUDE_DATA, AUTOPILOT_VERSION_DATA, COMMAND_ACK_DATA, EXTENDED_SYS_STATE_DATA,
     GLOBAL_POSITION_INT_DATA, HEARTBEAT_DATA, HOME_POSITION_DATA, LOCAL_POSITION_NED_DATA,
-    MISSION_ACK_DATA, MISSION_COUNT_DATA, MISSION_CURRENT_DATA, MISSION_ITEM_INT_DATA,
-    MISSION_ITEM_REACHED_DATA, MavAutopilot, MavCmd, MavLandedState, MavMissionResult,
-    MavMissionType, MavModeFlag, MavProtocolCapability, MavResult, MavSeverity, MavState,
-    MavSysStatusSensor, MavType, MavVtolState, MissionState, STATUSTEXT_DATA, SYS_STATUS_DATA,
+    MISSION_COUNT_DATA, MISSION_CURRENT_DATA, MISSION_ITEM_INT_DATA, MISSION_ITEM_REACHED_DATA,
+    MavAutopilot, MavCmd, MavLandedState, MavMissionResult, MavMissionType, MavModeFlag,
+    MavProtocolCapability, MavResult, MavSeverity, MavState, MavSysStatusSensor, MavType,
+    MavVtolState, MissionState, STATUSTEXT_DATA, SYS_STATUS_DATA,
 };
 use mavlink::{MavHeader, MavlinkVersion, Message};
 use tokio::net::UdpSocket;
@@ -762,16 +762,8 @@ impl Autopilot {
     }
 
     fn mission_ack(&mut self, link: usize, peer: Peer, result: MavMissionResult) {
-        self.outbox.push((
-            Dest::Link(link),
-            MavMessage::MISSION_ACK(MISSION_ACK_DATA {
-                target_system: peer.system_id,
-                target_component: peer.component_id,
-                mavtype: result,
-                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-                opaque_id: 0,
-            }),
-        ));
+        self.outbox
+            .push((Dest::Link(link), mission::ack(peer, result)));
     }
 
     fn ack_command(&mut self, link: usize, peer: Peer, command: MavCmd, result: MavResult) {
