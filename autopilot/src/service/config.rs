@@ -9,6 +9,9 @@
 //! status_interval_ms = 1000     # SYS_STATUS, EXTENDED_SYS_STATE, MISSION_CURRENT, HOME_POSITION
 //! sim_retry_ms = 20             # re-send the last actuator message after this much silence
 //! sim_lost_ms = 2000            # report the sim link lost after this much silence
+//! [failsafe]
+//! gcs_lost_secs = 5.0           # no GCS HEARTBEAT for this long (wall clock): GCS lost
+//! gcs_lost_action = "continue"  # or "hold": pause the mission and hold position
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -42,6 +45,37 @@ impl Default for LinkTimings {
     }
 }
 
+/// What to do when no GCS has sent a HEARTBEAT for a while.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum GcsLostAction {
+    /// Keep flying the mission (the default: missions are meant to run unattended).
+    #[default]
+    Continue,
+    /// Pause the mission and hold position (AUTO.LOITER).
+    Hold,
+}
+
+/// Failsafes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Failsafe {
+    /// Silence of every GCS after which the GCS counts as lost, s of wall time. Default 5.
+    /// Only armed once a GCS HEARTBEAT has been heard.
+    pub gcs_lost_secs: f64,
+    /// `continue` (default) or `hold`.
+    pub gcs_lost_action: GcsLostAction,
+}
+
+impl Default for Failsafe {
+    fn default() -> Self {
+        Self {
+            gcs_lost_secs: 5.0,
+            gcs_lost_action: GcsLostAction::Continue,
+        }
+    }
+}
+
 /// The autopilot's configuration file.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -51,6 +85,7 @@ pub struct AutopilotConfig {
     pub geofence: World,
     pub heuristic: HeuristicGains,
     pub link: LinkTimings,
+    pub failsafe: Failsafe,
 }
 
 /// Why a configuration was refused.
@@ -93,6 +128,12 @@ impl AutopilotConfig {
                     "field `{field}` = 0: must be >= 1"
                 )));
             }
+        }
+        let lost = config.failsafe.gcs_lost_secs;
+        if !(lost.is_finite() && lost > 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "field `failsafe.gcs_lost_secs` = {lost}: must be > 0"
+            )));
         }
         Ok(config)
     }

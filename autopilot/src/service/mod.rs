@@ -35,7 +35,7 @@ use tokio::time::{Instant, MissedTickBehavior, interval};
 use vehicle_sim::link::{self, DecodeStats, Frame, MavMessage};
 use vehicle_sim::{State, Target, Thrusts};
 
-pub use self::config::{AutopilotConfig, LinkTimings};
+pub use self::config::{AutopilotConfig, Failsafe, GcsLostAction, LinkTimings};
 use crate::mission::{self, MissionRun, Peer, RunEvent, RunState, Upload, UploadOutput};
 use crate::policy::{Observation, Policy};
 
@@ -178,6 +178,9 @@ struct Autopilot {
     statustext_id: u16,
     outbox: Vec<(Dest, MavMessage)>,
     streams: Vec<Stream>,
+    /// When a GCS last sent a HEARTBEAT, and whether the GCS is counted lost.
+    last_gcs_heartbeat: Option<Instant>,
+    gcs_lost: bool,
     #[cfg(feature = "rerun")]
     flight_log: Option<crate::rerun_log::FlightLog>,
     watch: Option<PolicyWatch>,
@@ -485,6 +488,34 @@ impl Autopilot {
         }
     }
 
+    /// The GCS-lost failsafe: armed by the first GCS HEARTBEAT, fired once per loss.
+    fn check_gcs(&mut self, now: Instant) {
+        let Some(last) = self.last_gcs_heartbeat else {
+            return;
+        };
+        let failsafe = self.config.failsafe;
+        if self.gcs_lost || now.duration_since(last).as_secs_f64() < failsafe.gcs_lost_secs {
+            return;
+        }
+        self.gcs_lost = true;
+        match failsafe.gcs_lost_action {
+            GcsLostAction::Continue => {
+                self.status(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "GCS lost: continuing the mission",
+                );
+            }
+            GcsLostAction::Hold => {
+                self.hold(FlightMode::Hold);
+                self.status(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    "GCS lost: holding position",
+                );
+                self.outbox.push((Dest::All, self.mission_current()));
+            }
+        }
+    }
+
     /// Queues every stream that is due.
     fn stream_due(&mut self, now: Instant) {
         let due: Vec<u32> = self
@@ -627,6 +658,13 @@ impl Autopilot {
         };
         let now_ms = self.now_ms();
         match frame.message {
+            MavMessage::HEARTBEAT(_) => {
+                self.last_gcs_heartbeat = Some(Instant::now());
+                if self.gcs_lost {
+                    self.gcs_lost = false;
+                    self.status(MavSeverity::MAV_SEVERITY_NOTICE, "GCS regained");
+                }
+            }
             MavMessage::COMMAND_LONG(c) => {
                 let params = [
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
@@ -993,6 +1031,8 @@ pub async fn run(
                 next: now,
             })
             .collect(),
+        last_gcs_heartbeat: None,
+        gcs_lost: false,
         #[cfg(feature = "rerun")]
         flight_log: options.flight_log,
         watch: options.policy_path.map(|path| PolicyWatch {
@@ -1082,6 +1122,7 @@ pub async fn run(
                 let now = Instant::now();
                 autopilot.stream_due(now);
                 autopilot.poll_policy(now);
+                autopilot.check_gcs(now);
                 let out = autopilot.upload.on_tick(autopilot.now_ms());
                 autopilot.apply_upload(out);
                 if now.duration_since(autopilot.last_sim_rx) >= sim_lost_after && !autopilot.sim_lost {
