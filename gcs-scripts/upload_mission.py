@@ -121,8 +121,12 @@ class Link:
 
     def download(self):
         ts, tc = self.target
-        self.m.mav.mission_request_list_send(ts, tc, MAV.MAV_MISSION_TYPE_MISSION)
-        count = self.recv({"MISSION_COUNT"}, 3.0)
+        count = None
+        for _ in range(5):  # the request or the answer may be lost: ask again
+            self.m.mav.mission_request_list_send(ts, tc, MAV.MAV_MISSION_TYPE_MISSION)
+            count = self.recv({"MISSION_COUNT"}, 1.5)
+            if count is not None:
+                break
         if count is None:
             raise TimeoutError("mission download: no MISSION_COUNT")
         items = []
