@@ -784,6 +784,57 @@ mod tests {
     }
 
     #[test]
+    fn a_second_count_mid_transfer_restarts_and_commits_only_the_second() {
+        let (home, world) = (Home::default(), World::default());
+        let stored = Mission::default();
+        let mut upload = Upload::default();
+        upload.on_count(peer(), &count(3), 0);
+        upload.on_item(peer(), &local_item(0, 0.1, 0.1), &stored, &home, &world, 1);
+        let out = upload.on_count(peer(), &count(1), 2);
+        assert!(
+            out.iter()
+                .any(|o| matches!(o, UploadOutput::Status(_, t) if t.contains("restarted")))
+        );
+        let out = upload.on_item(peer(), &local_item(0, -0.4, 0.2), &stored, &home, &world, 3);
+        let mission = committed(&out).unwrap();
+        assert_eq!(mission.len(), 1);
+        assert_eq!(
+            mission.items[0].item.x, -4000,
+            "the second upload's item, not the first's"
+        );
+    }
+
+    proptest::proptest! {
+        /// Random items in random order never commit a mission that mixes uploads or holds an
+        /// invalid waypoint, and never panic.
+        #[test]
+        fn random_traffic_commits_only_whole_valid_missions(
+            events in proptest::collection::vec((0u16..6, -3.0f64..3.0, -3.0f64..3.0, proptest::bool::ANY), 0..60),
+        ) {
+            let (home, world) = (Home::default(), World::default());
+            let mut upload = Upload::default();
+            let mut stored = Mission::default();
+            let mut announced = 0u16;
+            for (now, (seq, x, y, is_count)) in events.into_iter().enumerate() {
+                let out = if is_count {
+                    announced = seq;
+                    upload.on_count(peer(), &count(seq), now as u64)
+                } else {
+                    upload.on_item(peer(), &local_item(seq, x, y), &stored, &home, &world, now as u64)
+                };
+                if let Some(mission) = committed(&out) {
+                    proptest::prop_assert_eq!(mission.len(), usize::from(announced));
+                    for (i, item) in mission.items.iter().enumerate() {
+                        proptest::prop_assert_eq!(usize::from(item.item.seq), i);
+                        proptest::prop_assert!(item.waypoint.is_some_and(|w| world.contains(w.target.x_m, w.target.y_m)));
+                    }
+                    stored = mission;
+                }
+            }
+        }
+    }
+
+    #[test]
     fn limits_zero_counts_and_stalls() {
         let mut upload = Upload::default();
         let out = upload.on_count(peer(), &count(MAX_MISSION_ITEMS + 1), 0);

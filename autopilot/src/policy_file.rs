@@ -420,6 +420,23 @@ mod tests {
         assert!(err.to_string().contains("qtable policy"), "{err}");
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+        /// A valid file with one byte changed or cut: refused or still a valid policy, never
+        /// a panic.
+        #[test]
+        fn damaged_files_are_refused_or_valid(at in 0usize..20_000, byte in proptest::num::u8::ANY, cut in proptest::bool::ANY) {
+            let text = neural_file().to_json_string();
+            let mut bytes = text.into_bytes();
+            let at = at % bytes.len();
+            if cut { bytes.truncate(at) } else { bytes[at] = byte }
+            let text = String::from_utf8_lossy(&bytes);
+            if let Ok(file) = PolicyFile::from_json_str(&text) {
+                proptest::prop_assert!(file.to_policy().is_ok());
+            }
+        }
+    }
+
     #[test]
     fn loaded_policies_fly() {
         for file in [qtable_file(), neural_file(), heuristic_file()] {

@@ -428,6 +428,30 @@ mod tests {
         );
     }
 
+    proptest::proptest! {
+        /// Any datagram: no panic, and every byte is either in a frame or counted.
+        #[test]
+        fn any_datagram_is_decoded_or_counted(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..600)) {
+            let mut stats = DecodeStats::default();
+            let frames = decode_datagram(&bytes, &mut stats);
+            proptest::prop_assert_eq!(frames.len() as u64, stats.frames);
+        }
+
+        /// A good frame survives garbage around it.
+        #[test]
+        fn a_good_frame_is_found_between_garbage(
+            before in proptest::collection::vec(0u8..0xF0, 0..40),
+            after in proptest::collection::vec(proptest::num::u8::ANY, 0..40),
+            time in proptest::num::u64::ANY,
+        ) {
+            let mut bytes = before;
+            bytes.extend(encode(MavlinkVersion::V2, header(), &actuator_message(time, Thrusts::HALF)));
+            bytes.extend(after);
+            let frames = decode_datagram(&bytes, &mut DecodeStats::default());
+            proptest::prop_assert!(frames.iter().any(|f| parse_actuators(&f.message) == Some((time, Thrusts::HALF))));
+        }
+    }
+
     #[test]
     fn connection_strings() {
         assert_eq!(

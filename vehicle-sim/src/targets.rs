@@ -152,6 +152,16 @@ mod tests {
         assert_eq!(parsed, set);
     }
 
+    proptest::proptest! {
+        /// Any text: parsed or refused with a reason, never a panic or a non-finite target.
+        #[test]
+        fn any_text_parses_or_is_refused(text in "(x,y\\n)?[-0-9.,eEnaNif \\n]{0,200}") {
+            if let Ok(targets) = parse_csv(&text) {
+                proptest::prop_assert!(targets.iter().all(|t| t.x_m.is_finite() && t.y_m.is_finite()));
+            }
+        }
+    }
+
     #[test]
     fn malformed_csv_names_the_line() {
         assert_eq!(
