@@ -16,8 +16,9 @@ from upload_mission import MAV, Link
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--connect", default="udpin:0.0.0.0:14550")
+    parser.add_argument("--signing-key", default=None, help="MAVLink 2 signing key file (as the autopilot's)")
     args = parser.parse_args()
-    link = Link(args.connect, timeout=30.0)
+    link = Link(args.connect, timeout=30.0, signing_key=args.signing_key)
     items = link.download()
     print(f"count {len(items)}")
     for item in items:

@@ -21,6 +21,7 @@ With --sim-seconds S it stops S seconds of sim time after the start and prints
 
 import argparse
 import csv
+import hashlib
 import os
 import sys
 import time
@@ -55,9 +56,20 @@ def read_waypoints(path):
     return frame, items
 
 
+def read_signing_key(path):
+    """The autopilot's key file format: 64 hex digits, or a passphrase whose SHA-256 is the key."""
+    with open(path) as f:
+        text = f.read().strip()
+    if len(text) == 64 and all(c in "0123456789abcdefABCDEF" for c in text):
+        return bytes.fromhex(text)
+    return hashlib.sha256(text.encode()).digest()
+
+
 class Link:
-    def __init__(self, connect, timeout):
+    def __init__(self, connect, timeout, signing_key=None):
         self.m = mavutil.mavlink_connection(connect, source_system=255, source_component=190)
+        if signing_key is not None:
+            self.m.setup_signing(read_signing_key(signing_key), sign_outgoing=True)
         hb = self.m.wait_heartbeat(timeout=timeout)
         if hb is None:
             raise TimeoutError(f"no heartbeat on {connect} within {timeout} s")
@@ -163,6 +175,7 @@ def main():
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
     parser.add_argument("--no-start", action="store_true", help="upload only (replaces the mission, keeps the mode)")
     parser.add_argument("--download", action="store_true", help="after uploading, download and print the mission")
+    parser.add_argument("--signing-key", default=None, help="MAVLink 2 signing key file (as the autopilot's)")
     parser.add_argument("--sim-seconds", type=float, default=None,
                         help="stop after this much sim time from the start and print how many items were reached")
     args = parser.parse_args()
@@ -170,7 +183,7 @@ def main():
     frame, items = read_waypoints(args.waypoints)
     deadline = time.monotonic() + args.timeout
     try:
-        link = Link(args.connect, timeout=min(args.timeout, 30.0))
+        link = Link(args.connect, timeout=min(args.timeout, 30.0), signing_key=args.signing_key)
         refused = link.upload(frame, items, args.radius)
         if refused:
             print(f"refused: {refused}", flush=True)

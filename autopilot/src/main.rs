@@ -11,6 +11,7 @@ use autopilot::{Heuristic, Policy, PolicyFile};
 use clap::Parser;
 use tokio::net::UdpSocket;
 use vehicle_sim::link::Endpoint;
+use vehicle_sim::link::signing::SigningKey;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -35,6 +36,10 @@ struct Cli {
     /// MAVLink system id.
     #[arg(long, default_value_t = 1)]
     sysid: u8,
+    /// MAVLink 2 signing key file (64 hex digits, or a passphrase whose SHA-256 is the key):
+    /// sign everything sent to GCS links, refuse unsigned commands and mission traffic.
+    #[arg(long)]
+    signing_key: Option<PathBuf>,
     /// Record the flight to this rerun file (.rrd); open it with `rerun FILE.rrd`.
     #[arg(long, conflicts_with = "rerun_connect")]
     rerun_save: Option<PathBuf>,
@@ -81,6 +86,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         None => AutopilotConfig::default(),
     };
     let policy = load_policy(&cli.policy, &config)?;
+    let signing = match &cli.signing_key {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading signing key {}", path.display()))?;
+            Some(
+                SigningKey::from_file_text(&text)
+                    .with_context(|| format!("signing key {}", path.display()))?,
+            )
+        }
+        None => None,
+    };
     let sim_address = match cli.sim.parse::<Endpoint>().context("--sim")? {
         Endpoint::Out(address) => address,
         Endpoint::In(_) => anyhow::bail!(
@@ -145,6 +161,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             system_id: cli.sysid,
             policy_path: (cli.policy != "heuristic").then(|| PathBuf::from(&cli.policy)),
             flight_log,
+            signing,
         };
         service::run(config, options, policy, sim, gcs, shutdown_signal()).await;
         Ok(())

@@ -32,6 +32,7 @@ use mavlink::{MavHeader, MavlinkVersion, Message};
 use tokio::net::UdpSocket;
 use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior, interval};
+use vehicle_sim::link::signing::{Check, Signer, SigningKey, Verifier, timestamp_from_unix_secs};
 use vehicle_sim::link::{self, DecodeStats, Frame, MavMessage};
 use vehicle_sim::{State, Target, Thrusts};
 
@@ -125,6 +126,8 @@ pub struct ServiceReport {
     pub gcs_decode: DecodeStats,
     pub waypoints_reached: u64,
     pub send_errors: u64,
+    /// GCS frames refused by signing: unsigned, wrongly signed, replayed.
+    pub signing_refused: u64,
     /// Policy files loaded while flying, and refused.
     pub policy_swaps: u64,
     pub policy_refusals: u64,
@@ -181,6 +184,9 @@ struct Autopilot {
     /// When a GCS last sent a HEARTBEAT, and whether the GCS is counted lost.
     last_gcs_heartbeat: Option<Instant>,
     gcs_lost: bool,
+    signer: Option<Signer>,
+    verifier: Option<Verifier>,
+    last_signing_warning: Option<Instant>,
     #[cfg(feature = "rerun")]
     flight_log: Option<crate::rerun_log::FlightLog>,
     watch: Option<PolicyWatch>,
@@ -486,6 +492,39 @@ impl Autopilot {
                 self.status(MavSeverity::MAV_SEVERITY_ERROR, &text);
             }
         }
+    }
+
+    /// With signing on, only HEARTBEAT may come unsigned; the rest needs our key and a newer
+    /// timestamp than the stream's last. Refusals are counted and logged (at most every 5 s).
+    fn signature_accepted(&mut self, frame: &Frame) -> bool {
+        let Some(verifier) = self.verifier.as_mut() else {
+            return true;
+        };
+        if matches!(frame.message, MavMessage::HEARTBEAT(_)) {
+            return true;
+        }
+        let check = frame
+            .signed_bytes
+            .as_deref()
+            .map_or(Check::Unsigned, |bytes| verifier.check(bytes));
+        if check == Check::Valid {
+            return true;
+        }
+        self.report.signing_refused += 1;
+        let now = Instant::now();
+        if self
+            .last_signing_warning
+            .is_none_or(|t| now.duration_since(t) >= Duration::from_secs(5))
+        {
+            self.last_signing_warning = Some(now);
+            tracing::warn!(
+                ?check,
+                message = frame.message.message_name(),
+                refused = self.report.signing_refused,
+                "GCS frame refused by signing"
+            );
+        }
+        false
     }
 
     /// The GCS-lost failsafe: armed by the first GCS HEARTBEAT, fired once per loss.
@@ -971,6 +1010,9 @@ pub struct Options {
     /// Where to log the flight to rerun, if anywhere.
     #[cfg(feature = "rerun")]
     pub flight_log: Option<crate::rerun_log::FlightLog>,
+    /// MAVLink 2 signing on the GCS links: everything sent is signed; everything received but
+    /// HEARTBEAT must be signed with this key (telemetry stays readable without it).
+    pub signing: Option<SigningKey>,
 }
 
 impl Default for Options {
@@ -980,6 +1022,7 @@ impl Default for Options {
             policy_path: None,
             #[cfg(feature = "rerun")]
             flight_log: None,
+            signing: None,
         }
     }
 }
@@ -1033,6 +1076,9 @@ pub async fn run(
             .collect(),
         last_gcs_heartbeat: None,
         gcs_lost: false,
+        signer: options.signing.clone().map(|key| Signer::new(key, 1)),
+        verifier: options.signing.map(Verifier::new),
+        last_signing_warning: None,
         #[cfg(feature = "rerun")]
         flight_log: options.flight_log,
         watch: options.policy_path.map(|path| PolicyWatch {
@@ -1109,7 +1155,9 @@ pub async fn run(
                     links[index].peer = Some(from);
                 }
                 for frame in frames {
-                    autopilot.on_gcs_frame(index, frame);
+                    if autopilot.signature_accepted(&frame) {
+                        autopilot.on_gcs_frame(index, frame);
+                    }
                 }
             }
             _ = heartbeat.tick() => {
@@ -1165,7 +1213,15 @@ async fn flush(autopilot: &mut Autopilot, links: &[Gcs]) {
     let outbox = std::mem::take(&mut autopilot.outbox);
     for (dest, message) in outbox {
         let header = autopilot.header();
-        let bytes = link::encode(MavlinkVersion::V2, header, &message);
+        let bytes = match autopilot.signer.as_mut() {
+            Some(signer) => {
+                let unix_secs = std::time::SystemTime::now()
+                    .duration_since(std::time::UNIX_EPOCH)
+                    .map_or(0.0, |d| d.as_secs_f64());
+                signer.encode(header, &message, timestamp_from_unix_secs(unix_secs))
+            }
+            None => link::encode(MavlinkVersion::V2, header, &message),
+        };
         let targets: Vec<usize> = match dest {
             Dest::All => (0..links.len()).collect(),
             Dest::Link(i) => vec![i],

@@ -10,6 +10,8 @@
 //!   MAVLink reader sees), `data[6..12]` = the `f64` remainders (`value - f32(value)`), so the
 //!   autopilot recovers the state to ~1e-15, and `data[12]` = the sim's step index modulo 2^24.
 
+pub mod signing;
+
 use std::net::SocketAddr;
 
 pub use mavlink::dialects::common::MavMessage;
@@ -31,6 +33,8 @@ pub struct Frame {
     pub message: MavMessage,
     /// True when the frame carried a (not yet checked) MAVLink 2 signature.
     pub signed: bool,
+    /// The whole frame as received, kept for signed frames only (to check the signature).
+    pub signed_bytes: Option<Vec<u8>>,
 }
 
 /// What decoding saw, cumulatively. Nothing is dropped silently: every byte that is not part
@@ -169,6 +173,7 @@ fn decode_v2(bytes: &[u8]) -> Result<(Frame, usize), FrameError> {
             version: MavlinkVersion::V2,
             message,
             signed,
+            signed_bytes: signed.then(|| bytes[..total].to_vec()),
         },
         total,
     ))
@@ -203,6 +208,7 @@ fn decode_v1(bytes: &[u8]) -> Result<(Frame, usize), FrameError> {
             version: MavlinkVersion::V1,
             message,
             signed: false,
+            signed_bytes: None,
         },
         total,
     ))

@@ -1,0 +1,200 @@
+//! MAVLink 2 message signing: a shared 32-byte key, SHA-256 signatures, and per-stream
+//! timestamps that only go forward (replays are refused). Pure: the caller passes the time.
+
+use std::collections::HashMap;
+
+use mavlink::{MAVLinkV2MessageRaw, MavHeader};
+use sha2::{Digest, Sha256};
+
+use super::MavMessage;
+
+/// Timestamps count 10 µs units since 2015-01-01 00:00 UTC (the MAVLink convention).
+pub const EPOCH_2015_UNIX_SECS: u64 = 1_420_070_400;
+
+/// The 10 µs units since 2015-01-01 for a Unix time in seconds.
+pub fn timestamp_from_unix_secs(unix_secs: f64) -> u64 {
+    ((unix_secs - EPOCH_2015_UNIX_SECS as f64).max(0.0) * 100_000.0) as u64
+}
+
+/// A signing secret.
+#[derive(Clone, PartialEq, Eq)]
+pub struct SigningKey([u8; 32]);
+
+impl std::fmt::Debug for SigningKey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        // Never print the secret.
+        f.write_str("SigningKey(..)")
+    }
+}
+
+/// Why a key file was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("signing key: {0}")]
+pub struct SigningKeyError(&'static str);
+
+impl SigningKey {
+    /// A key file holds 64 hexadecimal digits (the 32 bytes), or else a passphrase whose
+    /// SHA-256 is the key (as MAVProxy's `signing setup PASSPHRASE`). Surrounding whitespace
+    /// is ignored.
+    pub fn from_file_text(text: &str) -> Result<Self, SigningKeyError> {
+        let text = text.trim();
+        if text.is_empty() {
+            return Err(SigningKeyError("the file is empty"));
+        }
+        let is_hex = text.len() == 64 && text.bytes().all(|b| b.is_ascii_hexdigit());
+        let mut key = [0u8; 32];
+        if is_hex {
+            for (i, byte) in key.iter_mut().enumerate() {
+                *byte = u8::from_str_radix(&text[2 * i..2 * i + 2], 16)
+                    .map_err(|_| SigningKeyError("not hexadecimal"))?;
+            }
+        } else {
+            key.copy_from_slice(&Sha256::digest(text.as_bytes()));
+        }
+        Ok(Self(key))
+    }
+
+    pub fn bytes(&self) -> &[u8; 32] {
+        &self.0
+    }
+}
+
+fn signature(key: &SigningKey, raw: &MAVLinkV2MessageRaw) -> [u8; 6] {
+    let mut out = [0u8; 6];
+    raw.calculate_signature(key.bytes(), &mut out);
+    out
+}
+
+/// Signs outgoing frames; timestamps strictly increase even within one 10 µs tick.
+#[derive(Debug)]
+pub struct Signer {
+    key: SigningKey,
+    link_id: u8,
+    last_timestamp: u64,
+}
+
+impl Signer {
+    pub fn new(key: SigningKey, link_id: u8) -> Self {
+        Self {
+            key,
+            link_id,
+            last_timestamp: 0,
+        }
+    }
+
+    /// A signed MAVLink 2 frame; `now` in 10 µs units since 2015.
+    pub fn encode(&mut self, header: MavHeader, message: &MavMessage, now: u64) -> Vec<u8> {
+        self.last_timestamp = now.max(self.last_timestamp + 1);
+        let mut raw = MAVLinkV2MessageRaw::new();
+        raw.serialize_message_for_signing(header, message);
+        raw.signature_timestamp_bytes_mut()
+            .copy_from_slice(&self.last_timestamp.to_le_bytes()[..6]);
+        *raw.signature_link_id_mut() = self.link_id;
+        let value = signature(&self.key, &raw);
+        raw.signature_value_mut().copy_from_slice(&value);
+        raw.raw_bytes().to_vec()
+    }
+}
+
+/// What a received frame's signature says.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Check {
+    Valid,
+    Unsigned,
+    /// Signed, but not with our key (or damaged).
+    BadSignature,
+    /// Signed with our key, but not newer than the last frame of its stream.
+    Replayed,
+}
+
+/// Checks signatures and refuses replays, per (link id, system, component) stream.
+#[derive(Debug)]
+pub struct Verifier {
+    key: SigningKey,
+    streams: HashMap<(u8, u8, u8), u64>,
+}
+
+impl Verifier {
+    pub fn new(key: SigningKey) -> Self {
+        Self {
+            key,
+            streams: HashMap::new(),
+        }
+    }
+
+    /// Checks one whole MAVLink 2 frame (as received).
+    pub fn check(&mut self, frame: &[u8]) -> Check {
+        const SIGNED: u8 = 0x01;
+        if frame.len() < 10 || frame[0] != 0xFD || frame[2] & SIGNED == 0 {
+            return Check::Unsigned;
+        }
+        let mut buffer = [0u8; mavlink::consts::MAX_FRAME_SIZE];
+        if frame.len() > buffer.len() {
+            return Check::BadSignature;
+        }
+        buffer[..frame.len()].copy_from_slice(frame);
+        let raw = MAVLinkV2MessageRaw::from_bytes_unparsed(buffer);
+        if signature(&self.key, &raw) != raw.signature_value() {
+            return Check::BadSignature;
+        }
+        let stream = (raw.signature_link_id(), frame[5], frame[6]);
+        let timestamp = raw.signature_timestamp();
+        match self.streams.get(&stream) {
+            Some(&last) if timestamp <= last => Check::Replayed,
+            _ => {
+                self.streams.insert(stream, timestamp);
+                Check::Valid
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::link::{DecodeStats, decode_datagram};
+    use mavlink::dialects::common::HEARTBEAT_DATA;
+
+    fn key(text: &str) -> SigningKey {
+        SigningKey::from_file_text(text).unwrap()
+    }
+
+    fn header() -> MavHeader {
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 1,
+        }
+    }
+
+    #[test]
+    fn signed_frames_verify_and_replays_are_refused() {
+        let shared = key(&"ab".repeat(32));
+        let mut signer = Signer::new(shared.clone(), 3);
+        let message = MavMessage::HEARTBEAT(HEARTBEAT_DATA::default());
+        let first = signer.encode(header(), &message, 1_000);
+        let second = signer.encode(header(), &message, 1_000);
+        let mut verifier = Verifier::new(shared);
+        assert_eq!(verifier.check(&first), Check::Valid);
+        assert_eq!(
+            verifier.check(&second),
+            Check::Valid,
+            "same tick, later timestamp"
+        );
+        assert_eq!(verifier.check(&first), Check::Replayed);
+        let frames = decode_datagram(&first, &mut DecodeStats::default());
+        assert!(frames[0].signed, "the decoder reads signed frames too");
+        let mut other = Verifier::new(key("another passphrase"));
+        assert_eq!(other.check(&second), Check::BadSignature);
+        let plain = crate::link::encode(mavlink::MavlinkVersion::V2, header(), &message);
+        assert_eq!(other.check(&plain), Check::Unsigned);
+    }
+
+    #[test]
+    fn key_files() {
+        assert_eq!(key(&"00".repeat(32)).bytes(), &[0u8; 32]);
+        assert_ne!(key("secret"), key("secret2"));
+        assert_eq!(key(" secret\n"), key("secret"));
+        assert!(SigningKey::from_file_text("  \n").is_err());
+    }
+}
