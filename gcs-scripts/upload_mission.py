@@ -103,7 +103,7 @@ class Link:
             if kind in types:
                 return msg
 
-    def upload(self, frame, items, radius, retries=5):
+    def upload(self, frame, items, radius, retries=8):
         ts, tc = self.target
         self.statustexts.clear()
         self.m.mav.mission_count_send(ts, tc, len(items), MAV.MAV_MISSION_TYPE_MISSION)
@@ -134,7 +134,7 @@ class Link:
     def download(self):
         ts, tc = self.target
         count = None
-        for _ in range(5):  # the request or the answer may be lost: ask again
+        for _ in range(10):  # the request or the answer may be lost: ask again
             self.m.mav.mission_request_list_send(ts, tc, MAV.MAV_MISSION_TYPE_MISSION)
             count = self.recv({"MISSION_COUNT"}, 1.5)
             if count is not None:
@@ -143,7 +143,7 @@ class Link:
             raise TimeoutError("mission download: no MISSION_COUNT")
         items = []
         for seq in range(count.count):
-            for _ in range(5):
+            for _ in range(10):  # a lossy link may eat the request or the item
                 self.m.mav.mission_request_int_send(ts, tc, seq, MAV.MAV_MISSION_TYPE_MISSION)
                 item = self.recv({"MISSION_ITEM_INT"}, 1.0)
                 if item is not None and item.seq == seq:

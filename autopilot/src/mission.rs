@@ -34,7 +34,7 @@ pub const PLANE_TOLERANCE_M: f64 = 0.05;
 /// Silence after which an upload re-requests its item, ms.
 pub const UPLOAD_RETRY_MS: u64 = 1_000;
 /// Re-requests before an upload is given up (the old mission stays).
-pub const UPLOAD_MAX_RETRIES: u32 = 5;
+pub const UPLOAD_MAX_RETRIES: u32 = 8;
 
 /// A flyable mission item in the sim plane.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -45,8 +45,9 @@ impl LossyProxy {
         let thread = std::thread::spawn(move || {
             let mut rng = ChaCha8Rng::seed_from_u64(seed);
             let mut autopilot: Option<SocketAddr> = None;
-            // One held-back datagram per direction, released after the next one: reordering.
-            let mut held: [Option<Vec<u8>>; 2] = [None, None];
+            // One held-back datagram per direction, released after the next one (reordering),
+            // or after 20 ms if none comes.
+            let mut held: [Option<(Vec<u8>, std::time::Instant)>; 2] = [None, None];
             let mut buffer = [0u8; 4096];
             while !stop2.load(Ordering::Relaxed) {
                 let mut inbound = Vec::new();
@@ -73,15 +74,31 @@ impl LossyProxy {
                     }
                     forwarded2.fetch_add(1, Ordering::Relaxed);
                     if roll < 0.3 && held[direction].is_none() {
-                        held[direction] = Some(bytes);
+                        held[direction] = Some((bytes, std::time::Instant::now()));
                         continue;
                     }
                     send(&bytes);
                     if roll < 0.4 {
                         send(&bytes); // duplicated
                     }
-                    if let Some(late) = held[direction].take() {
+                    if let Some((late, _)) = held[direction].take() {
                         send(&late);
+                    }
+                }
+                for (direction, slot) in held.iter_mut().enumerate() {
+                    if slot
+                        .as_ref()
+                        .is_some_and(|(_, at)| at.elapsed() > Duration::from_millis(20))
+                    {
+                        let (late, _) = slot.take().unwrap();
+                        match direction {
+                            0 => drop(to_client.send_to(&late, client)),
+                            _ => {
+                                if let Some(to) = autopilot {
+                                    drop(from_autopilot.send_to(&late, to));
+                                }
+                            }
+                        }
                     }
                 }
             }

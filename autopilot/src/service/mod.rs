@@ -187,6 +187,8 @@ struct Autopilot {
     signer: Option<Signer>,
     verifier: Option<Verifier>,
     last_signing_warning: Option<Instant>,
+    /// Bad frames already reported in a log line, and when.
+    logged_bad_frames: (u64, Instant),
     #[cfg(feature = "rerun")]
     flight_log: Option<crate::rerun_log::FlightLog>,
     watch: Option<PolicyWatch>,
@@ -525,6 +527,26 @@ impl Autopilot {
             );
         }
         false
+    }
+
+    /// A log line when frames were refused since the last one (at most every 10 s).
+    fn log_bad_frames(&mut self, now: Instant) {
+        let (gcs, sim) = (self.report.gcs_decode, self.report.sim_decode);
+        let total = gcs.errors() + sim.errors();
+        let (logged, at) = self.logged_bad_frames;
+        if total == logged || now.duration_since(at) < Duration::from_secs(10) {
+            return;
+        }
+        self.logged_bad_frames = (total, now);
+        tracing::warn!(
+            gcs_bad_crc = gcs.bad_crc,
+            gcs_truncated = gcs.truncated,
+            gcs_unknown = gcs.unknown_message,
+            gcs_garbage_runs = gcs.garbage_runs,
+            sim_bad_frames = sim.errors(),
+            "bad frames refused: {} since start",
+            total
+        );
     }
 
     /// The GCS-lost failsafe: armed by the first GCS HEARTBEAT, fired once per loss.
@@ -1079,6 +1101,7 @@ pub async fn run(
         signer: options.signing.clone().map(|key| Signer::new(key, 1)),
         verifier: options.signing.map(Verifier::new),
         last_signing_warning: None,
+        logged_bad_frames: (0, now),
         #[cfg(feature = "rerun")]
         flight_log: options.flight_log,
         watch: options.policy_path.map(|path| PolicyWatch {
@@ -1171,6 +1194,7 @@ pub async fn run(
                 autopilot.stream_due(now);
                 autopilot.poll_policy(now);
                 autopilot.check_gcs(now);
+                autopilot.log_bad_frames(now);
                 let out = autopilot.upload.on_tick(autopilot.now_ms());
                 autopilot.apply_upload(out);
                 if now.duration_since(autopilot.last_sim_rx) >= sim_lost_after && !autopilot.sim_lost {
