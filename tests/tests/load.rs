@@ -1,0 +1,138 @@
+//! Load: four GCS links at once, one of them flooded with datagrams, while a fifth flies the
+//! benchmark in lockstep. The flight hits what `trainer eval` says and telemetry keeps flowing
+//! to the quiet links.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+mod util;
+
+use std::process::Command;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+
+use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavType};
+use util::*;
+use vehicle_sim::link::MavMessage;
+
+#[test]
+fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
+    let dir = temp_dir("load");
+    let targets = dir.join("targets.csv");
+    let made = Command::new(bin("trainer"))
+        .args([
+            "targets",
+            "--seed",
+            "101",
+            "--count",
+            "200",
+            "--out",
+            targets.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", describe(&made));
+    let eval = Command::new(bin("trainer"))
+        .args([
+            "eval",
+            "--policy",
+            &shipped_policy("qtable"),
+            "--targets",
+            targets.to_str().unwrap(),
+            "--json",
+        ])
+        .output()
+        .unwrap();
+    let offline: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let offline_hits = offline["hits"].as_u64().unwrap();
+
+    let stack = Stack::start(&shipped_policy("qtable"), 5);
+    let stop = Arc::new(AtomicBool::new(false));
+    // Links 1 and 2: quiet listeners counting telemetry. Link 3: flooded. Link 4: idle.
+    let counters: Vec<Arc<AtomicU64>> = (0..2).map(|_| Arc::new(AtomicU64::new(0))).collect();
+    let mut threads = Vec::new();
+    for (i, counter) in counters.iter().enumerate() {
+        let (counter, stop) = (counter.clone(), stop.clone());
+        let port = stack.gcs_ports[1 + i];
+        threads.push(std::thread::spawn(move || {
+            let mut gcs = GcsClient::listen(port);
+            while !stop.load(Ordering::Relaxed) {
+                gcs.wait_for(Duration::from_millis(200), |m| {
+                    matches!(m, MavMessage::LOCAL_POSITION_NED(_))
+                        .then(|| counter.fetch_add(1, Ordering::Relaxed))
+                });
+            }
+        }));
+    }
+    let flood_port = stack.gcs_ports[3];
+    let flood_stop = stop.clone();
+    let flooded = Arc::new(AtomicU64::new(0));
+    let flood_count = flooded.clone();
+    threads.push(std::thread::spawn(move || {
+        let mut gcs = GcsClient::listen(flood_port);
+        gcs.wait_for(Duration::from_secs(10), |m| {
+            matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+        });
+        let heartbeat = gcs.encode(&MavMessage::HEARTBEAT(HEARTBEAT_DATA {
+            mavtype: MavType::MAV_TYPE_GCS,
+            autopilot: MavAutopilot::MAV_AUTOPILOT_INVALID,
+            ..Default::default()
+        }));
+        let garbage = vec![0x5Au8; 200];
+        // About 1,000 datagrams/s: twenty times what a GCS link normally carries.
+        while !flood_stop.load(Ordering::Relaxed) {
+            let start = Instant::now();
+            for _ in 0..10 {
+                gcs.send_raw(&heartbeat);
+                gcs.send_raw(&garbage);
+            }
+            flood_count.fetch_add(20, Ordering::Relaxed);
+            if let Some(rest) = Duration::from_millis(20).checked_sub(start.elapsed()) {
+                // Pacing a sender: there is nothing to await.
+                std::thread::sleep(rest);
+            }
+        }
+    }));
+
+    let started = Instant::now();
+    let out = script(
+        "upload_mission.py",
+        &[
+            targets.to_str().unwrap(),
+            "--connect",
+            &stack.connect(0),
+            "--sim-seconds",
+            "120",
+            "--timeout",
+            "200",
+        ],
+        Duration::from_secs(240),
+    );
+    let wall = started.elapsed().as_secs_f64();
+    stop.store(true, Ordering::Relaxed);
+    for thread in threads {
+        thread.join().unwrap();
+    }
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    let hits: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("window 120.00s: "))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no window line: {text}"));
+    assert_eq!(hits, offline_hits, "lockstep hits under load");
+    let sent = flooded.load(Ordering::Relaxed);
+    for (i, counter) in counters.iter().enumerate() {
+        let received = counter.load(Ordering::Relaxed) as f64;
+        // 10 Hz of LOCAL_POSITION_NED: at least half of it arrives at the quiet links.
+        assert!(
+            received >= wall * 10.0 * 0.5,
+            "link {}: {received} positions in {wall:.1} s",
+            i + 1
+        );
+    }
+    eprintln!("load: {sent} flood datagrams in {wall:.1} s; {hits} hits as offline");
+}
