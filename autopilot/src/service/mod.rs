@@ -1049,6 +1049,69 @@ impl Default for Options {
     }
 }
 
+impl Autopilot {
+    fn new(
+        config: AutopilotConfig,
+        options: Options,
+        policy: Box<dyn Policy>,
+        now: Instant,
+    ) -> Self {
+        let timings = config.link;
+        Autopilot {
+            config,
+            system_id: options.system_id,
+            policy,
+            run: MissionRun::default(),
+            upload: Upload::default(),
+            upload_link: 0,
+            mode: FlightMode::Hold,
+            // As in the seed, the vehicle starts in the air at home, armed, holding position.
+            armed: true,
+            hold_point: Target::ORIGIN,
+            state: State::START,
+            sim_time_usec: None,
+            last_actuator: None,
+            last_sim_rx: now,
+            last_sim_tx: now,
+            sim_lost: false,
+            started: now,
+            sequence: 0,
+            statustext_id: 0,
+            outbox: Vec::new(),
+            streams: TELEMETRY_IDS
+                .iter()
+                .map(|&id| (id, timings.telemetry_interval_ms))
+                .chain(
+                    STATUS_IDS
+                        .iter()
+                        .map(|&id| (id, timings.status_interval_ms)),
+                )
+                .map(|(id, ms)| Stream {
+                    id,
+                    default: Duration::from_millis(ms),
+                    interval: Some(Duration::from_millis(ms)),
+                    next: now,
+                })
+                .collect(),
+            last_gcs_heartbeat: None,
+            gcs_lost: false,
+            signer: options.signing.clone().map(|key| Signer::new(key, 1)),
+            verifier: options.signing.map(Verifier::new),
+            last_signing_warning: None,
+            logged_bad_frames: (0, now),
+            #[cfg(feature = "rerun")]
+            flight_log: options.flight_log,
+            watch: options.policy_path.map(|path| PolicyWatch {
+                seen: fingerprint(&path),
+                path,
+                pending: None,
+                next_poll: now + POLICY_POLL,
+            }),
+            report: ServiceReport::default(),
+        }
+    }
+}
+
 /// Runs the autopilot until `shutdown` resolves.
 pub async fn run(
     config: AutopilotConfig,
@@ -1060,58 +1123,7 @@ pub async fn run(
 ) -> ServiceReport {
     let timings = config.link;
     let now = Instant::now();
-    let mut autopilot = Autopilot {
-        config,
-        system_id: options.system_id,
-        policy,
-        run: MissionRun::default(),
-        upload: Upload::default(),
-        upload_link: 0,
-        mode: FlightMode::Hold,
-        // As in the seed, the vehicle starts in the air at home, armed, holding position.
-        armed: true,
-        hold_point: Target::ORIGIN,
-        state: State::START,
-        sim_time_usec: None,
-        last_actuator: None,
-        last_sim_rx: now,
-        last_sim_tx: now,
-        sim_lost: false,
-        started: now,
-        sequence: 0,
-        statustext_id: 0,
-        outbox: Vec::new(),
-        streams: TELEMETRY_IDS
-            .iter()
-            .map(|&id| (id, timings.telemetry_interval_ms))
-            .chain(
-                STATUS_IDS
-                    .iter()
-                    .map(|&id| (id, timings.status_interval_ms)),
-            )
-            .map(|(id, ms)| Stream {
-                id,
-                default: Duration::from_millis(ms),
-                interval: Some(Duration::from_millis(ms)),
-                next: now,
-            })
-            .collect(),
-        last_gcs_heartbeat: None,
-        gcs_lost: false,
-        signer: options.signing.clone().map(|key| Signer::new(key, 1)),
-        verifier: options.signing.map(Verifier::new),
-        last_signing_warning: None,
-        logged_bad_frames: (0, now),
-        #[cfg(feature = "rerun")]
-        flight_log: options.flight_log,
-        watch: options.policy_path.map(|path| PolicyWatch {
-            seen: fingerprint(&path),
-            path,
-            pending: None,
-            next_poll: now + POLICY_POLL,
-        }),
-        report: ServiceReport::default(),
-    };
+    let mut autopilot = Autopilot::new(config, options, policy, now);
     let mut links: Vec<Gcs> = Vec::new();
     let (tx, mut rx) = mpsc::channel::<(usize, Vec<u8>, SocketAddr)>(1024);
     let mut readers = tokio::task::JoinSet::new();
@@ -1256,6 +1268,163 @@ async fn flush(autopilot: &mut Autopilot, links: &[Gcs]) {
             if let Err(error) = link.socket.send_to(&bytes, peer).await {
                 autopilot.report.send_errors += 1;
                 tracing::debug!(link = i, %peer, %error, "send failed");
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use mavlink::dialects::common::{
+        COMMAND_LONG_DATA, MISSION_CLEAR_ALL_DATA, MISSION_REQUEST_INT_DATA,
+        MISSION_REQUEST_LIST_DATA, MISSION_SET_CURRENT_DATA, MavFrame,
+    };
+    use proptest::prelude::*;
+
+    use super::*;
+
+    const COMMANDS: [MavCmd; 9] = [
+        MavCmd::MAV_CMD_MISSION_START,
+        MavCmd::MAV_CMD_DO_SET_MODE,
+        MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+        MavCmd::MAV_CMD_REQUEST_MESSAGE,
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        MavCmd::MAV_CMD_DO_SET_MISSION_CURRENT,
+        MavCmd::MAV_CMD_GET_HOME_POSITION,
+        MavCmd::MAV_CMD_NAV_LAND,
+        MavCmd::MAV_CMD_DO_FLIGHTTERMINATION,
+    ];
+    const FRAMES: [MavFrame; 5] = [
+        MavFrame::MAV_FRAME_LOCAL_NED,
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        MavFrame::MAV_FRAME_GLOBAL,
+        MavFrame::MAV_FRAME_BODY_FRD,
+    ];
+
+    fn frame(message: MavMessage) -> Frame {
+        Frame {
+            header: MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: 0,
+            },
+            version: MavlinkVersion::V2,
+            message,
+            signed: false,
+            signed_bytes: None,
+        }
+    }
+
+    /// One random input: (kind, small integer, big integer, four floats).
+    type Event = (u8, u16, i32, [f32; 4]);
+
+    fn event() -> impl Strategy<Value = Event> {
+        (
+            0u8..8,
+            0u16..1200,
+            any::<i32>(),
+            [any::<f32>(), any::<f32>(), any::<f32>(), any::<f32>()],
+        )
+    }
+
+    fn apply(autopilot: &mut Autopilot, (kind, small, big, f): Event, step: u64) {
+        let message = match kind {
+            0 => MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command: COMMANDS[usize::from(small) % COMMANDS.len()],
+                param1: f[0],
+                param2: f[1],
+                param3: f[2],
+                param4: f[3],
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+            1 => MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                count: small % 1100,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+            2 => MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                seq: small % 8,
+                command: if big % 5 == 0 {
+                    MavCmd::MAV_CMD_DO_CHANGE_SPEED
+                } else {
+                    MavCmd::MAV_CMD_NAV_WAYPOINT
+                },
+                frame: FRAMES[usize::from(small) % FRAMES.len()],
+                x: big % 20_000,
+                y: (big / 7) % 3,
+                z: f[0],
+                param1: f[1],
+                param2: f[2],
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+            3 => MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+            4 => MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                seq: small % 12,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+            5 => MavMessage::MISSION_CLEAR_ALL(MISSION_CLEAR_ALL_DATA {
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            }),
+            6 => MavMessage::MISSION_SET_CURRENT(MISSION_SET_CURRENT_DATA {
+                seq: small % 12,
+                target_system: 1,
+                target_component: 1,
+            }),
+            _ => {
+                let state = State {
+                    x_m: f64::from(f[0]),
+                    y_m: f64::from(f[1]),
+                    velocity_x_mps: f64::from(f[2]),
+                    velocity_y_mps: f64::from(f[3]),
+                    pitch_rad: f64::from(small) / 100.0,
+                    pitch_velocity_radps: 0.0,
+                };
+                let _ = autopilot.on_sim_state(step * 10_000, state);
+                return;
+            }
+        };
+        autopilot.on_gcs_frame(0, frame(message));
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(128))]
+        /// Any sequence of commands, mission traffic and sim states: no panic, every message
+        /// we would send encodes, and the stored mission is always whole and valid.
+        #[test]
+        fn random_gcs_and_sim_traffic_keeps_the_autopilot_consistent(
+            events in proptest::collection::vec(event(), 0..80),
+        ) {
+            let policy = Box::new(crate::Heuristic::default());
+            let mut autopilot = Autopilot::new(AutopilotConfig::default(), Options::default(), policy, Instant::now());
+            let fence = autopilot.config.geofence;
+            for (step, event) in events.into_iter().enumerate() {
+                apply(&mut autopilot, event, step as u64 + 1);
+                for (_, message) in std::mem::take(&mut autopilot.outbox) {
+                    let bytes = link::encode(MavlinkVersion::V2, autopilot.header(), &message);
+                    prop_assert!(!bytes.is_empty());
+                }
+                let mission = &autopilot.run.mission;
+                prop_assert!(mission.is_empty() || autopilot.run.current < mission.len());
+                for (i, item) in mission.items.iter().enumerate() {
+                    prop_assert_eq!(usize::from(item.item.seq), i);
+                    if let Some(w) = item.waypoint {
+                        prop_assert!(fence.contains(w.target.x_m, w.target.y_m));
+                    }
+                }
             }
         }
     }
