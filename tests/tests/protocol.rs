@@ -191,7 +191,8 @@ fn clear_and_set_current_answer_as_documented() {
 
 #[test]
 fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
-    let stack = Stack::start("heuristic", 1);
+    let log = temp_dir("garbage-log").join("autopilot.log");
+    let stack = Stack::start_logged("heuristic", 1, &[], &[], Some(&log));
     let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
     gcs.wait_for(WAIT, |m| {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
@@ -225,6 +226,79 @@ fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
         })
         .expect("SYS_STATUS counts the bad frames");
     assert!(errors >= 4, "errors_comm {errors}");
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert!(
+        text.contains("bad frames refused"),
+        "no log line about the bad frames:\n{text}"
+    );
+}
+
+#[test]
+fn garbage_on_the_autopilots_sim_link_changes_nothing() {
+    // This test is the simulator: it learns the autopilot's sim-link port from its heartbeat.
+    let sim = UdpSocket::bind("127.0.0.1:0").unwrap();
+    sim.set_read_timeout(Some(Duration::from_millis(200)))
+        .unwrap();
+    let _autopilot = Guard(
+        std::process::Command::new(bin("autopilot"))
+            .args(["--sim", &format!("udpout:{}", sim.local_addr().unwrap())])
+            .args(["--gcs", &format!("udpout:127.0.0.1:{}", free_udp_port())])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let mut buffer = [0u8; 2048];
+    let mut stats = link::DecodeStats::default();
+    let mut receive = |wanted: fn(&MavMessage) -> bool| loop {
+        let (n, from) = sim
+            .recv_from(&mut buffer)
+            .expect("the autopilot speaks to its sim");
+        if link::decode_datagram(&buffer[..n], &mut stats)
+            .iter()
+            .any(|f| wanted(&f.message))
+        {
+            return from;
+        }
+    };
+    let autopilot = receive(|m| matches!(m, MavMessage::HEARTBEAT(_)));
+    let header = mavlink::MavHeader {
+        system_id: 1,
+        component_id: 25,
+        sequence: 0,
+    };
+    let state = |t| {
+        link::encode(
+            mavlink::MavlinkVersion::V2,
+            header,
+            &link::state_message(t, t / 10_000, &vehicle_sim::State::START),
+        )
+    };
+    let mut bad_crc = state(10_000);
+    let last = bad_crc.len() - 1;
+    bad_crc[last] ^= 0xAA;
+    for garbage in [
+        vec![0xFFu8; 1000],
+        bad_crc,
+        state(20_000)[..12].to_vec(),
+        b"\xFE\x05garbage".to_vec(),
+    ] {
+        sim.send_to(&garbage, autopilot).unwrap();
+    }
+    // A good state is still answered with the actuator command for exactly that time.
+    sim.send_to(&state(30_000), autopilot).unwrap();
+    let answered = loop {
+        let (n, _) = sim.recv_from(&mut buffer).unwrap();
+        let frames = link::decode_datagram(&buffer[..n], &mut stats);
+        if let Some((t, thrusts)) = frames
+            .iter()
+            .find_map(|f| link::parse_actuators(&f.message))
+        {
+            break (t, thrusts);
+        }
+    };
+    assert_eq!(answered.0, 30_000);
+    assert!(answered.1.left.is_finite() && answered.1.right.is_finite());
 }
 
 #[test]

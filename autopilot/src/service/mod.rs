@@ -1098,7 +1098,8 @@ impl Autopilot {
             signer: options.signing.clone().map(|key| Signer::new(key, 1)),
             verifier: options.signing.map(Verifier::new),
             last_signing_warning: None,
-            logged_bad_frames: (0, now),
+            // The first bad frame is logged at once; later ones at most every 10 s.
+            logged_bad_frames: (0, now.checked_sub(Duration::from_secs(10)).unwrap_or(now)),
             #[cfg(feature = "rerun")]
             flight_log: options.flight_log,
             watch: options.policy_path.map(|path| PolicyWatch {

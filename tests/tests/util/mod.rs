@@ -104,6 +104,17 @@ impl Stack {
         sim_args: &[&str],
         autopilot_args: &[&str],
     ) -> Stack {
+        Self::start_logged(policy, gcs_links, sim_args, autopilot_args, None)
+    }
+
+    /// As [`Stack::start_full`], with the autopilot's log (stderr) written to `log`.
+    pub fn start_logged(
+        policy: &str,
+        gcs_links: usize,
+        sim_args: &[&str],
+        autopilot_args: &[&str],
+        log: Option<&Path>,
+    ) -> Stack {
         let mut sim = Command::new(bin("vehicle-sim"))
             .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
             .args(sim_args)
@@ -135,10 +146,14 @@ impl Stack {
             autopilot.args(["--gcs", &format!("udpout:127.0.0.1:{port}")]);
         }
         autopilot.args(autopilot_args);
+        let stderr = match log {
+            Some(path) => Stdio::from(std::fs::File::create(path).expect("create the log file")),
+            None => Stdio::null(),
+        };
         let autopilot = Guard(
             autopilot
                 .stdout(Stdio::null())
-                .stderr(Stdio::null())
+                .stderr(stderr)
                 .spawn()
                 .expect("start autopilot"),
         );
