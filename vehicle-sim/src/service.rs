@@ -83,6 +83,18 @@ struct Sim {
 }
 
 impl Sim {
+    fn new(config: ServiceConfig) -> Self {
+        Self {
+            config,
+            state: State::START,
+            index: 0,
+            held: Thrusts::HALF,
+            peer: None,
+            sequence: 0,
+            report: ServiceReport::default(),
+        }
+    }
+
     fn header(&mut self) -> MavHeader {
         self.sequence = self.sequence.wrapping_add(1);
         MavHeader {
@@ -176,15 +188,7 @@ pub async fn run(
 ) -> ServiceReport {
     let dt_secs = config.sim.model.dt_secs;
     let mode = config.mode;
-    let mut sim = Sim {
-        config,
-        state: State::START,
-        index: 0,
-        held: Thrusts::HALF,
-        peer: None,
-        sequence: 0,
-        report: ServiceReport::default(),
-    };
+    let mut sim = Sim::new(config);
     let mut heartbeat = interval(Duration::from_secs(1));
     heartbeat.set_missed_tick_behavior(MissedTickBehavior::Delay);
     let step_period = match mode {
@@ -233,4 +237,57 @@ pub async fn run(
     sim.report.final_state = sim.state;
     tracing::info!(report = ?sim.report, "vehicle-sim stopped");
     sim.report
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+
+    fn peer() -> SocketAddr {
+        "127.0.0.1:9".parse().expect("an address")
+    }
+
+    proptest! {
+        /// Any datagrams, and actuator messages with any time and any floats: the sim never
+        /// panics, steps only on a command for its current time, and its state stays finite.
+        #[test]
+        fn any_input_steps_only_on_time_and_stays_finite(
+            inputs in proptest::collection::vec(
+                (any::<bool>(), proptest::collection::vec(any::<u8>(), 0..64), 0u64..4, any::<f32>(), any::<f32>()),
+                0..100,
+            ),
+        ) {
+            let mut sim = Sim::new(ServiceConfig::new(SimConfig::default(), Mode::Lockstep));
+            for (garbage, bytes, offset, left, right) in inputs {
+                let before = sim.index;
+                if garbage {
+                    sim.receive(&bytes, peer());
+                    prop_assert_eq!(sim.index, before);
+                    continue;
+                }
+                // offset 0: a command for now; 1..: stale or future.
+                let now = sim.now_usec();
+                let time = match offset {
+                    0 => now,
+                    1 => now.saturating_sub(10_000),
+                    _ => now + offset * 10_000,
+                };
+                let mut controls = [0.0f32; 16];
+                controls[0] = left;
+                controls[1] = right;
+                let message = MavMessage::HIL_ACTUATOR_CONTROLS(mavlink::dialects::common::HIL_ACTUATOR_CONTROLS_DATA {
+                    time_usec: time,
+                    controls,
+                    ..Default::default()
+                });
+                let header = MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+                sim.receive(&link::encode(MavlinkVersion::V2, header, &message), peer());
+                let stepped = time == now;
+                prop_assert_eq!(sim.index, before + u64::from(stepped));
+                prop_assert!(sim.state.is_finite(), "{:?}", sim.state);
+            }
+        }
+    }
 }
