@@ -92,16 +92,7 @@ fn gcs_heartbeat(gcs: &mut GcsClient) {
 }
 
 fn statustext(gcs: &mut GcsClient, prefix: &str) {
-    gcs.wait_for(WAIT, |m| match m {
-        MavMessage::STATUSTEXT(s) => s
-            .text
-            .to_str()
-            .unwrap_or("")
-            .starts_with(prefix)
-            .then_some(()),
-        _ => None,
-    })
-    .unwrap_or_else(|| panic!("no STATUSTEXT {prefix:?}"));
+    gcs.statustext_starting(prefix, WAIT);
 }
 
 fn mission_state(gcs: &mut GcsClient) -> MissionState {

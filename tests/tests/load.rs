@@ -118,11 +118,7 @@ fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
     }
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    let hits: u64 = text
-        .lines()
-        .find_map(|l| l.strip_prefix("window 120.00s: "))
-        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
-        .unwrap_or_else(|| panic!("no window line: {text}"));
+    let hits = window_hits(&text);
     assert_eq!(hits, offline_hits, "lockstep hits under load");
     let sent = flooded.load(Ordering::Relaxed);
     for (i, counter) in counters.iter().enumerate() {

@@ -47,16 +47,7 @@ fn sitl_hits(policy: &str, targets: &std::path::Path) -> u64 {
     );
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    let line = text
-        .lines()
-        .find(|l| l.starts_with("window 120.00s: "))
-        .unwrap_or_else(|| panic!("no window line:\n{text}"));
-    line.trim_start_matches("window 120.00s: ")
-        .split_whitespace()
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap()
+    window_hits(&text)
 }
 
 fn check(policy: &str, seed: &str) {

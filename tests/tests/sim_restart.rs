@@ -17,16 +17,7 @@ use vehicle_sim::link::MavMessage;
 const WAIT: Duration = Duration::from_secs(10);
 
 fn statustext(gcs: &mut GcsClient, prefix: &str) {
-    gcs.wait_for(WAIT, |m| match m {
-        MavMessage::STATUSTEXT(s) => s
-            .text
-            .to_str()
-            .unwrap_or("")
-            .starts_with(prefix)
-            .then_some(()),
-        _ => None,
-    })
-    .unwrap_or_else(|| panic!("no STATUSTEXT {prefix:?}"));
+    gcs.statustext_starting(prefix, WAIT);
 }
 
 fn sim_time_ms(gcs: &mut GcsClient) -> u32 {

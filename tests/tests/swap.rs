@@ -17,15 +17,7 @@ use vehicle_sim::link::MavMessage;
 const WAIT: Duration = Duration::from_secs(20);
 
 fn statustext_starting(client: &mut GcsClient, prefix: &str) -> String {
-    client
-        .wait_for(WAIT, |m| match m {
-            MavMessage::STATUSTEXT(s) => {
-                let text = s.text.to_str().unwrap_or("").to_owned();
-                text.starts_with(prefix).then_some(text)
-            }
-            _ => None,
-        })
-        .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?}"))
+    client.statustext_starting(prefix, WAIT)
 }
 
 fn reached(client: &mut GcsClient) -> u16 {

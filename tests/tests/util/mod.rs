@@ -269,6 +269,14 @@ pub fn reached_seqs(text: &str) -> Vec<u32> {
         .collect()
 }
 
+/// The count of a `window 120.00s: N reached` line (upload_mission.py --sim-seconds 120).
+pub fn window_hits(text: &str) -> u64 {
+    text.lines()
+        .find_map(|l| l.strip_prefix("window 120.00s: "))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no window line in:\n{text}"))
+}
+
 /// Writes a waypoint CSV (`x,y`).
 pub fn waypoints_csv(dir: &Path, name: &str, points: &[(f64, f64)]) -> PathBuf {
     let mut text = String::from("x,y\n");
@@ -323,6 +331,18 @@ impl GcsClient {
             .autopilot
             .expect("heard from the autopilot first (wait_for)");
         self.socket.send_to(bytes, to).expect("send");
+    }
+
+    /// The text of the first STATUSTEXT starting with `prefix`, within `timeout`.
+    pub fn statustext_starting(&mut self, prefix: &str, timeout: Duration) -> String {
+        self.wait_for(timeout, |m| match m {
+            vehicle_sim::link::MavMessage::STATUSTEXT(s) => {
+                let text = s.text.to_str().unwrap_or("").to_owned();
+                text.starts_with(prefix).then_some(text)
+            }
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?} within {timeout:?}"))
     }
 
     /// The first message for which `pick` returns Some, within `timeout`.
