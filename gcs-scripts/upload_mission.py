@@ -77,6 +77,8 @@ class Link:
         self.sim_ms = 0
         self.statustexts = []
         self._last_chunk_id = 0
+        # MISSION_ITEM_REACHED seen while waiting for something else (seq, sim ms), when on.
+        self.reached_early = None
 
     def recv(self, types, timeout):
         """Next message of `types`, tracking sim time and STATUSTEXT on the way."""
@@ -102,6 +104,8 @@ class Link:
                 self._last_chunk_id = chunk_id
             if kind in types:
                 return msg
+            if kind == "MISSION_ITEM_REACHED" and self.reached_early is not None:
+                self.reached_early.append((msg.seq, self.sim_ms))
 
     def upload(self, frame, items, radius, retries=8):
         ts, tc = self.target
@@ -189,6 +193,8 @@ def main():
             print(f"refused: {refused}", flush=True)
             return 2
         print(f"uploaded {len(items)} items", flush=True)
+        # A mission replaced while flying runs at once: keep what it reaches before our start.
+        link.reached_early = []
         if args.download:
             for item in link.download():
                 print(f"item seq={item.seq} frame={item.frame} x={item.x} y={item.y} z={item.z:.4f}", flush=True)
@@ -201,6 +207,10 @@ def main():
         start_ms = link.sim_ms
         print(f"started t={start_ms / 1000:.2f}s", flush=True)
         reached = 0
+        for seq, ms in link.reached_early:
+            reached += 1
+            print(f"reached seq={seq} t={ms / 1000:.2f}s ({(ms - start_ms) / 1000:+.2f}s)", flush=True)
+        link.reached_early = None
         while time.monotonic() < deadline:
             # Telemetry too, so a --sim-seconds window closes even when nothing is reached.
             msg = link.recv({"MISSION_ITEM_REACHED", "MISSION_CURRENT", "LOCAL_POSITION_NED"},
