@@ -163,30 +163,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             flight_log,
             signing,
         };
-        service::run(config, options, policy, sim, gcs, shutdown_signal()).await;
+        service::run(
+            config,
+            options,
+            policy,
+            sim,
+            gcs,
+            vehicle_sim::service::shutdown_signal(),
+        )
+        .await;
         Ok(())
     })
-}
-
-/// Resolves on SIGINT or SIGTERM.
-async fn shutdown_signal() {
-    let interrupt = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        let mut terminate =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(signal) => signal,
-                Err(error) => {
-                    tracing::warn!(%error, "no SIGTERM handler; SIGINT only");
-                    let _ = interrupt.await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = interrupt => {}
-            _ = terminate.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = interrupt.await;
 }

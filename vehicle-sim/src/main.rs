@@ -86,30 +86,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         if cli.print_address {
             println!("listening on {}", socket.local_addr()?);
         }
-        service::run(socket, ServiceConfig::new(sim, mode), shutdown_signal()).await;
+        service::run(
+            socket,
+            ServiceConfig::new(sim, mode),
+            service::shutdown_signal(),
+        )
+        .await;
         Ok(())
     })
-}
-
-/// Resolves on SIGINT or SIGTERM.
-async fn shutdown_signal() {
-    let interrupt = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        let mut terminate =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(signal) => signal,
-                Err(error) => {
-                    tracing::warn!(%error, "no SIGTERM handler; SIGINT only");
-                    let _ = interrupt.await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = interrupt => {}
-            _ = terminate.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = interrupt.await;
 }
