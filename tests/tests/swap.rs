@@ -1,5 +1,8 @@
-//! Swapping the autopilot's policy file while it flies (real time at 20x, so the swaps land
+//! Swapping the autopilot's policy file while it flies (real time at 5x, so the swaps land
 //! mid-mission): good files take over and are announced, bad ones are refused and change nothing.
+//! Not faster: at 20x a 25 ms stall of a process on a loaded machine is 50 steps on one
+//! command, which the policies do not always survive (2 of 134 stalled flights fail:
+//! `cargo run --release -p trainer --example stall_tolerance`).
 
 #![allow(
     clippy::unwrap_used,
@@ -30,7 +33,7 @@ fn reached(client: &mut GcsClient) -> u16 {
 }
 
 fn long_mission(dir: &Path) -> std::path::PathBuf {
-    let points: Vec<(f64, f64)> = (0..40)
+    let points: Vec<(f64, f64)> = (0..16)
         .map(|i| match i % 4 {
             0 => (0.4, 0.25),
             1 => (-0.4, 0.25),
@@ -53,7 +56,7 @@ fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
     let stack = Stack::start_with(
         watched.to_str().unwrap(),
         2,
-        &["--realtime", "--speed", "20"],
+        &["--realtime", "--speed", "5"],
     );
     let mut observer = GcsClient::listen(stack.gcs_ports[1]);
     let csv = long_mission(&dir);
@@ -83,7 +86,7 @@ fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
     let out = wait_with_timeout(flight, Duration::from_secs(120));
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    assert_eq!(reached_seqs(&text), (0..40).collect::<Vec<u32>>(), "{text}");
+    assert_eq!(reached_seqs(&text), (0..16).collect::<Vec<u32>>(), "{text}");
 }
 
 #[test]
@@ -95,7 +98,7 @@ fn broken_policy_files_are_refused_and_the_running_policy_stays() {
     let stack = Stack::start_with(
         watched.to_str().unwrap(),
         2,
-        &["--realtime", "--speed", "20"],
+        &["--realtime", "--speed", "5"],
     );
     let mut observer = GcsClient::listen(stack.gcs_ports[1]);
     observer

@@ -5,6 +5,9 @@
 //!   state, so a lost datagram costs a retry, never a skipped or doubled step. Any other
 //!   message (a heartbeat) also gets the current state: that is how a flight begins.
 //! - Real time: a step every `dt_secs / speed` of wall time with the last command held.
+//!   When the process is starved the sim falls behind the wall clock (as Gazebo's real-time
+//!   factor drops) rather than bursting the missed steps open loop: a 25 ms stall at 20x
+//!   would otherwise fly 50 steps on one stale command, enough to tumble the drone.
 //!
 //! The peer is whoever spoke last (udpin semantics).
 
@@ -62,6 +65,11 @@ pub struct ServiceReport {
     pub stale_commands: u64,
     /// Actuator messages for a future step, ignored.
     pub future_commands: u64,
+    /// Real time: the most steps flown between a state and the command answering it.
+    pub max_command_lag_steps: u64,
+    /// Real time: steps taken more than one period late (the sim slipped behind the wall
+    /// clock by that much).
+    pub late_steps: u64,
     pub decode: DecodeStats,
     pub datagrams_in: u64,
     pub send_errors: u64,
@@ -160,7 +168,13 @@ impl Sim {
                 continue;
             };
             match self.config.mode {
-                Mode::Realtime { .. } => self.held = thrusts,
+                Mode::Realtime { .. } => {
+                    self.held = thrusts;
+                    let dt_usec = self.config.sim.model.dt_secs * 1e6;
+                    let answered = (time as f64 / dt_usec).round() as u64;
+                    let lag = self.index.saturating_sub(answered);
+                    self.report.max_command_lag_steps = self.report.max_command_lag_steps.max(lag);
+                }
                 Mode::Lockstep => {
                     let now = self.now_usec();
                     if time == now {
@@ -197,8 +211,8 @@ pub async fn run(
         Mode::Lockstep => Duration::from_secs(3600),
     };
     let mut stepper = interval_at(Instant::now() + step_period, step_period);
-    // Skipping would drop steps; catching up keeps sim time = wall time x speed.
-    stepper.set_missed_tick_behavior(MissedTickBehavior::Burst);
+    // Late steps push the schedule back instead of bursting open loop (see the module doc).
+    stepper.set_missed_tick_behavior(MissedTickBehavior::Delay);
     let mut log_tick = interval(Duration::from_secs(10));
     let mut buffer = vec![0u8; 2048];
     tokio::pin!(shutdown);
@@ -215,7 +229,10 @@ pub async fn run(
                 // ICMP port-unreachable from a vanished peer surfaces here on Linux.
                 Err(error) => tracing::debug!(%error, "receive failed"),
             },
-            _ = stepper.tick(), if matches!(mode, Mode::Realtime { .. }) => {
+            scheduled = stepper.tick(), if matches!(mode, Mode::Realtime { .. }) => {
+                if scheduled.elapsed() > step_period {
+                    sim.report.late_steps += 1;
+                }
                 let held = sim.held;
                 sim.advance(held);
                 sim.publish(&socket).await;
@@ -228,6 +245,8 @@ pub async fn run(
                     sim_secs = sim.index as f64 * dt_secs,
                     bad_frames = r.decode.errors(),
                     clamped = r.clamped_commands,
+                    late_steps = r.late_steps,
+                    max_command_lag_steps = r.max_command_lag_steps,
                     "progress"
                 );
             }

@@ -122,6 +122,9 @@ pub struct ServiceReport {
     pub actuator_retries: u64,
     /// States received twice (answered once).
     pub duplicate_states: u64,
+    /// States that had a newer one queued behind them when read (real time, autopilot behind):
+    /// they advance the mission but get no command; only the newest is answered.
+    pub overtaken_states: u64,
     pub sim_decode: DecodeStats,
     pub gcs_decode: DecodeStats,
     pub waypoints_reached: u64,
@@ -620,7 +623,9 @@ impl Autopilot {
     // --- the sim link ----------------------------------------------------------------------
 
     /// A state from the sim: run the mission, then the policy; returns the actuator message.
-    fn on_sim_state(&mut self, time_usec: u64, state: State) -> Option<MavMessage> {
+    /// Takes in a sim state: mission progress always, and with `answer` the policy's command
+    /// for it. Unanswered states are ones a newer state overtook in the socket queue.
+    fn on_sim_state(&mut self, time_usec: u64, state: State, answer: bool) -> Option<MavMessage> {
         self.last_sim_rx = Instant::now();
         if self.sim_lost {
             self.sim_lost = false;
@@ -680,6 +685,17 @@ impl Autopilot {
                     );
                 }
             }
+        }
+        if !answer {
+            self.report.overtaken_states += 1;
+            #[cfg(feature = "rerun")]
+            if let Some(log) = self.flight_log.as_mut() {
+                let held = self
+                    .last_actuator
+                    .map_or(Thrusts::new(0.0, 0.0), |(_, t)| t);
+                log.step(time_secs, &state, held, self.run.target(self.hold_point));
+            }
+            return None;
         }
         let thrusts = if self.armed {
             self.policy.act(&Observation {
@@ -1174,12 +1190,24 @@ pub async fn run(
             () = &mut shutdown => break,
             received = sim.socket.recv_from(&mut sim_buffer) => {
                 let Ok((len, _from)) = received else { continue };
-                let frames = link::decode_datagram(&sim_buffer[..len], &mut autopilot.report.sim_decode);
-                let mut reply = None;
-                for frame in frames {
-                    if let Some((time_usec, state)) = link::parse_state(&frame.message) {
-                        reply = autopilot.on_sim_state(time_usec, state).or(reply);
+                // Everything already queued too: acting on the newest state only keeps a
+                // backlog (after a stall, in real time) from turning into control latency.
+                let mut states = Vec::new();
+                let mut decode = |bytes: &[u8], autopilot: &mut Autopilot| {
+                    for frame in link::decode_datagram(bytes, &mut autopilot.report.sim_decode) {
+                        states.extend(link::parse_state(&frame.message));
                     }
+                };
+                decode(&sim_buffer[..len], &mut autopilot);
+                while let Ok((len, _from)) = sim.socket.try_recv_from(&mut sim_buffer) {
+                    decode(&sim_buffer[..len], &mut autopilot);
+                }
+                // A copy right behind its original (the sim re-sends on retries) is not newer.
+                states.dedup_by_key(|(time_usec, _)| *time_usec);
+                let mut reply = None;
+                let last = states.len().saturating_sub(1);
+                for (index, (time_usec, state)) in states.into_iter().enumerate() {
+                    reply = autopilot.on_sim_state(time_usec, state, index == last).or(reply);
                 }
                 if let Some(message) = reply {
                     send_sim(&mut autopilot, &sim, &message).await;
@@ -1394,7 +1422,7 @@ mod tests {
                     pitch_rad: f64::from(small) / 100.0,
                     pitch_velocity_radps: 0.0,
                 };
-                let _ = autopilot.on_sim_state(step * 10_000, state);
+                let _ = autopilot.on_sim_state(step * 10_000, state, true);
                 return;
             }
         };

@@ -311,6 +311,13 @@ impl GcsClient {
         }
     }
 
+    /// Talks first, to `peer` (udpout semantics), from a free port.
+    pub fn talk_to(peer: std::net::SocketAddr) -> GcsClient {
+        let mut client = Self::listen(0);
+        client.autopilot = Some(peer);
+        client
+    }
+
     pub fn send(&mut self, message: &vehicle_sim::link::MavMessage) {
         let bytes = self.encode(message);
         self.send_raw(&bytes);

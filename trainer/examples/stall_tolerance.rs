@@ -1,0 +1,85 @@
+//! How much control delay the shipped policies survive, offline: the numbers behind the
+//! real-time speeds the end-to-end tests use.
+//!
+//! Flies a 40-waypoint box (the corners of tests/tests/swap.rs) with each policy under
+//! (a) a constant delay: every command computed on the state `delay` steps old, and
+//! (b) stalls: every 4 s, `gap` steps flown on the last command (a process not scheduled),
+//! at 134 phases of the stall, and counts flights that do not finish the box in 300 s.
+//!
+//! Run: `cargo run --release -p trainer --example stall_tolerance`
+
+use autopilot::{Observation, Policy, PolicyFile};
+use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
+
+const MAX_STEPS: usize = 30_000;
+const STALL_EVERY_STEPS: usize = 400;
+
+fn load(path: &str) -> anyhow::Result<Box<dyn Policy>> {
+    let text = std::fs::read_to_string(path)?;
+    Ok(PolicyFile::from_json_str(&text)?.to_policy()?)
+}
+
+/// Whether the box is finished when commands come from `delay` steps back and, every
+/// `STALL_EVERY_STEPS` (shifted by `phase`), `gap` steps fly on the held command.
+fn finishes(
+    policy: &mut dyn Policy,
+    targets: &[Target],
+    delay: usize,
+    gap: usize,
+    phase: usize,
+) -> bool {
+    let sim = SimConfig::default();
+    policy.reset();
+    let mut queue = TargetQueue::new(targets);
+    let mut state = State::START;
+    let mut history = vec![state; delay + 1];
+    let mut held = Thrusts::HALF;
+    for index in 0..MAX_STEPS {
+        history.rotate_right(1);
+        history[0] = state;
+        if (index + phase) % STALL_EVERY_STEPS >= gap {
+            held = policy.act(&Observation {
+                state: history[delay],
+                target: queue.aim(),
+            });
+        }
+        state = step(&sim.model, &state, held);
+        queue.update(&sim.world, &state);
+        if queue.is_exhausted() {
+            return true;
+        }
+    }
+    false
+}
+
+fn main() -> anyhow::Result<()> {
+    let corners = [(0.4, 0.25), (-0.4, 0.25), (-0.4, -0.25), (0.4, -0.25)];
+    let targets: Vec<Target> = (0..40)
+        .map(|i| Target {
+            x_m: corners[i % 4].0,
+            y_m: corners[i % 4].1,
+        })
+        .collect();
+    let phases: Vec<usize> = (0..STALL_EVERY_STEPS).step_by(3).collect();
+    for name in ["qtable", "neural"] {
+        let mut policy = load(&format!("policies/{name}.json"))?;
+        for delay in [0, 2, 4, 8, 15, 30] {
+            let ok = finishes(policy.as_mut(), &targets, delay, 0, 0);
+            println!(
+                "{name}: constant delay {delay:>3} steps: {}",
+                if ok { "finishes" } else { "does not finish" }
+            );
+        }
+        for gap in [10, 25, 50, 100] {
+            let failed = phases
+                .iter()
+                .filter(|&&phase| !finishes(policy.as_mut(), &targets, 0, gap, phase))
+                .count();
+            println!(
+                "{name}: stalls of {gap:>3} steps every 4 s: {failed}/{} flights do not finish",
+                phases.len()
+            );
+        }
+    }
+    Ok(())
+}
