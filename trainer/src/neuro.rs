@@ -4,12 +4,19 @@
 //! judged on the same flights), and keeps a candidate that beats the incumbent. The mutation
 //! size a decays geometrically from `mutation_start` to `mutation_end` within each restart;
 //! restarts begin from new random parameters and share the generation budget.
+//!
+//! `search = "es"` swaps the keep-the-best step for an evolution strategy (Salimans et al.
+//! 2017, "Evolution Strategies as a Scalable Alternative to Reinforcement Learning"): n/2
+//! Gaussian perturbations of size a, each flown with both signs on the same targets, their
+//! centred ranks weighting an estimate of the fitness gradient, which Adam follows. Every
+//! flight informs the step, so one lucky flight cannot take over as it can with keep-the-best.
 
 use autopilot::neural::{NeuralPolicy, Topology};
 use autopilot::policy_file::{NeuralFile, Provenance};
 use autopilot::{Network, Observation, Policy, PolicyFile};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use vehicle_sim::targets::{Target, TargetArea, generate_with};
@@ -46,6 +53,16 @@ impl Default for NeuroRewards {
     }
 }
 
+/// How a generation moves the parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Search {
+    /// The report's: keep the best mutant if it beats the incumbent.
+    RandomSearch,
+    /// Antithetic evolution strategy with centred ranks and Adam (see the module doc).
+    Es,
+}
+
 /// Every hyper-parameter of neuroevolution; defaults are the report's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -58,10 +75,23 @@ pub struct NeuroConfig {
     pub generations: u64,
     /// Restarts from new random parameters. Default 4 (250 generations each).
     pub restarts: u64,
-    /// Mutation half-width at the first generation of a restart (a). Default 1.0.
+    /// `random_search` (the report) or `es`. Default random_search.
+    pub search: Search,
+    /// Mutation half-width at the first generation of a restart (a); with `es`, the standard
+    /// deviation of the Gaussian perturbations. Default 1.0.
     pub mutation_start: f64,
-    /// Mutation half-width at the last generation of a restart. Default 0.01.
+    /// Mutation half-width (`es`: standard deviation) at the last generation of a restart.
+    /// Default 0.01.
     pub mutation_end: f64,
+    /// `es` only: Adam's step size at the first generation of a restart, in parameter units.
+    /// Default 0.01.
+    pub es_learning_rate: f64,
+    /// `es` only: Adam's step size at the last generation of a restart (geometric decay, as
+    /// the mutation size). Default 0.01.
+    pub es_learning_rate_end: f64,
+    /// Networks each restart offers to the final selection: its last one, and with more, also
+    /// the ones at evenly spaced generations of its second half. Default 1.
+    pub checkpoints_per_restart: usize,
     /// Initial parameters are uniform in [-init_scale, init_scale]. Default 1.0.
     pub init_scale: f64,
     /// Model steps per fitness flight. Default 6,000 (60 s).
@@ -87,8 +117,12 @@ impl Default for NeuroConfig {
             candidates: 100,
             generations: 1_000,
             restarts: 4,
+            search: Search::RandomSearch,
             mutation_start: 1.0,
             mutation_end: 0.01,
+            es_learning_rate: 0.01,
+            es_learning_rate_end: 0.01,
+            checkpoints_per_restart: 1,
             init_scale: 1.0,
             episode_steps: 6_000,
             targets_per_flight: 100,
@@ -104,7 +138,16 @@ impl Default for NeuroConfig {
 impl NeuroConfig {
     pub fn validate(&self) -> anyhow::Result<()> {
         anyhow::ensure!(self.candidates > 0, "field `neuro.candidates` must be >= 1");
+        anyhow::ensure!(
+            self.search != Search::Es || self.candidates >= 2,
+            "field `neuro.candidates` = {}: `es` flies pairs, so needs >= 2",
+            self.candidates
+        );
         anyhow::ensure!(self.restarts > 0, "field `neuro.restarts` must be >= 1");
+        anyhow::ensure!(
+            self.checkpoints_per_restart > 0,
+            "field `neuro.checkpoints_per_restart` must be >= 1"
+        );
         anyhow::ensure!(
             self.generations >= self.restarts,
             "field `neuro.generations` = {}: needs at least one per restart ({})",
@@ -128,6 +171,8 @@ impl NeuroConfig {
             ("neuro.mutation_start", self.mutation_start),
             ("neuro.mutation_end", self.mutation_end),
             ("neuro.init_scale", self.init_scale),
+            ("neuro.es_learning_rate", self.es_learning_rate),
+            ("neuro.es_learning_rate_end", self.es_learning_rate_end),
         ] {
             anyhow::ensure!(
                 value.is_finite() && value > 0.0,
@@ -244,7 +289,8 @@ pub struct NeuroOutcome {
     pub network: Network,
     pub curve: Vec<CurvePoint>,
     pub steps: u64,
-    /// Training-stream selection hits of each restart's final network.
+    /// Training-stream selection hits of each network offered to the selection (restarts in
+    /// order, each restart's checkpoints in order).
     pub restart_selection_hits: Vec<usize>,
 }
 
@@ -277,14 +323,16 @@ pub fn train(
         let mut best: Vec<f32> = (0..count)
             .map(|_| init.random_range(-config.init_scale..=config.init_scale) as f32)
             .collect();
+        let mut adam = Adam::new(count);
         for generation in 0..per_restart {
             let fraction = if per_restart > 1 {
                 generation as f64 / (per_restart - 1) as f64
             } else {
                 1.0
             };
-            let mutation = config.mutation_start
-                * (config.mutation_end / config.mutation_start).powf(fraction);
+            let decay = |start: f64, end: f64| start * (end / start).powf(fraction);
+            let mutation = decay(config.mutation_start, config.mutation_end);
+            let learning_rate = decay(config.es_learning_rate, config.es_learning_rate_end);
             let target_sets: Vec<Vec<Target>> = (0..config.flights_per_candidate)
                 .map(|_| generate_with(&mut targets_rng, config.targets_per_flight, area))
                 .collect();
@@ -299,41 +347,23 @@ pub fn train(
             };
             let stream0 = candidate_stream_base
                 + (restart * (per_restart + 1) + generation + 1) * (config.candidates as u64 + 1);
-            let incumbent = Network::new(topology, best.clone()).expect("parameters stay finite");
-            let results: Vec<(Fitness, Option<Vec<f32>>)> = (0..=config.candidates)
-                .into_par_iter()
-                .map(|index| {
-                    if index == 0 {
-                        return (score(&incumbent), None);
-                    }
-                    let mut rng = rng_for(config.seed, stream0 + index as u64);
-                    let half_width = mutation as f32;
-                    let params: Vec<f32> = best
-                        .iter()
-                        .map(|p| p + rng.random_range(-half_width..=half_width))
-                        .collect();
-                    let network =
-                        Network::new(topology, params.clone()).expect("parameters stay finite");
-                    (score(&network), Some(params))
-                })
-                .collect();
-            steps_total += results.iter().map(|(f, _)| f.steps).sum::<u64>();
-            let incumbent_fitness = results[0].0;
-            // The first of the best candidates (lowest index) wins ties: deterministic.
-            let mut winner: Option<usize> = None;
-            for (index, (f, _)) in results.iter().enumerate().skip(1) {
-                let to_beat = winner.map_or(incumbent_fitness.reward, |w| results[w].0.reward);
-                if f.reward > to_beat {
-                    winner = Some(index);
+            let step = match config.search {
+                Search::RandomSearch => {
+                    random_search_step(config, topology, &mut best, mutation, stream0, &score)
                 }
-            }
-            let (kept_fitness, improved) = match winner {
-                Some(w) => (results[w].0, true),
-                None => (incumbent_fitness, false),
+                Search::Es => es_step(
+                    config.candidates / 2,
+                    config.seed,
+                    topology,
+                    &mut best,
+                    &mut adam,
+                    (mutation, learning_rate),
+                    stream0,
+                    &score,
+                ),
             };
-            if let Some(params) = winner.and_then(|w| results[w].1.as_ref()) {
-                best.clone_from(params);
-            }
+            steps_total += step.steps;
+            let (kept_fitness, improved) = (step.reported, step.improved);
             generation_index += 1;
             curve.push(CurvePoint {
                 iteration: generation_index,
@@ -352,8 +382,11 @@ pub fn train(
                     if improved { " *" } else { "" }
                 ),
             );
+            if is_checkpoint(generation, per_restart, config.checkpoints_per_restart) {
+                finalists
+                    .push(Network::new(topology, best.clone()).expect("parameters stay finite"));
+            }
         }
-        finalists.push(Network::new(topology, best).expect("parameters stay finite"));
     }
 
     // Pick the restart that hits most on fresh training-stream flights of benchmark length.
@@ -396,6 +429,193 @@ pub fn train(
     }
 }
 
+/// Whether the network after `generation` (0-based) of a restart of `generations` is offered
+/// to the final selection: the last always; with `checkpoints` > 1, evenly spaced ones of the
+/// second half too.
+fn is_checkpoint(generation: u64, generations: u64, checkpoints: usize) -> bool {
+    let last = generations - 1;
+    if generation == last {
+        return true;
+    }
+    let checkpoints = checkpoints as u64;
+    if checkpoints <= 1 || generations < 2 * checkpoints {
+        return false;
+    }
+    // Checkpoints k = 1..checkpoints at last - (checkpoints - k) * spacing.
+    let spacing = (generations / 2) / checkpoints;
+    let from_end = last - generation;
+    from_end.is_multiple_of(spacing) && from_end / spacing < checkpoints
+}
+
+/// What one generation did.
+struct GenerationStep {
+    /// Model steps flown.
+    steps: u64,
+    /// Fitness shown on the curve: the kept network's (random search), the mean's (ES).
+    reported: Fitness,
+    /// Random search: a candidate replaced the incumbent (ES: always false, the mean moves
+    /// every generation).
+    improved: bool,
+}
+
+/// The report's generation: n uniform mutants of `best`; the best of them replaces it if it
+/// beats `best` on the same flights.
+fn random_search_step(
+    config: &NeuroConfig,
+    topology: Topology,
+    best: &mut Vec<f32>,
+    mutation: f64,
+    stream0: u64,
+    score: &(dyn Fn(&Network) -> Fitness + Sync),
+) -> GenerationStep {
+    let incumbent = Network::new(topology, best.clone()).expect("parameters stay finite");
+    let results: Vec<(Fitness, Option<Vec<f32>>)> = (0..=config.candidates)
+        .into_par_iter()
+        .map(|index| {
+            if index == 0 {
+                return (score(&incumbent), None);
+            }
+            let mut rng = rng_for(config.seed, stream0 + index as u64);
+            let half_width = mutation as f32;
+            let params: Vec<f32> = best
+                .iter()
+                .map(|p| p + rng.random_range(-half_width..=half_width))
+                .collect();
+            let network = Network::new(topology, params.clone()).expect("parameters stay finite");
+            (score(&network), Some(params))
+        })
+        .collect();
+    let steps = results.iter().map(|(f, _)| f.steps).sum::<u64>();
+    let incumbent_fitness = results[0].0;
+    // The first of the best candidates (lowest index) wins ties: deterministic.
+    let mut winner: Option<usize> = None;
+    for (index, (f, _)) in results.iter().enumerate().skip(1) {
+        let to_beat = winner.map_or(incumbent_fitness.reward, |w| results[w].0.reward);
+        if f.reward > to_beat {
+            winner = Some(index);
+        }
+    }
+    let reported = winner.map_or(incumbent_fitness, |w| results[w].0);
+    if let Some(params) = winner.and_then(|w| results[w].1.as_ref()) {
+        best.clone_from(params);
+    }
+    GenerationStep {
+        steps,
+        reported,
+        improved: winner.is_some(),
+    }
+}
+
+/// Adam's running moments (Kingma & Ba 2015), one per parameter.
+struct Adam {
+    first: Vec<f64>,
+    second: Vec<f64>,
+    steps: i32,
+}
+
+impl Adam {
+    const BETA1: f64 = 0.9;
+    const BETA2: f64 = 0.999;
+    const EPSILON: f64 = 1e-8;
+
+    fn new(count: usize) -> Self {
+        Self {
+            first: vec![0.0; count],
+            second: vec![0.0; count],
+            steps: 0,
+        }
+    }
+
+    /// Moves `params` up `gradient` by about `learning_rate` per parameter.
+    fn ascend(&mut self, params: &mut [f32], gradient: &[f64], learning_rate: f64) {
+        self.steps += 1;
+        let correction1 = 1.0 - Self::BETA1.powi(self.steps);
+        let correction2 = 1.0 - Self::BETA2.powi(self.steps);
+        for (i, (p, g)) in params.iter_mut().zip(gradient).enumerate() {
+            self.first[i] = Self::BETA1 * self.first[i] + (1.0 - Self::BETA1) * g;
+            self.second[i] = Self::BETA2 * self.second[i] + (1.0 - Self::BETA2) * g * g;
+            let first = self.first[i] / correction1;
+            let second = self.second[i] / correction2;
+            *p += (learning_rate * first / (second.sqrt() + Self::EPSILON)) as f32;
+        }
+    }
+}
+
+/// Centred ranks in [-0.5, 0.5] (ties broken by index): the ES weights, immune to the scale
+/// and outliers of the raw rewards.
+fn centred_ranks(rewards: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..rewards.len()).collect();
+    order.sort_by(|&a, &b| rewards[a].total_cmp(&rewards[b]).then(a.cmp(&b)));
+    let mut ranks = vec![0.0; rewards.len()];
+    let top = (rewards.len().max(2) - 1) as f64;
+    for (rank, index) in order.into_iter().enumerate() {
+        ranks[index] = rank as f64 / top - 0.5;
+    }
+    ranks
+}
+
+/// One ES generation: n/2 antithetic pairs around `mean` (plus the mean itself, flown for the
+/// curve), then an Adam step along the rank-weighted perturbations.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one generation's whole context, called once"
+)]
+fn es_step(
+    pairs: usize,
+    seed: u64,
+    topology: Topology,
+    mean: &mut [f32],
+    adam: &mut Adam,
+    (sigma, learning_rate): (f64, f64),
+    stream0: u64,
+    score: &(dyn Fn(&Network) -> Fitness + Sync),
+) -> GenerationStep {
+    let count = mean.len();
+    let noise = |pair: usize| -> Vec<f64> {
+        let mut rng = rng_for(seed, stream0 + 1 + pair as u64);
+        (0..count).map(|_| rng.sample(StandardNormal)).collect()
+    };
+    let flown: Vec<Fitness> = (0..=2 * pairs)
+        .into_par_iter()
+        .map(|index| {
+            if index == 0 {
+                let network =
+                    Network::new(topology, mean.to_vec()).expect("parameters stay finite");
+                return score(&network);
+            }
+            let sign = if index % 2 == 1 { 1.0 } else { -1.0 };
+            let epsilon = noise((index - 1) / 2);
+            let params: Vec<f32> = mean
+                .iter()
+                .zip(&epsilon)
+                .map(|(&p, &e)| (f64::from(p) + sign * sigma * e) as f32)
+                .collect();
+            score(&Network::new(topology, params).expect("parameters stay finite"))
+        })
+        .collect();
+    let steps = flown.iter().map(|f| f.steps).sum::<u64>();
+    // A diverged flight scores -inf; ranks order it last without poisoning the arithmetic.
+    let ranks = centred_ranks(&flown[1..].iter().map(|f| f.reward).collect::<Vec<_>>());
+    let mut gradient = vec![0.0f64; count];
+    for pair in 0..pairs {
+        let weight = ranks[2 * pair] - ranks[2 * pair + 1];
+        if weight == 0.0 {
+            continue;
+        }
+        for (g, e) in gradient.iter_mut().zip(noise(pair)) {
+            *g += weight * e;
+        }
+    }
+    let scale = 1.0 / (2.0 * pairs as f64 * sigma);
+    gradient.iter_mut().for_each(|g| *g *= scale);
+    adam.ascend(mean, &gradient, learning_rate);
+    GenerationStep {
+        steps,
+        reported: flown[0],
+        improved: false,
+    }
+}
+
 /// The policy file for a trained network.
 pub fn policy_file(outcome: &NeuroOutcome, provenance: Provenance) -> PolicyFile {
     PolicyFile::Neural(NeuralFile::new(&outcome.network, provenance))
@@ -405,6 +625,61 @@ pub fn policy_file(outcome: &NeuroOutcome, provenance: Provenance) -> PolicyFile
 mod tests {
     use super::*;
     use crate::progress::Silent;
+
+    #[test]
+    fn checkpoints_are_the_last_and_evenly_spaced_in_the_second_half() {
+        let picked = |generations, checkpoints| {
+            (0..generations)
+                .filter(|&g| is_checkpoint(g, generations, checkpoints))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(picked(1000, 1), vec![999]);
+        assert_eq!(picked(1000, 5), vec![599, 699, 799, 899, 999]);
+        assert_eq!(picked(6, 4), vec![5]);
+    }
+
+    #[test]
+    fn centred_ranks_span_minus_half_to_half_whatever_the_scale() {
+        let ranks = centred_ranks(&[3.0, f64::NEG_INFINITY, 1e9, 3.0]);
+        let expected = [-1.0 / 6.0, -0.5, 0.5, 1.0 / 6.0];
+        for (rank, want) in ranks.iter().zip(expected) {
+            assert!((rank - want).abs() < 1e-12, "{ranks:?}");
+        }
+    }
+
+    #[test]
+    fn es_climbs_a_known_gradient() {
+        // Fitness = -(distance of the parameters from 0.3): ES should move every one towards it.
+        let topology = Topology {
+            hidden: 2,
+            ..Topology::REPORT
+        };
+        let count = topology.parameter_count();
+        let mut mean = vec![0.0f32; count];
+        let mut adam = Adam::new(count);
+        let score = |network: &Network| Fitness {
+            reward: -network
+                .parameters()
+                .iter()
+                .map(|&p| (f64::from(p) - 0.3).powi(2))
+                .sum::<f64>(),
+            hits: 0,
+            steps: 1,
+        };
+        for generation in 0..300 {
+            es_step(
+                20,
+                7,
+                topology,
+                &mut mean,
+                &mut adam,
+                (0.05, 0.01),
+                generation * 100,
+                &score,
+            );
+        }
+        assert!(mean.iter().all(|&p| (p - 0.3).abs() < 0.05), "{mean:?}");
+    }
 
     fn small() -> NeuroConfig {
         NeuroConfig {
