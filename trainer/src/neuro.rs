@@ -694,13 +694,23 @@ mod tests {
 
     #[test]
     fn training_is_deterministic_across_thread_counts() {
+        for search in [Search::RandomSearch, Search::Es] {
+            deterministic_across_thread_counts(&NeuroConfig {
+                search,
+                checkpoints_per_restart: 2,
+                ..small()
+            });
+        }
+    }
+
+    fn deterministic_across_thread_counts(config: &NeuroConfig) {
         let sim = SimConfig::default();
         let run = |threads| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| train(&small(), &sim, TargetArea::default(), &Silent))
+                .install(|| train(config, &sim, TargetArea::default(), &Silent))
         };
         let a = run(1);
         let b = run(2);
