@@ -260,16 +260,31 @@ fn progress_bar(total: u64, unit: &str) -> Bar {
     Bar(bar)
 }
 
-/// `git describe` of the working tree, when run inside one.
+/// The commit of the working tree when run inside one, `-dirty` when tracked files differ
+/// from it. Trained outputs (`policies/*.json`, `*.png`) do not count: they are what training
+/// writes, so retraining both shipped policies would otherwise mark the second one dirty.
 fn git_revision() -> Option<String> {
-    let out = std::process::Command::new("git")
-        .args(["describe", "--always", "--dirty"])
-        .output()
-        .ok()?;
-    out.status
-        .success()
-        .then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
-        .filter(|s| !s.is_empty())
+    let git = |args: &[&str]| {
+        let out = std::process::Command::new("git").args(args).output().ok()?;
+        out.status
+            .success()
+            .then(|| String::from_utf8_lossy(&out.stdout).trim().to_owned())
+    };
+    let commit = git(&["rev-parse", "--short", "HEAD"]).filter(|s| !s.is_empty())?;
+    let changed = git(&[
+        "status",
+        "--porcelain",
+        "--untracked-files=no",
+        "--",
+        ":/",
+        ":(exclude,top)policies/*.json",
+        ":(exclude,glob,top)**/*.png",
+    ])?;
+    Some(if changed.is_empty() {
+        commit
+    } else {
+        format!("{commit}-dirty")
+    })
 }
 
 fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
