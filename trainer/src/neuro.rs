@@ -320,6 +320,7 @@ pub fn train(
             candidate_stream_base + restart * (per_restart + 1) * (config.candidates as u64 + 1),
         );
         let mut init = init;
+        // The incumbent (random search) or the distribution's mean (ES).
         let mut best: Vec<f32> = (0..count)
             .map(|_| init.random_range(-config.init_scale..=config.init_scale) as f32)
             .collect();
