@@ -51,8 +51,11 @@ pub struct QLearnConfig {
     pub episodes: u64,
     /// Model steps per episode. Default 6,000 (60 s).
     pub episode_steps: u64,
-    /// Learning rate. Default 0.1.
+    /// Learning rate at the first episode. Default 0.1.
     pub alpha: f64,
+    /// Learning rate at the last episode (linear in between, like epsilon). Default 0.1: the
+    /// report's constant rate.
+    pub alpha_end: f64,
     /// Discount per decision. Default 0.9.
     pub gamma: f64,
     /// Exploration at the first episode. Default 0.9.
@@ -75,6 +78,7 @@ impl Default for QLearnConfig {
             episodes: 100_000,
             episode_steps: 6_000,
             alpha: 0.1,
+            alpha_end: 0.1,
             gamma: 0.9,
             epsilon_start: 0.9,
             epsilon_end: 0.0,
@@ -100,6 +104,7 @@ impl QLearnConfig {
         );
         for (field, value) in [
             ("qlearn.alpha", self.alpha),
+            ("qlearn.alpha_end", self.alpha_end),
             ("qlearn.gamma", self.gamma),
             ("qlearn.epsilon_start", self.epsilon_start),
             ("qlearn.epsilon_end", self.epsilon_end),
@@ -166,6 +171,7 @@ pub fn train(
             1.0
         };
         let epsilon = config.epsilon_start + (config.epsilon_end - config.epsilon_start) * fraction;
+        let alpha = config.alpha + (config.alpha_end - config.alpha) * fraction;
         let targets = generate_with(&mut rng, config.targets_per_episode, area);
         let mut queue = TargetQueue::new(&targets);
         let mut state = State::START;
@@ -229,7 +235,7 @@ pub fn train(
                 q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)]
             };
             let cell = &mut q[s * ACTION_COUNT + a];
-            *cell += config.alpha * (reward + config.gamma * future - *cell);
+            *cell += alpha * (reward + config.gamma * future - *cell);
             if terminal {
                 break;
             }
