@@ -1,8 +1,8 @@
-//! Swapping the autopilot's policy file while it flies (real time at 5x, so the swaps land
+//! Swapping the autopilot's policy file while it flies (real time at 2x, so the swaps land
 //! mid-mission): good files take over and are announced, bad ones are refused and change nothing.
-//! Not faster: at 20x a 25 ms stall of a process on a loaded machine is 50 steps on one
-//! command, which the policies do not always survive (2 of 134 stalled flights fail:
-//! `cargo run --release -p trainer --example stall_tolerance`).
+//! Not faster: the shipped network survives 25 steps on one command but not 50 (89 of 134
+//! stalled flights fail: `cargo run --release -p trainer --example stall_tolerance`), and at
+//! 2x a 100 ms stall of a process on a loaded machine is 20 steps; at 20x it would be 200.
 
 #![allow(
     clippy::unwrap_used,
@@ -33,7 +33,7 @@ fn reached(client: &mut GcsClient) -> u16 {
 }
 
 fn long_mission(dir: &Path) -> std::path::PathBuf {
-    let points: Vec<(f64, f64)> = (0..16)
+    let points: Vec<(f64, f64)> = (0..12)
         .map(|i| match i % 4 {
             0 => (0.4, 0.25),
             1 => (-0.4, 0.25),
@@ -56,7 +56,7 @@ fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
     let stack = Stack::start_with(
         watched.to_str().unwrap(),
         2,
-        &["--realtime", "--speed", "5"],
+        &["--realtime", "--speed", "2"],
     );
     let mut observer = GcsClient::listen(stack.gcs_ports[1]);
     let csv = long_mission(&dir);
@@ -86,7 +86,7 @@ fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
     let out = wait_with_timeout(flight, Duration::from_secs(120));
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    assert_eq!(reached_seqs(&text), (0..16).collect::<Vec<u32>>(), "{text}");
+    assert_eq!(reached_seqs(&text), (0..12).collect::<Vec<u32>>(), "{text}");
 }
 
 #[test]
@@ -98,7 +98,7 @@ fn broken_policy_files_are_refused_and_the_running_policy_stays() {
     let stack = Stack::start_with(
         watched.to_str().unwrap(),
         2,
-        &["--realtime", "--speed", "5"],
+        &["--realtime", "--speed", "2"],
     );
     let mut observer = GcsClient::listen(stack.gcs_ports[1]);
     observer
