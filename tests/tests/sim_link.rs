@@ -152,25 +152,7 @@ fn after_a_stall_the_autopilot_answers_the_newest_state_only() {
 
 #[test]
 fn after_a_stall_the_real_time_sim_falls_behind_instead_of_bursting() {
-    let stack_sim = Command::new(bin("vehicle-sim"))
-        .args([
-            "--listen",
-            "udpin:127.0.0.1:0",
-            "--print-address",
-            "--realtime",
-        ])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let mut stack_sim = Guard(stack_sim);
-    let mut line = String::new();
-    std::io::BufRead::read_line(
-        &mut std::io::BufReader::new(stack_sim.0.stdout.take().unwrap()),
-        &mut line,
-    )
-    .unwrap();
-    let sim_port: u16 = line.trim().rsplit(':').next().unwrap().parse().unwrap();
+    let (stack_sim, sim_port) = start_sim(&["--realtime"]);
 
     // A peer that only listens (the sim holds its initial command).
     let mut gcs = GcsClient::talk_to(([127, 0, 0, 1], sim_port).into());

@@ -82,6 +82,29 @@ impl Drop for Guard {
 }
 
 /// vehicle-sim (lockstep) and autopilot on free ports, with `gcs_links` GCS links.
+/// Starts vehicle-sim on a free port with `args` added; returns it and its port.
+pub fn start_sim(args: &[&str]) -> (Guard, u16) {
+    let mut sim = Command::new(bin("vehicle-sim"))
+        .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start vehicle-sim");
+    let stdout = sim.stdout.take().expect("sim stdout");
+    let mut line = String::new();
+    BufReader::new(stdout)
+        .read_line(&mut line)
+        .expect("sim prints its address");
+    let port: u16 = line
+        .trim()
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("unexpected first line from vehicle-sim: {line:?}"));
+    (Guard(sim), port)
+}
+
 pub struct Stack {
     pub sim_port: u16,
     pub gcs_ports: Vec<u16>,
@@ -115,25 +138,7 @@ impl Stack {
         autopilot_args: &[&str],
         log: Option<&Path>,
     ) -> Stack {
-        let mut sim = Command::new(bin("vehicle-sim"))
-            .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
-            .args(sim_args)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::null())
-            .spawn()
-            .expect("start vehicle-sim");
-        let stdout = sim.stdout.take().expect("sim stdout");
-        let mut line = String::new();
-        BufReader::new(stdout)
-            .read_line(&mut line)
-            .expect("sim prints its address");
-        let sim_port: u16 = line
-            .trim()
-            .rsplit(':')
-            .next()
-            .and_then(|p| p.parse().ok())
-            .unwrap_or_else(|| panic!("unexpected first line from vehicle-sim: {line:?}"));
-        let sim = Guard(sim);
+        let (sim, sim_port) = start_sim(sim_args);
         let gcs_ports: Vec<u16> = (0..gcs_links).map(|_| free_udp_port()).collect();
         let mut autopilot = Command::new(bin("autopilot"));
         autopilot.args([
