@@ -107,6 +107,10 @@ pub struct NeuroConfig {
     pub hidden_activation: autopilot::neural::Activation,
     /// Flights of 120 s on training-stream targets used to pick the best restart. Default 4.
     pub selection_flights: usize,
+    /// Fitness flights act on states up to this many steps old: each flight draws its delay
+    /// (the same for every candidate), so the network learns to fly on late data, as it does
+    /// in real time after a stall. Default 0 (the report: the current state).
+    pub max_delay_steps: usize,
     pub rewards: NeuroRewards,
 }
 
@@ -130,6 +134,7 @@ impl Default for NeuroConfig {
             hidden: 64,
             hidden_activation: autopilot::neural::Activation::Sigmoid,
             selection_flights: 4,
+            max_delay_steps: 0,
             rewards: NeuroRewards::default(),
         }
     }
@@ -199,17 +204,26 @@ pub struct Fitness {
     pub steps: u64,
 }
 
+/// One fitness flight: its targets, and how old the states the network sees are.
+#[derive(Debug, Clone)]
+pub struct FitnessFlight {
+    pub targets: Vec<Target>,
+    pub delay_steps: usize,
+}
+
 /// Flies a network for up to `steps` and scores it with `rewards`.
 pub fn fitness(
     network: &Network,
     sim: &SimConfig,
-    targets: &[Target],
+    flight: &FitnessFlight,
     steps: u64,
     rewards: &NeuroRewards,
 ) -> Fitness {
     let mut policy = NeuralPolicy::new(network.clone());
-    let mut queue = TargetQueue::new(targets);
+    let mut queue = TargetQueue::new(&flight.targets);
     let mut state = State::START;
+    // A ring of the last `delay_steps + 1` states; the network sees the oldest.
+    let mut seen_states = vec![state; flight.delay_steps + 1];
     let dt = sim.model.dt_secs;
     let distance_weight = rewards.distance_per_m_s * dt;
     let out_of_bounds_weight = rewards.out_of_bounds_per_s * dt;
@@ -217,7 +231,13 @@ pub fn fitness(
     let mut flown = 0;
     while flown < steps {
         let target = queue.aim();
-        let thrusts = policy.act(&Observation { state, target });
+        let slot = flown as usize % seen_states.len();
+        seen_states[slot] = state;
+        let seen = seen_states[(slot + 1) % seen_states.len()];
+        let thrusts = policy.act(&Observation {
+            state: seen,
+            target,
+        });
         state = step(&sim.model, &state, thrusts);
         flown += 1;
         if queue.update(&sim.world, &state) {
@@ -254,18 +274,18 @@ pub fn fitness(
 pub fn flights_fitness(
     network: &Network,
     sim: &SimConfig,
-    target_sets: &[Vec<Target>],
+    flights: &[FitnessFlight],
     steps: u64,
     rewards: &NeuroRewards,
 ) -> Fitness {
-    target_sets.iter().fold(
+    flights.iter().fold(
         Fitness {
             reward: 0.0,
             hits: 0,
             steps: 0,
         },
-        |total, targets| {
-            let f = fitness(network, sim, targets, steps, rewards);
+        |total, flight| {
+            let f = fitness(network, sim, flight, steps, rewards);
             Fitness {
                 reward: total.reward + f.reward,
                 hits: total.hits + f.hits,
@@ -334,14 +354,26 @@ pub fn train(
             let decay = |start: f64, end: f64| start * (end / start).powf(fraction);
             let mutation = decay(config.mutation_start, config.mutation_end);
             let learning_rate = decay(config.es_learning_rate, config.es_learning_rate_end);
-            let target_sets: Vec<Vec<Target>> = (0..config.flights_per_candidate)
-                .map(|_| generate_with(&mut targets_rng, config.targets_per_flight, area))
+            let flights: Vec<FitnessFlight> = (0..config.flights_per_candidate)
+                .map(|_| {
+                    let targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
+                    // Drawn only when asked for, so the report's runs keep their targets.
+                    let delay_steps = if config.max_delay_steps > 0 {
+                        targets_rng.random_range(0..=config.max_delay_steps)
+                    } else {
+                        0
+                    };
+                    FitnessFlight {
+                        targets,
+                        delay_steps,
+                    }
+                })
                 .collect();
             let score = |network: &Network| {
                 flights_fitness(
                     network,
                     sim,
-                    &target_sets,
+                    &flights,
                     config.episode_steps,
                     &config.rewards,
                 )
@@ -626,6 +658,50 @@ pub fn policy_file(outcome: &NeuroOutcome, provenance: Provenance) -> PolicyFile
 mod tests {
     use super::*;
     use crate::progress::Silent;
+
+    #[test]
+    fn a_delayed_flight_sees_old_states_and_no_delay_is_the_benchmark_flight() {
+        let sim = SimConfig::default();
+        let topology = Topology::REPORT;
+        let mut rng = rng_for(3, 0);
+        let params = (0..topology.parameter_count())
+            .map(|_| rng.random_range(-0.1..=0.1))
+            .collect();
+        let network = Network::new(topology, params).unwrap();
+        let targets = generate_with(&mut rng, 50, TargetArea::default());
+        // Rewards that count hits only, and no early stop: fitness hits = benchmark hits.
+        let rewards = NeuroRewards {
+            hit: 1.0,
+            distance_per_m_s: 0.0,
+            out_of_bounds_per_s: 0.0,
+            early_stop_below: f64::NEG_INFINITY,
+        };
+        let fly_with = |delay_steps, rewards: &NeuroRewards| {
+            let flight = FitnessFlight {
+                targets: targets.clone(),
+                delay_steps,
+            };
+            fitness(&network, &sim, &flight, 3_000, rewards)
+        };
+        let fly = |delay_steps| fly_with(delay_steps, &rewards);
+        let mut policy = NeuralPolicy::new(network.clone());
+        let settings = crate::eval::EvalSettings {
+            duration_secs: 30.0,
+            ..Default::default()
+        };
+        let benchmark = crate::eval::fly(&mut policy, &sim, &targets, &settings);
+        assert_eq!(fly(0).hits, benchmark.hits);
+        assert_eq!(fly(0).reward, benchmark.hits as f64);
+        // Distances tell two trajectories apart even when neither hits anything.
+        let by_distance = NeuroRewards {
+            distance_per_m_s: 1.0,
+            ..rewards
+        };
+        assert_ne!(
+            fly_with(0, &by_distance).reward.to_bits(),
+            fly_with(20, &by_distance).reward.to_bits()
+        );
+    }
 
     #[test]
     fn checkpoints_are_the_last_and_evenly_spaced_in_the_second_half() {
