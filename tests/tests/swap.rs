@@ -1,8 +1,8 @@
 //! Swapping the autopilot's policy file while it flies (real time at 2x, so the swaps land
 //! mid-mission): good files take over and are announced, bad ones are refused and change nothing.
-//! Not faster: the shipped network survives 25 steps on one command but not 50 (89 of 134
-//! stalled flights fail: `cargo run --release -p trainer --example stall_tolerance`), and at
-//! 2x a 100 ms stall of a process on a loaded machine is 20 steps; at 20x it would be 200.
+//! Not faster: the shipped network survives 50 steps on one command in 125 of 134 stalled
+//! flights and 100 steps in none (`cargo run --release -p trainer --example stall_tolerance`);
+//! at 2x a 100 ms stall of a process on a loaded machine is 20 steps, at 20x it would be 200.
 
 #![allow(
     clippy::unwrap_used,
