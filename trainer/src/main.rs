@@ -328,7 +328,7 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
             let bar = progress_bar(n.generations / n.restarts * n.restarts, "generations");
             let outcome = neuro::train(&n, &sim, config.targets, &bar);
             bar.0.finish();
-            tracing::info!(selection_hits = ?outcome.restart_selection_hits, "restarts compared");
+            tracing::info!(selection_hits = ?outcome.restart_selection_hits, "finalists compared (restarts, checkpoints)");
             let provenance = provenance(
                 "neuroevolution",
                 n.seed,

@@ -422,7 +422,8 @@ pub fn train(
         }
     }
 
-    // Pick the restart that hits most on fresh training-stream flights of benchmark length.
+    // Keep the finalist (a restart's last network or a checkpoint) that hits most on fresh
+    // training-stream flights of benchmark length.
     let selection_sets: Vec<Vec<Target>> = (0..config.selection_flights)
         .map(|_| generate_with(&mut targets_rng, 200, area))
         .collect();
