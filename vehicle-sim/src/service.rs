@@ -258,6 +258,24 @@ pub async fn run(
     sim.report
 }
 
+/// The `main` of both service binaries: logs (RUST_LOG, default info) to stderr, runs `run`,
+/// and prints its error chain once.
+pub fn main_with(run: impl FnOnce() -> anyhow::Result<()>) -> std::process::ExitCode {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(error) => {
+            eprintln!("error: {error:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
 /// Resolves on SIGINT or SIGTERM: the shutdown future both binaries hand to their `run`.
 pub async fn shutdown_signal() {
     let interrupt = tokio::signal::ctrl_c();
