@@ -8,9 +8,7 @@
 
 mod util;
 
-use std::net::UdpSocket;
 use std::process::Command;
-use std::time::Duration;
 
 use util::*;
 use vehicle_sim::Thrusts;
@@ -112,10 +110,7 @@ fn malformed_files_are_refused_before_any_socket() {
 fn garbage_on_the_sim_port_changes_nothing() {
     let stack = Stack::start_with("heuristic", 1, &[]);
     drop(stack.autopilot);
-    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-    socket
-        .set_read_timeout(Some(Duration::from_millis(200)))
-        .unwrap();
+    let socket = local_socket(0);
     let sim = format!("127.0.0.1:{}", stack.sim_port);
     let header = mavlink::MavHeader {
         system_id: 1,

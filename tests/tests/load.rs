@@ -98,19 +98,7 @@ fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
     }));
 
     let started = Instant::now();
-    let out = script(
-        "upload_mission.py",
-        &[
-            targets.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--sim-seconds",
-            "120",
-            "--timeout",
-            "200",
-        ],
-        Duration::from_secs(240),
-    );
+    let out = fly_window(&stack, &targets, 120);
     let wall = started.elapsed().as_secs_f64();
     stop.store(true, Ordering::Relaxed);
     for thread in threads {

@@ -9,7 +9,6 @@
 mod util;
 
 use std::process::Command;
-use std::time::Duration;
 
 use util::*;
 
@@ -32,19 +31,7 @@ fn eval_hits(policy: &str, targets: &std::path::Path) -> u64 {
 
 fn sitl_hits(policy: &str, targets: &std::path::Path) -> u64 {
     let stack = Stack::start(policy, 1);
-    let out = script(
-        "upload_mission.py",
-        &[
-            targets.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--sim-seconds",
-            "120",
-            "--timeout",
-            "200",
-        ],
-        Duration::from_secs(240),
-    );
+    let out = fly_window(&stack, targets, 120);
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
     window_hits(&text)

@@ -8,7 +8,6 @@
 
 mod util;
 
-use std::net::UdpSocket;
 use std::time::Duration;
 
 use mavlink::dialects::common::{
@@ -236,9 +235,7 @@ fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
 #[test]
 fn garbage_on_the_autopilots_sim_link_changes_nothing() {
     // This test is the simulator: it learns the autopilot's sim-link port from its heartbeat.
-    let sim = UdpSocket::bind("127.0.0.1:0").unwrap();
-    sim.set_read_timeout(Some(Duration::from_millis(200)))
-        .unwrap();
+    let sim = local_socket(0);
     let _autopilot = Guard(
         std::process::Command::new(bin("autopilot"))
             .args(["--sim", &format!("udpout:{}", sim.local_addr().unwrap())])
@@ -306,10 +303,7 @@ fn vehicle_sim_clamps_bad_commands_and_answers_stale_ones() {
     let stack = Stack::start_with("heuristic", 1, &[]);
     drop(stack.autopilot);
     // Talk to the sim directly, as an autopilot would.
-    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-    socket
-        .set_read_timeout(Some(Duration::from_millis(200)))
-        .unwrap();
+    let socket = local_socket(0);
     let sim = format!("127.0.0.1:{}", stack.sim_port);
     let header = mavlink::MavHeader {
         system_id: 1,

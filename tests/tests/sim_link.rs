@@ -72,10 +72,7 @@ fn signal(child: &Child, name: &str) {
 }
 
 fn fake_peer() -> (UdpSocket, u16) {
-    let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
-    socket
-        .set_read_timeout(Some(Duration::from_millis(100)))
-        .unwrap();
+    let socket = local_socket(0);
     let port = socket.local_addr().unwrap().port();
     (socket, port)
 }

@@ -293,6 +293,34 @@ pub fn waypoints_csv(dir: &Path, name: &str, points: &[(f64, f64)]) -> PathBuf {
     path
 }
 
+/// A UDP socket on 127.0.0.1:`port` (0: a free one) whose reads give up after 200 ms, so
+/// wait loops can check their deadline.
+pub fn local_socket(port: u16) -> UdpSocket {
+    let socket = UdpSocket::bind(("127.0.0.1", port)).expect("bind a local UDP port");
+    socket
+        .set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("read timeout");
+    socket
+}
+
+/// Flies `targets` (a CSV) with upload_mission.py for a window of `sim_secs` of sim time and
+/// returns the script's output (see [`window_hits`]).
+pub fn fly_window(stack: &Stack, targets: &Path, sim_secs: u32) -> Output {
+    script(
+        "upload_mission.py",
+        &[
+            targets.to_str().expect("a UTF-8 path"),
+            "--connect",
+            &stack.connect(0),
+            "--sim-seconds",
+            &sim_secs.to_string(),
+            "--timeout",
+            "200",
+        ],
+        Duration::from_secs(240),
+    )
+}
+
 /// A minimal GCS in Rust (the workspace's own codec) for protocol-level checks.
 pub struct GcsClient {
     pub socket: UdpSocket,
@@ -304,10 +332,7 @@ pub struct GcsClient {
 impl GcsClient {
     /// Listens on `port`, where the autopilot's GCS link sends (udpin semantics).
     pub fn listen(port: u16) -> GcsClient {
-        let socket = UdpSocket::bind(("127.0.0.1", port)).expect("bind the GCS port");
-        socket
-            .set_read_timeout(Some(Duration::from_millis(200)))
-            .expect("read timeout");
+        let socket = local_socket(port);
         GcsClient {
             socket,
             autopilot: None,
