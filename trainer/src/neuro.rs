@@ -605,10 +605,13 @@ fn es_step(
     score: &(dyn Fn(&Network) -> Fitness + Sync),
 ) -> GenerationStep {
     let count = mean.len();
-    let noise = |pair: usize| -> Vec<f64> {
-        let mut rng = rng_for(seed, stream0 + 1 + pair as u64);
-        (0..count).map(|_| rng.sample(StandardNormal)).collect()
-    };
+    // One perturbation per pair, drawn once (each is used by both signs and the gradient).
+    let noises: Vec<Vec<f64>> = (0..pairs)
+        .map(|pair| {
+            let mut rng = rng_for(seed, stream0 + 1 + pair as u64);
+            (0..count).map(|_| rng.sample(StandardNormal)).collect()
+        })
+        .collect();
     let flown: Vec<Fitness> = (0..=2 * pairs)
         .into_par_iter()
         .map(|index| {
@@ -618,10 +621,10 @@ fn es_step(
                 return score(&network);
             }
             let sign = if index % 2 == 1 { 1.0 } else { -1.0 };
-            let epsilon = noise((index - 1) / 2);
+            let epsilon = &noises[(index - 1) / 2];
             let params: Vec<f32> = mean
                 .iter()
-                .zip(&epsilon)
+                .zip(epsilon)
                 .map(|(&p, &e)| (f64::from(p) + sign * sigma * e) as f32)
                 .collect();
             score(&Network::new(topology, params).expect("parameters stay finite"))
@@ -631,12 +634,12 @@ fn es_step(
     // A diverged flight scores -inf; ranks order it last without poisoning the arithmetic.
     let ranks = centred_ranks(&flown[1..].iter().map(|f| f.reward).collect::<Vec<_>>());
     let mut gradient = vec![0.0f64; count];
-    for pair in 0..pairs {
+    for (pair, epsilon) in noises.iter().enumerate() {
         let weight = ranks[2 * pair] - ranks[2 * pair + 1];
         if weight == 0.0 {
             continue;
         }
-        for (g, e) in gradient.iter_mut().zip(noise(pair)) {
+        for (g, e) in gradient.iter_mut().zip(epsilon) {
             *g += weight * e;
         }
     }
