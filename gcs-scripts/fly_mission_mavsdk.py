@@ -21,7 +21,6 @@ and exits 0 when the mission is finished; 2 when MAVSDK reports an error; 3 on a
 """
 
 import argparse
-import csv
 import math
 import sys
 import threading
@@ -32,43 +31,17 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
 from mavsdk.plugins.telemetry import Telemetry
 
-EARTH_RADIUS_M = 6_371_000.0  # the autopilot's spherical model (autopilot/src/frames.rs)
+from sitl_link import global_points, north_of, read_points
 
 
-def read_rows(path):
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise SystemExit(f"{path}: no waypoints")
-    return rows
-
-
-def to_global(rows, home):
-    """(lat, lon, relative alt) of each row."""
-    points = []
-    for line, row in enumerate(rows, start=2):
-        try:
-            if "x" in row and "y" in row:
-                north, up = float(row["x"]), float(row["y"])
-                lat = home.latitude_deg + math.degrees(north / EARTH_RADIUS_M)
-                points.append((lat, home.longitude_deg, up))
-            elif {"lat", "lon", "alt"} <= set(row):
-                points.append((float(row["lat"]), float(row["lon"]), float(row["alt"])))
-            else:
-                raise SystemExit("waypoints: header must be x,y or lat,lon,alt")
-        except ValueError as e:
-            raise SystemExit(f"line {line}: {e}")
-    return points
-
-
-def main():
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
     parser.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
     parser.add_argument("--radius", type=float, default=0.1, help="acceptance radius, m")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
     args = parser.parse_args()
-    rows = read_rows(args.waypoints)
+    read_points(args.waypoints)  # refuse a bad file before connecting
 
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     mavsdk.add_any_connection(args.connect)
@@ -104,7 +77,7 @@ def main():
         action.arm()  # already armed in the air: ACCEPTED, as PX4 does
         wait_until(telemetry.armed, bool, "armed state")  # from the next HEARTBEAT
         position, attitude = telemetry.position(), telemetry.attitude_euler()
-        north = math.radians(position.latitude_deg - home.latitude_deg) * EARTH_RADIUS_M
+        north = north_of(home.latitude_deg, position.latitude_deg)
         print(
             f"armed={telemetry.armed()} in_air={telemetry.in_air()} position north={north:.3f} m "
             f"up={position.relative_altitude_m:.3f} m pitch={attitude.pitch_deg:.1f} deg",
@@ -118,7 +91,7 @@ def main():
                 is_fly_through=True,
                 acceptance_radius_m=args.radius,
             )
-            for lat, lon, alt in to_global(rows, home)
+            for lat, lon, alt in global_points(args.waypoints, home.latitude_deg, home.longitude_deg)
         ]
         mission.upload_mission(MissionPlan(items))
         print(f"uploaded {len(items)} items", flush=True)

@@ -1,27 +1,29 @@
 #!/usr/bin/env python3
-"""Print position, attitude and mission progress once a second.
+"""Print position, attitude and mission progress once a second. Exit 0 after --seconds, 3 when
+no heartbeat comes within 30 s.
 
     python3 watch.py --connect udpin:0.0.0.0:14550
 """
 
 import argparse
 import math
-import os
+import sys
 import time
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
+from sitl_link import connection
 
 STATES = {0: "unknown", 1: "no mission", 2: "not started", 3: "active", 4: "paused", 5: "complete"}
 
 
-def main():
+def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--connect", default="udpin:0.0.0.0:14550")
     parser.add_argument("--seconds", type=float, default=float("inf"), help="stop after this long")
     args = parser.parse_args()
-    m = mavutil.mavlink_connection(args.connect, source_system=255, source_component=191)
-    m.wait_heartbeat()
+    m = connection(args.connect, source_component=191)
+    if m.wait_heartbeat(timeout=30.0) is None:
+        print(f"timed out: no heartbeat on {args.connect}", flush=True)
+        return 3
     latest = {}
     reached = []
     start = time.monotonic()
@@ -44,7 +46,8 @@ def main():
                 parts.append(f"mission {cur.seq}/{cur.total} {STATES.get(cur.mission_state, '?')}")
             parts.append(f"reached {len(reached)}")
             print("  ".join(parts), flush=True)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

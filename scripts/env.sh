@@ -3,10 +3,12 @@
 cache="${XDG_CACHE_HOME:-$HOME/.cache}/learning-to-fly"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$cache/target}"
 
-# Makes (once) and updates the venv of gcs-scripts/requirements.txt; exports SITL_PYTHON.
+# Makes (once) and updates the venv of gcs-scripts/requirements.txt (and the checks' own
+# tests/requirements.txt); exports SITL_PYTHON.
 ensure_venv() {
   local venv="${SITL_VENV:-$cache/venv}"
   [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-  "$venv/bin/pip" install --quiet --disable-pip-version-check -r gcs-scripts/requirements.txt
+  "$venv/bin/pip" install --quiet --disable-pip-version-check \
+    -r gcs-scripts/requirements.txt -r tests/requirements.txt
   export SITL_PYTHON="$venv/bin/python"
 }

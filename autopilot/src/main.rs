@@ -1,17 +1,18 @@
 //! `autopilot`: flies a policy on the sim link and serves GCS links, PX4-SITL style.
 
 use std::net::SocketAddr;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
-use autopilot::rerun_log::{FlightLog, Sink};
-use autopilot::service::{self, AutopilotConfig, GcsLink, SimLink};
-use autopilot::{Heuristic, Policy, PolicyFile};
+use autopilot::service::{self, AutopilotConfig, GcsLink, Recorder, SimLink};
 use clap::Parser;
+use policy::PolicySource;
+use recording::{FlightLog, Sink};
+use sitl_link::Endpoint;
+use sitl_link::process::{main_with, shutdown_signal};
+use sitl_link::signing::SigningKey;
 use tokio::net::UdpSocket;
-use vehicle_sim::link::Endpoint;
-use vehicle_sim::link::signing::SigningKey;
 
 #[derive(Debug, Parser)]
 #[command(
@@ -44,22 +45,12 @@ struct Cli {
     #[arg(long, conflicts_with = "rerun_connect")]
     rerun_save: Option<PathBuf>,
     /// Stream the flight to a running rerun viewer (default rerun+http://127.0.0.1:9876/proxy).
-    #[arg(long, num_args = 0..=1, default_missing_value = autopilot::rerun_log::DEFAULT_VIEWER)]
+    #[arg(long, num_args = 0..=1, default_missing_value = recording::DEFAULT_VIEWER)]
     rerun_connect: Option<String>,
 }
 
 fn main() -> ExitCode {
-    vehicle_sim::service::main_with(|| run(Cli::parse()))
-}
-
-fn load_policy(name: &str, config: &AutopilotConfig) -> anyhow::Result<Box<dyn Policy>> {
-    if name == "heuristic" {
-        return Ok(Box::new(Heuristic::new(config.heuristic)?));
-    }
-    let text = std::fs::read_to_string(Path::new(name))
-        .with_context(|| format!("reading policy file {name}"))?;
-    let file = PolicyFile::from_json_str(&text).with_context(|| format!("policy file {name}"))?;
-    Ok(file.to_policy()?)
+    main_with(|| run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -73,7 +64,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         None => AutopilotConfig::default(),
     };
-    let policy = load_policy(&cli.policy, &config)?;
+    let source = PolicySource::parse(&cli.policy);
+    let policy = policy::load(&source, config.heuristic)?;
     let signing = match &cli.signing_key {
         Some(path) => {
             let text = std::fs::read_to_string(path)
@@ -138,28 +130,20 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             (None, Some(url)) => Some(Sink::Connect(url)),
             (None, None) => None,
         };
-        let flight_log = match sink {
-            Some(sink) => Some(
+        let recorder: Box<dyn Recorder> = match sink {
+            Some(sink) => Box::new(
                 FlightLog::open("learning_to_fly_autopilot", &sink, &config.geofence)
                     .with_context(|| format!("rerun {sink:?}"))?,
             ),
-            None => None,
+            None => Box::new(service::NoRecorder),
         };
         let options = service::Options {
             system_id: cli.sysid,
-            policy_path: (cli.policy != "heuristic").then(|| PathBuf::from(&cli.policy)),
-            flight_log,
+            policy_path: source.path().map(PathBuf::from),
+            recorder,
             signing,
         };
-        service::run(
-            config,
-            options,
-            policy,
-            sim,
-            gcs,
-            vehicle_sim::service::shutdown_signal(),
-        )
-        .await;
+        service::run(config, options, policy, sim, gcs, shutdown_signal()).await;
         Ok(())
     })
 }

@@ -1,1 +1,664 @@
-//! End-to-end tests live in `tests/`; this crate has no library code.
+//! The end-to-end test harness, one library for every test binary in `tests/tests`: the real
+//! binaries on free ports ([`Stack`]), the Python scripts in the pinned venv ([`upload`],
+//! [`script`]), a minimal GCS ([`GcsClient`]) and a fake autopilot for the sim link
+//! ([`FakeAutopilot`]), target sets ([`target_set`]) and temporary files.
+
+use std::io::{BufRead, BufReader};
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+/// A built binary of the workspace (`scripts/test` builds them before testing).
+pub fn bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test executable path");
+    let dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("target/<profile>/deps");
+    let path = dir.join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: build the binaries first (`cargo build --workspace --bins`, as scripts/test does)",
+        path.display()
+    );
+    path
+}
+
+/// The repository root.
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("repo root")
+        .to_path_buf()
+}
+
+/// A shipped policy file, `policies/<name>.json`.
+pub fn shipped_policy(name: &str) -> String {
+    let path = repo().join("policies").join(format!("{name}.json"));
+    assert!(
+        path.exists(),
+        "{} is missing (scripts/train-policies makes it)",
+        path.display()
+    );
+    path.to_str().expect("UTF-8 path").to_owned()
+}
+
+/// The Python of the pinned venv (`SITL_PYTHON`, set by scripts/test).
+pub fn python() -> PathBuf {
+    let path = std::env::var_os("SITL_PYTHON").map(PathBuf::from).expect(
+        "SITL_PYTHON is not set: run the tests with scripts/test, which makes the venv of gcs-scripts/requirements.txt",
+    );
+    assert!(
+        path.exists(),
+        "SITL_PYTHON={} does not exist",
+        path.display()
+    );
+    path
+}
+
+/// A UDP port free right now on 127.0.0.1 (the OS picks it).
+pub fn free_udp_port() -> u16 {
+    let socket = UdpSocket::bind("127.0.0.1:0").expect("bind an ephemeral port");
+    socket.local_addr().expect("local address").port()
+}
+
+/// A fresh directory for one test's files.
+pub fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sitl-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("create temp dir");
+    dir
+}
+
+/// Kills the child when dropped, so a failing test leaves no process behind.
+#[derive(Debug)]
+pub struct Guard(pub Child);
+
+impl Drop for Guard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// Starts vehicle-sim on a free port with `args` added; returns it and its port.
+pub fn start_sim(args: &[&str]) -> (Guard, u16) {
+    let mut sim = Command::new(bin("vehicle-sim"))
+        .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("start vehicle-sim");
+    let stdout = sim.stdout.take().expect("sim stdout");
+    let mut line = String::new();
+    BufReader::new(stdout)
+        .read_line(&mut line)
+        .expect("sim prints its address");
+    let port: u16 = line
+        .trim()
+        .rsplit(':')
+        .next()
+        .and_then(|p| p.parse().ok())
+        .unwrap_or_else(|| panic!("unexpected first line from vehicle-sim: {line:?}"));
+    (Guard(sim), port)
+}
+
+/// vehicle-sim (lockstep unless told otherwise) and the autopilot on free ports.
+#[derive(Debug)]
+pub struct Stack {
+    pub sim_port: u16,
+    pub gcs_ports: Vec<u16>,
+    pub autopilot: Guard,
+    pub sim: Guard,
+}
+
+/// How to start a [`Stack`]: `Stack::builder(policy)`, then what differs from the defaults
+/// (one GCS link, no extra arguments, the autopilot's log discarded), then `start()`.
+#[derive(Debug, Clone)]
+pub struct StackBuilder {
+    policy: String,
+    gcs_links: usize,
+    sim_args: Vec<String>,
+    autopilot_args: Vec<String>,
+    log: Option<PathBuf>,
+}
+
+impl StackBuilder {
+    /// GCS links (udpout to free ports), default 1.
+    pub fn links(mut self, gcs_links: usize) -> Self {
+        self.gcs_links = gcs_links;
+        self
+    }
+
+    /// Arguments added to vehicle-sim's command line.
+    pub fn sim_args(mut self, args: &[&str]) -> Self {
+        self.sim_args = args.iter().map(|a| (*a).to_owned()).collect();
+        self
+    }
+
+    /// Arguments added to the autopilot's command line.
+    pub fn autopilot_args(mut self, args: &[&str]) -> Self {
+        self.autopilot_args = args.iter().map(|a| (*a).to_owned()).collect();
+        self
+    }
+
+    /// Writes the autopilot's log (stderr) to `path`.
+    pub fn log(mut self, path: &Path) -> Self {
+        self.log = Some(path.to_path_buf());
+        self
+    }
+
+    pub fn start(self) -> Stack {
+        let sim_args: Vec<&str> = self.sim_args.iter().map(String::as_str).collect();
+        let (sim, sim_port) = start_sim(&sim_args);
+        let gcs_ports: Vec<u16> = (0..self.gcs_links).map(|_| free_udp_port()).collect();
+        let mut autopilot = Command::new(bin("autopilot"));
+        autopilot.args([
+            "--sim",
+            &format!("udpout:127.0.0.1:{sim_port}"),
+            "--policy",
+            &self.policy,
+        ]);
+        for port in &gcs_ports {
+            autopilot.args(["--gcs", &format!("udpout:127.0.0.1:{port}")]);
+        }
+        autopilot.args(&self.autopilot_args);
+        let stderr = match &self.log {
+            Some(path) => Stdio::from(std::fs::File::create(path).expect("create the log file")),
+            None => Stdio::null(),
+        };
+        let autopilot = Guard(
+            autopilot
+                .stdout(Stdio::null())
+                .stderr(stderr)
+                .spawn()
+                .expect("start autopilot"),
+        );
+        Stack {
+            sim_port,
+            gcs_ports,
+            autopilot,
+            sim,
+        }
+    }
+}
+
+impl Stack {
+    /// A stack flying `policy` (`heuristic` or a policy file).
+    pub fn builder(policy: &str) -> StackBuilder {
+        StackBuilder {
+            policy: policy.to_owned(),
+            gcs_links: 1,
+            sim_args: Vec::new(),
+            autopilot_args: Vec::new(),
+            log: None,
+        }
+    }
+
+    /// [`Stack::builder`] with `gcs_links` links and nothing else changed.
+    pub fn start(policy: &str, gcs_links: usize) -> Stack {
+        Self::builder(policy).links(gcs_links).start()
+    }
+
+    /// Flies `points` (north, up) as a mission with upload_mission.py on link 0, to completion
+    /// within 60 s of wall time; asserts it completed and returns what the script printed.
+    pub fn fly_mission(&self, dir: &Path, points: &[(f64, f64)]) -> String {
+        let csv = waypoints_csv(dir, "mission.csv", points);
+        let out = self.upload(0, &csv, &["--timeout", "60"], Duration::from_secs(90));
+        assert!(out.status.success(), "{}", describe(&out));
+        stdout(&out)
+    }
+
+    /// Runs upload_mission.py on `csv` against link `link` with `extra` arguments.
+    pub fn upload(&self, link: usize, csv: &Path, extra: &[&str], timeout: Duration) -> Output {
+        upload(&self.connect(link), csv, extra, timeout)
+    }
+
+    /// Stops the autopilot as a user would (SIGTERM) and waits for it to exit cleanly.
+    pub fn stop_autopilot(&mut self) -> std::process::ExitStatus {
+        let pid = self.autopilot.0.id().to_string();
+        let sent = Command::new("kill")
+            .args(["-TERM", &pid])
+            .status()
+            .expect("run kill");
+        assert!(sent.success(), "kill -TERM {pid}");
+        let deadline = Instant::now() + Duration::from_secs(10);
+        loop {
+            if let Some(status) = self.autopilot.0.try_wait().expect("poll autopilot") {
+                return status;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "autopilot did not stop within 10 s of SIGTERM"
+            );
+            // Polling a child process: there is no message to await here.
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn connect(&self, link: usize) -> String {
+        format!("udpin:127.0.0.1:{}", self.gcs_ports[link])
+    }
+}
+
+/// What a rerun recording holds: rows per entity path (via tests/scripts/rrd_summary.py and
+/// the pinned rerun-sdk).
+pub fn recording_rows(path: &Path) -> std::collections::BTreeMap<String, u64> {
+    let out = Command::new(python())
+        .arg(repo().join("tests").join("scripts").join("rrd_summary.py"))
+        .arg(path)
+        .output()
+        .expect("run rrd_summary.py");
+    assert!(out.status.success(), "{}", describe(&out));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON summary");
+    summary["rows"]
+        .as_object()
+        .expect("rows")
+        .iter()
+        .map(|(k, v)| (k.clone(), v.as_u64().unwrap_or(0)))
+        .collect()
+}
+
+/// Runs a gcs-scripts script to completion (or `timeout`), returning its output.
+pub fn script(name: &str, args: &[&str], timeout: Duration) -> Output {
+    let child = spawn_script(name, args);
+    wait_with_timeout(child, timeout)
+}
+
+/// The arguments of upload_mission.py for `csv` on `connect`, then `extra`.
+pub fn upload_args<'a>(connect: &'a str, csv: &'a Path, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut args = vec![csv.to_str().expect("a UTF-8 path"), "--connect", connect];
+    args.extend_from_slice(extra);
+    args
+}
+
+/// Runs upload_mission.py on `csv` against `connect` (a pymavlink connection string) with
+/// `extra` arguments, to completion or `timeout`.
+pub fn upload(connect: &str, csv: &Path, extra: &[&str], timeout: Duration) -> Output {
+    script(
+        "upload_mission.py",
+        &upload_args(connect, csv, extra),
+        timeout,
+    )
+}
+
+/// Target set `seed` of `count` targets, made by the real `trainer targets --seed S --count N`
+/// (the benchmark's sets), as a CSV in `dir`.
+pub fn target_set(dir: &Path, seed: u64, count: usize) -> PathBuf {
+    let path = dir.join(format!("targets-{seed}.csv"));
+    let made = Command::new(bin("trainer"))
+        .args([
+            "targets",
+            "--seed",
+            &seed.to_string(),
+            "--count",
+            &count.to_string(),
+        ])
+        .arg("--out")
+        .arg(&path)
+        .output()
+        .expect("run trainer targets");
+    assert!(made.status.success(), "{}", describe(&made));
+    path
+}
+
+/// `trainer eval --policy P --targets T --json`: the benchmark's report of `policy` on the set.
+pub fn trainer_eval(policy: &str, targets: &Path) -> serde_json::Value {
+    let out = Command::new(bin("trainer"))
+        .args(["eval", "--policy", policy, "--json", "--targets"])
+        .arg(targets)
+        .output()
+        .expect("run trainer eval");
+    assert!(out.status.success(), "{}", describe(&out));
+    serde_json::from_slice(&out.stdout).expect("trainer eval --json prints JSON")
+}
+
+pub fn spawn_script(name: &str, args: &[&str]) -> Child {
+    Command::new(python())
+        .arg(repo().join("gcs-scripts").join(name))
+        .args(args)
+        .current_dir(repo().join("gcs-scripts"))
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start python")
+}
+
+pub fn wait_with_timeout(mut child: Child, timeout: Duration) -> Output {
+    let deadline = Instant::now() + timeout;
+    loop {
+        match child.try_wait().expect("poll child") {
+            Some(_) => return child.wait_with_output().expect("collect output"),
+            None if Instant::now() >= deadline => {
+                let _ = child.kill();
+                let out = child.wait_with_output().expect("collect output");
+                panic!(
+                    "script timed out after {timeout:?}\nstdout:\n{}\nstderr:\n{}",
+                    String::from_utf8_lossy(&out.stdout),
+                    String::from_utf8_lossy(&out.stderr)
+                );
+            }
+            // Polling a child process: there is no message to await here.
+            None => std::thread::sleep(Duration::from_millis(20)),
+        }
+    }
+}
+
+pub fn stdout(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// stdout and stderr, for assertion messages.
+pub fn describe(out: &Output) -> String {
+    format!(
+        "exit {:?}\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// The `seq=` of every `reached` line, in order.
+pub fn reached_seqs(text: &str) -> Vec<u32> {
+    text.lines()
+        .filter_map(|l| l.strip_prefix("reached seq="))
+        .filter_map(|rest| rest.split_whitespace().next()?.parse().ok())
+        .collect()
+}
+
+/// The count of a `window 120.00s: N reached` line (upload_mission.py --sim-seconds 120).
+pub fn window_hits(text: &str) -> u64 {
+    text.lines()
+        .find_map(|l| l.strip_prefix("window 120.00s: "))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no window line in:\n{text}"))
+}
+
+/// Writes a waypoint CSV (`x,y`).
+pub fn waypoints_csv(dir: &Path, name: &str, points: &[(f64, f64)]) -> PathBuf {
+    let mut text = String::from("x,y\n");
+    for (x, y) in points {
+        text.push_str(&format!("{x},{y}\n"));
+    }
+    let path = dir.join(name);
+    std::fs::write(&path, text).expect("write waypoints");
+    path
+}
+
+/// A UDP socket on 127.0.0.1:`port` (0: a free one) whose reads give up after 200 ms, so
+/// wait loops can check their deadline.
+pub fn local_socket(port: u16) -> UdpSocket {
+    let socket = UdpSocket::bind(("127.0.0.1", port)).expect("bind a local UDP port");
+    socket
+        .set_read_timeout(Some(Duration::from_millis(200)))
+        .expect("read timeout");
+    socket
+}
+
+/// Flies `targets` (a CSV) with upload_mission.py for a window of `sim_secs` of sim time and
+/// returns the script's output (see [`window_hits`]).
+pub fn fly_window(stack: &Stack, targets: &Path, sim_secs: u32) -> Output {
+    stack.upload(
+        0,
+        targets,
+        &["--sim-seconds", &sim_secs.to_string(), "--timeout", "200"],
+        Duration::from_secs(240),
+    )
+}
+
+/// A minimal GCS in Rust (the workspace's own codec) for protocol-level checks.
+#[derive(Debug)]
+pub struct GcsClient {
+    pub socket: UdpSocket,
+    pub autopilot: Option<std::net::SocketAddr>,
+    pub stats: sitl_link::DecodeStats,
+    sequence: u8,
+}
+
+impl GcsClient {
+    /// Listens on `port`, where the autopilot's GCS link sends (udpin semantics).
+    pub fn listen(port: u16) -> GcsClient {
+        let socket = local_socket(port);
+        GcsClient {
+            socket,
+            autopilot: None,
+            stats: Default::default(),
+            sequence: 0,
+        }
+    }
+
+    /// Talks first, to `peer` (udpout semantics), from a free port.
+    pub fn talk_to(peer: std::net::SocketAddr) -> GcsClient {
+        let mut client = Self::listen(0);
+        client.autopilot = Some(peer);
+        client
+    }
+
+    pub fn send(&mut self, message: &sitl_link::MavMessage) {
+        let bytes = self.encode(message);
+        self.send_raw(&bytes);
+    }
+
+    pub fn encode(&mut self, message: &sitl_link::MavMessage) -> Vec<u8> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mavlink::MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: self.sequence,
+        };
+        sitl_link::encode(mavlink::MavlinkVersion::V2, header, message)
+    }
+
+    pub fn send_raw(&self, bytes: &[u8]) {
+        let to = self
+            .autopilot
+            .expect("heard from the autopilot first (wait_for)");
+        self.socket.send_to(bytes, to).expect("send");
+    }
+
+    /// Uploads NAV_WAYPOINTs at (north, up) in LOCAL_NED and answers the autopilot's requests
+    /// until its MISSION_ACK, whose result is returned (within `timeout` per answer).
+    pub fn upload_mission(
+        &mut self,
+        points: &[(f64, f64)],
+        timeout: Duration,
+    ) -> mavlink::dialects::common::MavMissionResult {
+        use mavlink::dialects::common::{
+            MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame,
+        };
+        use sitl_link::MavMessage;
+        self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count: points.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        }));
+        loop {
+            let next = self
+                .wait_for(timeout, |m| match m {
+                    MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+                    MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+                    _ => None,
+                })
+                .expect("the upload is answered");
+            match next {
+                Ok(seq) => {
+                    let (north_m, up_m) = points[usize::from(seq)];
+                    self.send(&MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                        seq,
+                        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+                        frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                        x: sitl_link::frames::int::local_e4(north_m),
+                        z: -up_m as f32,
+                        target_system: 1,
+                        target_component: 1,
+                        autocontinue: 1,
+                        ..Default::default()
+                    }));
+                }
+                Err(result) => return result,
+            }
+        }
+    }
+
+    /// Sends COMMAND_LONG `command` with `params` and returns its COMMAND_ACK result.
+    pub fn command(
+        &mut self,
+        command: mavlink::dialects::common::MavCmd,
+        params: [f32; 7],
+        timeout: Duration,
+    ) -> mavlink::dialects::common::MavResult {
+        use sitl_link::MavMessage;
+        let [param1, param2, param3, param4, param5, param6, param7] = params;
+        self.send(&MavMessage::COMMAND_LONG(
+            mavlink::dialects::common::COMMAND_LONG_DATA {
+                command,
+                param1,
+                param2,
+                param3,
+                param4,
+                param5,
+                param6,
+                param7,
+                target_system: 1,
+                target_component: 1,
+                confirmation: 0,
+            },
+        ));
+        self.wait_for(timeout, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no COMMAND_ACK for {command:?} within {timeout:?}"))
+    }
+
+    /// The text of the first STATUSTEXT starting with `prefix`, within `timeout`.
+    pub fn statustext_starting(&mut self, prefix: &str, timeout: Duration) -> String {
+        self.wait_for(timeout, |m| match m {
+            sitl_link::MavMessage::STATUSTEXT(s) => {
+                let text = s.text.to_str().unwrap_or("").to_owned();
+                text.starts_with(prefix).then_some(text)
+            }
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?} within {timeout:?}"))
+    }
+
+    /// The first message for which `pick` returns Some, within `timeout`.
+    pub fn wait_for<T>(
+        &mut self,
+        timeout: Duration,
+        mut pick: impl FnMut(&sitl_link::MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = Instant::now() + timeout;
+        let mut buffer = [0u8; 2048];
+        while Instant::now() < deadline {
+            let Ok((n, from)) = self.socket.recv_from(&mut buffer) else {
+                continue;
+            };
+            self.autopilot = Some(from);
+            for frame in sitl_link::decode_datagram(&buffer[..n], &mut self.stats) {
+                if let Some(found) = pick(&frame.message) {
+                    return Some(found);
+                }
+            }
+        }
+        None
+    }
+}
+
+/// A TCP port free right now on 127.0.0.1.
+pub fn free_tcp_port() -> u16 {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind an ephemeral port");
+    listener.local_addr().expect("local address").port()
+}
+
+/// Waits until something accepts TCP connections on the port (a server that just started).
+pub fn wait_for_tcp(port: u16) {
+    let deadline = Instant::now() + Duration::from_secs(30);
+    while std::net::TcpStream::connect(("127.0.0.1", port)).is_err() {
+        assert!(
+            Instant::now() < deadline,
+            "nothing listens on port {port} after 30 s"
+        );
+        // Polling a port that has no other way to announce itself.
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// SIGINT (as Ctrl-C) and wait for the process to exit.
+pub fn interrupt_and_wait(child: &mut Child) {
+    let pid = child.id().to_string();
+    let _ = Command::new("kill").args(["-INT", &pid]).status();
+    let deadline = Instant::now() + Duration::from_secs(10);
+    while child.try_wait().ok().flatten().is_none() {
+        assert!(
+            Instant::now() < deadline,
+            "process {pid} still running 10 s after SIGINT"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+/// A fake autopilot on the sim link: talks to vehicle-sim as the autopilot does (system 1,
+/// component 1), for tests of the simulator alone.
+#[derive(Debug)]
+pub struct SimClient {
+    pub socket: UdpSocket,
+    sim: std::net::SocketAddr,
+    sender: sitl_link::Sender,
+    pub stats: sitl_link::DecodeStats,
+}
+
+impl SimClient {
+    /// A client of the vehicle-sim listening on 127.0.0.1:`sim_port`, from a free port.
+    pub fn new(sim_port: u16) -> SimClient {
+        SimClient {
+            socket: local_socket(0),
+            sim: std::net::SocketAddr::from(([127, 0, 0, 1], sim_port)),
+            sender: sitl_link::Sender::new(1, 1, None),
+            stats: Default::default(),
+        }
+    }
+
+    /// One frame of `message` from us.
+    pub fn encode(&mut self, message: &sitl_link::MavMessage) -> Vec<u8> {
+        self.sender.encode(message, 0.0)
+    }
+
+    pub fn send_raw(&self, bytes: &[u8]) {
+        self.socket
+            .send_to(bytes, self.sim)
+            .expect("send to vehicle-sim");
+    }
+
+    /// The actuator message for the state at `time_usec`.
+    pub fn actuators(time_usec: u64, thrusts: vehicle_sim::Thrusts) -> sitl_link::MavMessage {
+        sitl_link::actuator_message(time_usec, [thrusts.left, thrusts.right])
+    }
+
+    /// Sends `bytes` and returns the first state that comes back (time, state), within 5 s.
+    pub fn exchange_raw(&mut self, bytes: &[u8]) -> (u64, vehicle_sim::State) {
+        self.send_raw(bytes);
+        let mut buffer = [0u8; 2048];
+        for _ in 0..25 {
+            let Ok((n, _)) = self.socket.recv_from(&mut buffer) else {
+                continue;
+            };
+            for frame in sitl_link::decode_datagram(&buffer[..n], &mut self.stats) {
+                if let Some((time_usec, values)) = sitl_link::parse_state(&frame.message) {
+                    return (time_usec, vehicle_sim::State::from_array(values));
+                }
+            }
+        }
+        panic!("no state from vehicle-sim");
+    }
+
+    /// Sends `message` and returns the first state that comes back.
+    pub fn exchange(&mut self, message: &sitl_link::MavMessage) -> (u64, vehicle_sim::State) {
+        let bytes = self.encode(message);
+        self.exchange_raw(&bytes)
+    }
+}

@@ -6,13 +6,11 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::process::Command;
 
-use util::*;
+use sitl_link::MavMessage;
+use sitl_tests::*;
 use vehicle_sim::Thrusts;
-use vehicle_sim::link::{self, MavMessage};
 
 fn refused(program: &str, args: &[&str], expected: &[&str]) {
     let out = Command::new(bin(program)).args(args).output().unwrap();
@@ -108,34 +106,11 @@ fn malformed_files_are_refused_before_any_socket() {
 
 #[test]
 fn garbage_on_the_sim_port_changes_nothing() {
-    let stack = Stack::start_with("heuristic", 1, &[]);
+    let stack = Stack::start("heuristic", 1);
     drop(stack.autopilot);
-    let socket = local_socket(0);
-    let sim = format!("127.0.0.1:{}", stack.sim_port);
-    let header = mavlink::MavHeader {
-        system_id: 1,
-        component_id: 1,
-        sequence: 0,
-    };
-    let encode = |m: &MavMessage| link::encode(mavlink::MavlinkVersion::V2, header, m);
-    let mut buffer = [0u8; 2048];
-    let mut stats = link::DecodeStats::default();
-    let mut state_after = |bytes: &[u8]| {
-        socket.send_to(bytes, &sim).unwrap();
-        for _ in 0..25 {
-            let Ok((n, _)) = socket.recv_from(&mut buffer) else {
-                continue;
-            };
-            for frame in link::decode_datagram(&buffer[..n], &mut stats) {
-                if let Some(found) = link::parse_state(&frame.message) {
-                    return found;
-                }
-            }
-        }
-        panic!("no state from vehicle-sim");
-    };
-    let (t0, _) = state_after(&encode(&MavMessage::HEARTBEAT(Default::default())));
-    let good = encode(&link::actuator_message(t0, Thrusts::HALF));
+    let mut sim = SimClient::new(stack.sim_port);
+    let (t0, _) = sim.exchange(&MavMessage::HEARTBEAT(Default::default()));
+    let good = sim.encode(&SimClient::actuators(t0, Thrusts::HALF));
     let mut bad_crc = good.clone();
     let last = bad_crc.len() - 1;
     bad_crc[last] ^= 0x0F;
@@ -148,10 +123,10 @@ fn garbage_on_the_sim_port_changes_nothing() {
         v1_unknown,
         b"\xFD\xFF\x00".to_vec(),
     ] {
-        socket.send_to(&garbage, &sim).unwrap();
+        sim.send_raw(&garbage);
     }
     // The same good command still steps the sim exactly once.
-    let (t1, state) = state_after(&good);
+    let (t1, state) = sim.exchange_raw(&good);
     assert_eq!(t1, t0 + 10_000);
     assert!(state.is_finite());
 }

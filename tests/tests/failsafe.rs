@@ -6,32 +6,15 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::time::Duration;
 
 use mavlink::dialects::common::{
-    COMMAND_LONG_DATA, HEARTBEAT_DATA, MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavAutopilot,
-    MavCmd, MavFrame, MavMissionResult, MavResult, MavType, MissionState,
+    HEARTBEAT_DATA, MavAutopilot, MavCmd, MavMissionResult, MavResult, MavType, MissionState,
 };
-use util::*;
-use vehicle_sim::link::MavMessage;
+use sitl_link::MavMessage;
+use sitl_tests::*;
 
 const WAIT: Duration = Duration::from_secs(10);
-
-fn item(seq: u16, north_m: f64, up_m: f64) -> MavMessage {
-    MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-        seq,
-        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-        frame: MavFrame::MAV_FRAME_LOCAL_NED,
-        x: (north_m * 1e4) as i32,
-        z: -up_m as f32,
-        target_system: 1,
-        target_component: 1,
-        autocontinue: 1,
-        ..Default::default()
-    })
-}
 
 /// Uploads two far-apart waypoints and starts the mission, without any HEARTBEAT (so the
 /// failsafe is not armed yet).
@@ -40,47 +23,14 @@ fn fly_a_long_mission(gcs: &mut GcsClient) {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
     })
     .unwrap();
-    gcs.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-        count: 2,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    }));
-    let points = [(0.6, 0.35), (-0.6, -0.35)];
-    loop {
-        let next = gcs
-            .wait_for(WAIT, |m| match m {
-                MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
-                MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
-                _ => None,
-            })
-            .expect("upload answered");
-        match next {
-            Ok(seq) => {
-                let (x, y) = points[usize::from(seq)];
-                gcs.send(&item(seq, x, y));
-            }
-            Err(result) => {
-                assert_eq!(result, MavMissionResult::MAV_MISSION_ACCEPTED);
-                break;
-            }
-        }
-    }
-    gcs.send(&MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_MISSION_START,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    }));
-    let result = gcs
-        .wait_for(WAIT, |m| match m {
-            MavMessage::COMMAND_ACK(a) if a.command == MavCmd::MAV_CMD_MISSION_START => {
-                Some(a.result)
-            }
-            _ => None,
-        })
-        .unwrap();
-    assert_eq!(result, MavResult::MAV_RESULT_ACCEPTED);
+    assert_eq!(
+        gcs.upload_mission(&[(0.6, 0.35), (-0.6, -0.35)], WAIT),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(
+        gcs.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7], WAIT),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
 }
 
 fn gcs_heartbeat(gcs: &mut GcsClient) {
@@ -111,12 +61,10 @@ fn start(action: &str) -> (Stack, GcsClient) {
         format!("[failsafe]\ngcs_lost_secs = 0.5\ngcs_lost_action = \"{action}\"\n"),
     )
     .unwrap();
-    let stack = Stack::start_full(
-        &shipped_policy("neural"),
-        1,
-        &["--realtime"],
-        &["--config", config.to_str().unwrap()],
-    );
+    let stack = Stack::builder(&shipped_policy("neural"))
+        .sim_args(&["--realtime"])
+        .autopilot_args(&["--config", config.to_str().unwrap()])
+        .start();
     let gcs = GcsClient::listen(stack.gcs_ports[0]);
     (stack, gcs)
 }

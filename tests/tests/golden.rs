@@ -1,11 +1,11 @@
 //! The flight model and the heuristic against trajectories recorded from the seed simulator
-//! (`tests/fixtures/golden/`, copied from `shared/golden/`).
+//! (`tests/fixtures/golden/`, recorded from the seed simulator itself).
 #![allow(
     clippy::unwrap_used,
     reason = "a panic in a test helper is a test failure"
 )]
 
-use autopilot::{Heuristic, Observation, Policy};
+use policy::{Heuristic, Observation, Policy};
 use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
 
 const STATE_TOLERANCE: f64 = 1e-9;

@@ -7,46 +7,19 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
-use std::process::Command;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavType};
-use util::*;
-use vehicle_sim::link::MavMessage;
+use sitl_link::MavMessage;
+use sitl_tests::*;
 
 #[test]
 fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
     let dir = temp_dir("load");
-    let targets = dir.join("targets.csv");
-    let made = Command::new(bin("trainer"))
-        .args([
-            "targets",
-            "--seed",
-            "101",
-            "--count",
-            "200",
-            "--out",
-            targets.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(made.status.success(), "{}", describe(&made));
-    let eval = Command::new(bin("trainer"))
-        .args([
-            "eval",
-            "--policy",
-            &shipped_policy("qtable"),
-            "--targets",
-            targets.to_str().unwrap(),
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    let offline: serde_json::Value = serde_json::from_slice(&eval.stdout).unwrap();
+    let targets = target_set(&dir, 101, 200);
+    let offline = trainer_eval(&shipped_policy("qtable"), &targets);
     let offline_hits = offline["hits"].as_u64().unwrap();
 
     let stack = Stack::start(&shipped_policy("qtable"), 5);

@@ -7,8 +7,6 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -16,7 +14,7 @@ use std::time::Duration;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use util::*;
+use sitl_tests::*;
 
 /// Forwards between the autopilot (which sends to `autopilot_side`) and a pymavlink client
 /// listening on `client_port`, mangling datagrams both ways.
@@ -132,16 +130,10 @@ fn uploads_over_a_lossy_link_complete_and_are_never_mixed() {
     let second: Vec<(f64, f64)> = (0..9).map(|i| (0.5 - 0.1 * f64::from(i), -0.3)).collect();
     for points in [&first, &second] {
         let csv = waypoints_csv(&dir, "wp.csv", points);
-        let up = script(
-            "upload_mission.py",
-            &[
-                csv.to_str().unwrap(),
-                "--connect",
-                &connect,
-                "--no-start",
-                "--timeout",
-                "120",
-            ],
+        let up = upload(
+            &connect,
+            &csv,
+            &["--no-start", "--timeout", "120"],
             Duration::from_secs(150),
         );
         assert!(up.status.success(), "{}", describe(&up));

@@ -6,27 +6,10 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
-use std::process::Command;
-
-use util::*;
+use sitl_tests::*;
 
 fn eval_hits(policy: &str, targets: &std::path::Path) -> u64 {
-    let out = Command::new(bin("trainer"))
-        .args([
-            "eval",
-            "--policy",
-            policy,
-            "--targets",
-            targets.to_str().unwrap(),
-            "--json",
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", describe(&out));
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    report["hits"].as_u64().unwrap()
+    trainer_eval(policy, targets)["hits"].as_u64().unwrap()
 }
 
 fn sitl_hits(policy: &str, targets: &std::path::Path) -> u64 {
@@ -39,20 +22,7 @@ fn sitl_hits(policy: &str, targets: &std::path::Path) -> u64 {
 
 fn check(policy: &str, seed: &str) {
     let dir = temp_dir(&format!("parity-{seed}"));
-    let targets = dir.join("targets.csv");
-    let made = Command::new(bin("trainer"))
-        .args([
-            "targets",
-            "--seed",
-            seed,
-            "--count",
-            "200",
-            "--out",
-            targets.to_str().unwrap(),
-        ])
-        .output()
-        .unwrap();
-    assert!(made.status.success(), "{}", describe(&made));
+    let targets = target_set(&dir, seed.parse().unwrap(), 200);
     let offline = eval_hits(policy, &targets);
     let through_sitl = sitl_hits(policy, &targets);
     let tolerance = (offline as f64 * 0.1).max(1.0);

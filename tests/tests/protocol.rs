@@ -6,16 +6,14 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::time::Duration;
 
 use mavlink::dialects::common::{
     COMMAND_LONG_DATA, MavAutopilot, MavCmd, MavModeFlag, MavProtocolCapability, MavResult,
 };
-use util::*;
+use sitl_link::{self as link, MavMessage};
+use sitl_tests::*;
 use vehicle_sim::Thrusts;
-use vehicle_sim::link::{self, MavMessage};
 
 const WAIT: Duration = Duration::from_secs(5);
 
@@ -191,7 +189,7 @@ fn clear_and_set_current_answer_as_documented() {
 #[test]
 fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
     let log = temp_dir("garbage-log").join("autopilot.log");
-    let stack = Stack::start_logged("heuristic", 1, &[], &[], Some(&log));
+    let stack = Stack::builder("heuristic").log(&log).start();
     let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
     gcs.wait_for(WAIT, |m| {
         matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
@@ -268,7 +266,7 @@ fn garbage_on_the_autopilots_sim_link_changes_nothing() {
         link::encode(
             mavlink::MavlinkVersion::V2,
             header,
-            &link::state_message(t, t / 10_000, &vehicle_sim::State::START),
+            &link::state_message(t, t / 10_000, &vehicle_sim::State::START.to_array()),
         )
     };
     let mut bad_crc = state(10_000);
@@ -295,48 +293,22 @@ fn garbage_on_the_autopilots_sim_link_changes_nothing() {
         }
     };
     assert_eq!(answered.0, 30_000);
-    assert!(answered.1.left.is_finite() && answered.1.right.is_finite());
+    assert!(answered.1.iter().all(|t| t.is_finite()));
 }
 
 #[test]
 fn vehicle_sim_clamps_bad_commands_and_answers_stale_ones() {
-    let stack = Stack::start_with("heuristic", 1, &[]);
+    let stack = Stack::start("heuristic", 1);
     drop(stack.autopilot);
     // Talk to the sim directly, as an autopilot would.
-    let socket = local_socket(0);
-    let sim = format!("127.0.0.1:{}", stack.sim_port);
-    let header = mavlink::MavHeader {
-        system_id: 1,
-        component_id: 1,
-        sequence: 0,
-    };
-    let mut stats = link::DecodeStats::default();
-    let mut buffer = [0u8; 2048];
-    let mut exchange = |message: &MavMessage| {
-        socket
-            .send_to(
-                &link::encode(mavlink::MavlinkVersion::V2, header, message),
-                &sim,
-            )
-            .unwrap();
-        for _ in 0..25 {
-            let Ok((n, _)) = socket.recv_from(&mut buffer) else {
-                continue;
-            };
-            for frame in link::decode_datagram(&buffer[..n], &mut stats) {
-                if let Some(found) = link::parse_state(&frame.message) {
-                    return found;
-                }
-            }
-        }
-        panic!("no state from vehicle-sim");
-    };
+    let mut sim = SimClient::new(stack.sim_port);
+    let mut exchange = |message: &MavMessage| sim.exchange(message);
     // The autopilot of the stack is gone, but the sim may have stepped while it lived.
     let (t0, _) = exchange(&MavMessage::HEARTBEAT(Default::default()));
-    let (t1, state) = exchange(&link::actuator_message(t0, Thrusts::new(f64::NAN, 7.0)));
+    let (t1, state) = exchange(&SimClient::actuators(t0, Thrusts::new(f64::NAN, 7.0)));
     assert_eq!(t1, t0 + 10_000, "one step of 10 ms");
     assert!(state.is_finite(), "NaN and 7.0 were clamped");
-    let (t_stale, _) = exchange(&link::actuator_message(t0, Thrusts::HALF));
+    let (t_stale, _) = exchange(&SimClient::actuators(t0, Thrusts::HALF));
     assert_eq!(
         t_stale, t1,
         "a stale command gets the current state, no step"

@@ -6,12 +6,9 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::process::Command;
-use std::time::Duration;
 
-use util::*;
+use sitl_tests::*;
 
 const FLIGHT_ENTITIES: [&str; 10] = [
     "/world/bounds",
@@ -30,25 +27,10 @@ const FLIGHT_ENTITIES: [&str; 10] = [
 fn autopilot_records_a_sitl_flight() {
     let dir = temp_dir("rrd-autopilot");
     let rrd = dir.join("flight.rrd");
-    let mut stack = Stack::start_full(
-        &shipped_policy("neural"),
-        1,
-        &[],
-        &["--rerun-save", rrd.to_str().unwrap()],
-    );
-    let csv = waypoints_csv(&dir, "wp.csv", &[(0.3, 0.2), (-0.3, 0.1), (0.0, -0.2)]);
-    let out = script(
-        "upload_mission.py",
-        &[
-            csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--timeout",
-            "60",
-        ],
-        Duration::from_secs(90),
-    );
-    assert!(out.status.success(), "{}", describe(&out));
+    let mut stack = Stack::builder(&shipped_policy("neural"))
+        .autopilot_args(&["--rerun-save", rrd.to_str().unwrap()])
+        .start();
+    stack.fly_mission(&dir, &[(0.3, 0.2), (-0.3, 0.1), (0.0, -0.2)]);
     assert!(stack.stop_autopilot().success(), "clean exit on SIGTERM");
 
     let rows = recording_rows(&rrd);
@@ -142,25 +124,10 @@ fn autopilot_streams_live_to_a_rerun_server() {
     );
     wait_for_tcp(port);
     let url = format!("rerun+http://127.0.0.1:{port}/proxy");
-    let mut stack = Stack::start_full(
-        &shipped_policy("neural"),
-        1,
-        &[],
-        &["--rerun-connect", &url],
-    );
-    let csv = waypoints_csv(&dir, "wp.csv", &[(0.3, 0.2), (-0.3, 0.1)]);
-    let out = script(
-        "upload_mission.py",
-        &[
-            csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--timeout",
-            "60",
-        ],
-        Duration::from_secs(90),
-    );
-    assert!(out.status.success(), "{}", describe(&out));
+    let mut stack = Stack::builder(&shipped_policy("neural"))
+        .autopilot_args(&["--rerun-connect", &url])
+        .start();
+    stack.fly_mission(&dir, &[(0.3, 0.2), (-0.3, 0.1)]);
     assert!(stack.stop_autopilot().success(), "clean exit on SIGTERM");
     interrupt_and_wait(&mut server.0);
     let rows = recording_rows(&saved);

@@ -7,11 +7,9 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::time::Duration;
 
-use util::*;
+use sitl_tests::*;
 
 #[test]
 fn only_the_right_key_gets_anything_done() {
@@ -20,41 +18,31 @@ fn only_the_right_key_gets_anything_done() {
     std::fs::write(&key, "correct horse battery staple\n").unwrap();
     let wrong = dir.join("wrong.txt");
     std::fs::write(&wrong, "4f".repeat(32)).unwrap();
-    let stack = Stack::start_full(
-        "heuristic",
-        1,
-        &[],
-        &["--signing-key", key.to_str().unwrap()],
-    );
+    let stack = Stack::builder("heuristic")
+        .autopilot_args(&["--signing-key", key.to_str().unwrap()])
+        .start();
     let connect = stack.connect(0);
     let good = waypoints_csv(&dir, "good.csv", &[(0.2, 0.1), (-0.2, 0.1)]);
     let other = waypoints_csv(&dir, "other.csv", &[(0.5, 0.3)]);
-    let upload = |csv: &std::path::Path, extra: &[&str]| {
-        let mut args = vec![
-            csv.to_str().unwrap(),
-            "--connect",
-            connect.as_str(),
-            "--no-start",
-            "--timeout",
-            "8",
-        ];
+    let upload_unstarted = |csv: &std::path::Path, extra: &[&str]| {
+        let mut args = vec!["--no-start", "--timeout", "8"];
         args.extend_from_slice(extra);
-        script("upload_mission.py", &args, Duration::from_secs(90))
+        upload(&connect, csv, &args, Duration::from_secs(90))
     };
 
-    let out = upload(&good, &["--signing-key", key.to_str().unwrap()]);
+    let out = upload_unstarted(&good, &["--signing-key", key.to_str().unwrap()]);
     assert!(out.status.success(), "{}", describe(&out));
 
     // Unsigned: the signed telemetry is readable (the heartbeat is heard), commands are not
     // obeyed. Another key: pymavlink itself refuses our signed frames, and we refuse its.
-    let unsigned = upload(&other, &[]);
+    let unsigned = upload_unstarted(&other, &[]);
     assert_eq!(unsigned.status.code(), Some(3), "{}", describe(&unsigned));
     assert!(
         stdout(&unsigned).contains("mission upload: no answer"),
         "{}",
         describe(&unsigned)
     );
-    let wrong_key = upload(&other, &["--signing-key", wrong.to_str().unwrap()]);
+    let wrong_key = upload_unstarted(&other, &["--signing-key", wrong.to_str().unwrap()]);
     assert_eq!(wrong_key.status.code(), Some(3), "{}", describe(&wrong_key));
 
     let down = script(

@@ -7,14 +7,12 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::net::UdpSocket;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use util::*;
-use vehicle_sim::link::MavMessage;
+use sitl_link::MavMessage;
+use sitl_tests::*;
 
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -87,7 +85,7 @@ fn receive_until(socket: &UdpSocket, until: Instant) -> Vec<(Instant, MavMessage
             continue;
         };
         let now = Instant::now();
-        for frame in vehicle_sim::link::decode_datagram(&buffer[..n], &mut stats) {
+        for frame in sitl_link::decode_datagram(&buffer[..n], &mut stats) {
             out.push((now, frame.message));
         }
     }
@@ -130,15 +128,15 @@ fn after_a_stall_the_autopilot_answers_the_newest_state_only() {
     let newest_usec = 29 * 10_000;
     for index in 0..30u64 {
         let message =
-            vehicle_sim::link::state_message(index * 10_000, index, &vehicle_sim::State::START);
-        let bytes = vehicle_sim::link::encode(mavlink::MavlinkVersion::V2, header, &message);
+            sitl_link::state_message(index * 10_000, index, &vehicle_sim::State::START.to_array());
+        let bytes = sitl_link::encode(mavlink::MavlinkVersion::V2, header, &message);
         sim.send_to(&bytes, autopilot_addr).unwrap();
     }
     signal(&autopilot.0, "-CONT");
 
     let answered: Vec<u64> = receive_until(&sim, Instant::now() + Duration::from_secs(1))
         .into_iter()
-        .filter_map(|(_, m)| vehicle_sim::link::parse_actuators(&m).map(|(t, _)| t))
+        .filter_map(|(_, m)| sitl_link::parse_actuators(&m).map(|(t, _)| t))
         .collect();
     assert!(!answered.is_empty(), "the autopilot answered nothing");
     assert!(
@@ -157,7 +155,7 @@ fn after_a_stall_the_real_time_sim_falls_behind_instead_of_bursting() {
     let sim_usec = |messages: &[(Instant, MavMessage)]| {
         messages
             .iter()
-            .filter_map(|(at, m)| vehicle_sim::link::parse_state(m).map(|(t, _)| (*at, t)))
+            .filter_map(|(at, m)| sitl_link::parse_state(m).map(|(t, _)| (*at, t)))
             .next_back()
             .expect("states from the sim")
     };

@@ -6,11 +6,9 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::time::Duration;
 
-use util::*;
+use sitl_tests::*;
 
 const SCRIPT_TIMEOUT: Duration = Duration::from_secs(120);
 
@@ -26,15 +24,10 @@ fn pymavlink_mission_is_flown_and_every_waypoint_reported() {
         (-0.5, -0.3),
     ];
     let csv = waypoints_csv(&dir, "wp.csv", &points);
-    let out = script(
-        "upload_mission.py",
-        &[
-            csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--timeout",
-            "100",
-        ],
+    let out = upload(
+        &stack.connect(0),
+        &csv,
+        &["--timeout", "100"],
         SCRIPT_TIMEOUT,
     );
     let text = stdout(&out);
@@ -51,11 +44,7 @@ fn download_returns_what_was_uploaded() {
     let points = [(0.1234, 0.2), (-0.61, -0.35), (0.0, 0.0)];
     let csv = waypoints_csv(&dir, "wp.csv", &points);
     let connect = stack.connect(0);
-    let up = script(
-        "upload_mission.py",
-        &[csv.to_str().unwrap(), "--connect", &connect, "--no-start"],
-        SCRIPT_TIMEOUT,
-    );
+    let up = upload(&connect, &csv, &["--no-start"], SCRIPT_TIMEOUT);
     assert!(up.status.success(), "{}", describe(&up));
     let down = script(
         "download_mission.py",
@@ -80,19 +69,11 @@ fn invalid_item_is_refused_and_the_old_mission_stays() {
     let dir = temp_dir("refuse");
     let connect = stack.connect(0);
     let good = waypoints_csv(&dir, "good.csv", &[(0.2, 0.1), (-0.2, 0.1)]);
-    let up = script(
-        "upload_mission.py",
-        &[good.to_str().unwrap(), "--connect", &connect, "--no-start"],
-        SCRIPT_TIMEOUT,
-    );
+    let up = upload(&connect, &good, &["--no-start"], SCRIPT_TIMEOUT);
     assert!(up.status.success(), "{}", describe(&up));
     // Second item 2 m north: outside the geofence (the world's x in [-0.75, 0.75]).
     let bad = waypoints_csv(&dir, "bad.csv", &[(0.1, 0.1), (2.0, 0.1), (0.3, 0.3)]);
-    let refused = script(
-        "upload_mission.py",
-        &[bad.to_str().unwrap(), "--connect", &connect, "--no-start"],
-        SCRIPT_TIMEOUT,
-    );
+    let refused = upload(&connect, &bad, &["--no-start"], SCRIPT_TIMEOUT);
     assert_eq!(refused.status.code(), Some(2), "{}", describe(&refused));
     let text = stdout(&refused);
     assert!(
@@ -124,13 +105,7 @@ fn upload_while_flying_replaces_the_mission() {
     let long_csv = waypoints_csv(&dir, "long.csv", &long);
     let mut first = spawn_script(
         "upload_mission.py",
-        &[
-            long_csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--timeout",
-            "100",
-        ],
+        &upload_args(&stack.connect(0), &long_csv, &["--timeout", "100"]),
     );
     // Wait for the first mission to be under way: its first reached line.
     let mut reader = std::io::BufReader::new(first.stdout.take().unwrap());
@@ -146,15 +121,10 @@ fn upload_while_flying_replaces_the_mission() {
     }
     let replacement = [(0.1, 0.1), (-0.1, 0.2), (0.2, -0.1)];
     let csv = waypoints_csv(&dir, "replacement.csv", &replacement);
-    let out = script(
-        "upload_mission.py",
-        &[
-            csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(1),
-            "--timeout",
-            "100",
-        ],
+    let out = upload(
+        &stack.connect(1),
+        &csv,
+        &["--timeout", "100"],
         SCRIPT_TIMEOUT,
     );
     let _ = first.kill();

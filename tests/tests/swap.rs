@@ -9,13 +9,11 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
-mod util;
-
 use std::path::Path;
 use std::time::Duration;
 
-use util::*;
-use vehicle_sim::link::MavMessage;
+use sitl_link::MavMessage;
+use sitl_tests::*;
 
 const WAIT: Duration = Duration::from_secs(20);
 
@@ -53,22 +51,15 @@ fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
         r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
     )
     .unwrap();
-    let stack = Stack::start_with(
-        watched.to_str().unwrap(),
-        2,
-        &["--realtime", "--speed", "2"],
-    );
+    let stack = Stack::builder(watched.to_str().unwrap())
+        .links(2)
+        .sim_args(&["--realtime", "--speed", "2"])
+        .start();
     let mut observer = GcsClient::listen(stack.gcs_ports[1]);
     let csv = long_mission(&dir);
     let flight = spawn_script(
         "upload_mission.py",
-        &[
-            csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--timeout",
-            "100",
-        ],
+        &upload_args(&stack.connect(0), &csv, &["--timeout", "100"]),
     );
     reached(&mut observer);
 
@@ -95,11 +86,10 @@ fn broken_policy_files_are_refused_and_the_running_policy_stays() {
     let watched = dir.join("policy.json");
     let good = std::fs::read_to_string(shipped_policy("neural")).unwrap();
     std::fs::write(&watched, &good).unwrap();
-    let stack = Stack::start_with(
-        watched.to_str().unwrap(),
-        2,
-        &["--realtime", "--speed", "2"],
-    );
+    let stack = Stack::builder(watched.to_str().unwrap())
+        .links(2)
+        .sim_args(&["--realtime", "--speed", "2"])
+        .start();
     let mut observer = GcsClient::listen(stack.gcs_ports[1]);
     observer
         .wait_for(WAIT, |m| {
@@ -119,18 +109,6 @@ fn broken_policy_files_are_refused_and_the_running_policy_stays() {
     }
 
     // Nothing changed: the network still flies a mission to the end.
-    let csv = waypoints_csv(&dir, "short.csv", &[(0.3, 0.2), (-0.3, -0.2), (0.0, 0.0)]);
-    let out = script(
-        "upload_mission.py",
-        &[
-            csv.to_str().unwrap(),
-            "--connect",
-            &stack.connect(0),
-            "--timeout",
-            "60",
-        ],
-        Duration::from_secs(90),
-    );
-    assert!(out.status.success(), "{}", describe(&out));
-    assert_eq!(reached_seqs(&stdout(&out)), vec![0, 1, 2]);
+    let flown = stack.fly_mission(&dir, &[(0.3, 0.2), (-0.3, -0.2), (0.0, 0.0)]);
+    assert_eq!(reached_seqs(&flown), vec![0, 1, 2]);
 }

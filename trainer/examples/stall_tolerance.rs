@@ -8,16 +8,12 @@
 //!
 //! Run: `cargo run --release -p trainer --example stall_tolerance`
 
-use autopilot::{Observation, Policy, PolicyFile};
-use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
+use policy::{Policy, PolicySource};
+use trainer::Flight;
+use vehicle_sim::{SimConfig, Target, Thrusts};
 
 const MAX_STEPS: usize = 30_000;
 const STALL_EVERY_STEPS: usize = 400;
-
-fn load(path: &str) -> anyhow::Result<Box<dyn Policy>> {
-    let text = std::fs::read_to_string(path)?;
-    Ok(PolicyFile::from_json_str(&text)?.to_policy()?)
-}
 
 /// Whether the box is finished when commands come from `delay` steps back and, every
 /// `STALL_EVERY_STEPS` (shifted by `phase`), `gap` steps fly on the held command.
@@ -30,22 +26,17 @@ fn finishes(
 ) -> bool {
     let sim = SimConfig::default();
     policy.reset();
-    let mut queue = TargetQueue::new(targets);
-    let mut state = State::START;
-    let mut history = vec![state; delay + 1];
+    let mut flight = Flight::new(&sim, targets, delay);
     let mut held = Thrusts::HALF;
     for index in 0..MAX_STEPS {
-        history.rotate_right(1);
-        history[0] = state;
-        if (index + phase) % STALL_EVERY_STEPS >= gap {
-            held = policy.act(&Observation {
-                state: history[delay],
-                target: queue.aim(),
-            });
-        }
-        state = step(&sim.model, &state, held);
-        queue.update(&sim.world, &state);
-        if queue.is_exhausted() {
+        let stalled = (index + phase) % STALL_EVERY_STEPS < gap;
+        flight.step(|observation| {
+            if !stalled {
+                held = policy.act(observation);
+            }
+            held
+        });
+        if flight.is_exhausted() {
             return true;
         }
     }
@@ -62,7 +53,8 @@ fn main() -> anyhow::Result<()> {
         .collect();
     let phases: Vec<usize> = (0..STALL_EVERY_STEPS).step_by(3).collect();
     for name in ["qtable", "neural"] {
-        let mut policy = load(&format!("policies/{name}.json"))?;
+        let source = PolicySource::File(format!("policies/{name}.json").into());
+        let mut policy = policy::load(&source, Default::default())?;
         for delay in [0, 2, 4, 8, 15, 30] {
             let ok = finishes(policy.as_mut(), &targets, delay, 0, 0);
             println!(

@@ -3,10 +3,12 @@
 use std::hint::black_box;
 use std::time::Instant;
 
-use autopilot::{Heuristic, Observation, Policy};
+use policy::{Heuristic, Network, NeuralPolicy, Policy, Topology};
 use serde::Serialize;
 use vehicle_sim::targets::{TargetArea, generate};
-use vehicle_sim::{SimConfig, State, TargetQueue, Thrusts, step};
+use vehicle_sim::{SimConfig, State, Thrusts, step};
+
+use crate::flight::Flight;
 
 /// Steps per second measured for one configuration.
 #[derive(Debug, Clone, Serialize)]
@@ -32,20 +34,13 @@ fn measure(what: &'static str, steps: u64, run: impl FnOnce(u64)) -> BenchResult
 /// `n` steps of `policy` chasing `targets`, as in the benchmark. A flight that leaves the
 /// screen restarts from the start state, so the figure never measures a diverged flight.
 fn chase<P: Policy>(policy: &mut P, sim: &SimConfig, targets: &[vehicle_sim::Target], n: u64) {
-    let mut queue = TargetQueue::new(targets);
-    let mut state = State::START;
+    let mut flight = Flight::new(sim, targets, 0);
     for _ in 0..n {
-        let thrusts = policy.act(&Observation {
-            state,
-            target: queue.aim(),
-        });
-        state = step(&sim.model, &state, thrusts);
-        queue.update(&sim.world, &state);
-        if !sim.world.in_bounds(&state) {
-            state = State::START;
+        if !flight.step(|observation| policy.act(observation)).in_bounds {
+            flight.restart_from_start();
         }
     }
-    black_box((state, queue.hits()));
+    black_box((flight.state(), flight.hits()));
 }
 
 /// Model alone under a bang-bang pitch-levelling command (keeps the pitch in the range flights
@@ -67,20 +62,15 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     let with_heuristic = measure("model+heuristic+hit-test", steps, |n| {
         chase(&mut Heuristic::default(), sim, &targets, n);
     });
-    let network = autopilot::Network::new(
-        autopilot::Topology::REPORT,
-        (0..autopilot::Topology::REPORT.parameter_count())
+    let network = Network::new(
+        Topology::REPORT,
+        (0..Topology::REPORT.parameter_count())
             .map(|i| ((i * 7919) % 200) as f32 / 400.0 - 0.25)
             .collect(),
     )
     .expect("finite parameters");
     let with_neural = measure("model+neural(8-64-2)", steps / 10, |n| {
-        chase(
-            &mut autopilot::NeuralPolicy::new(network.clone()),
-            sim,
-            &targets,
-            n,
-        );
+        chase(&mut NeuralPolicy::new(network.clone()), sim, &targets, n);
     });
     vec![model_only, with_heuristic, with_neural]
 }

@@ -1,8 +1,8 @@
 //! The benchmark a trained policy is scored on: the report's 120 s test on generated
 //! evaluation sets whose seeds training never uses (training draws from another stream).
 
-use autopilot::Policy;
-use autopilot::policy_file::{BenchmarkSummary, SetScore};
+use policy::Policy;
+use policy::policy_file::{BenchmarkSummary, SetScore};
 use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{TargetArea, generate};
 

@@ -14,13 +14,13 @@
 
 use std::path::Path;
 
-use anyhow::Context;
-use autopilot::HeuristicGains;
+use policy::HeuristicGains;
 use serde::{Deserialize, Serialize};
 use vehicle_sim::model::ModelParams;
 use vehicle_sim::targets::TargetArea;
 use vehicle_sim::{SimConfig, World};
 
+use crate::error::ConfigError;
 use crate::eval::EvalSettings;
 use crate::neuro::NeuroConfig;
 use crate::qlearn::QLearnConfig;
@@ -39,26 +39,27 @@ pub struct TrainerConfig {
 
 impl TrainerConfig {
     /// Reads and validates a config file; `None` gives the defaults.
-    pub fn load(path: Option<&Path>) -> anyhow::Result<Self> {
+    pub fn load(path: Option<&Path>) -> Result<Self, ConfigError> {
         let Some(path) = path else {
             return Ok(Self::default());
         };
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("reading config {}", path.display()))?;
-        Self::from_toml_str(&text).with_context(|| format!("config {}", path.display()))
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::from_toml_str(&text).map_err(|source| ConfigError::File {
+            path: path.to_path_buf(),
+            source: Box::new(source),
+        })
     }
 
-    pub fn from_toml_str(text: &str) -> anyhow::Result<Self> {
+    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
         let config: Self = toml::from_str(text)?;
         config.sim().validate()?;
         config.heuristic.validate()?;
         config.qlearn.validate()?;
         config.neuro.validate()?;
-        anyhow::ensure!(
-            config.eval.duration_secs.is_finite() && config.eval.duration_secs > 0.0,
-            "field `eval.duration_secs` = {}: must be > 0",
-            config.eval.duration_secs
-        );
+        ConfigError::positive("eval.duration_secs", config.eval.duration_secs)?;
         Ok(config)
     }
 

@@ -1,9 +1,11 @@
 //! The benchmark: 120 s of flight (12,000 steps at the seed's dt), targets consumed in order,
 //! score = targets hit.
 
-use autopilot::{Observation, Policy};
+use policy::Policy;
 use serde::{Deserialize, Serialize};
-use vehicle_sim::{SimConfig, State, Target, TargetQueue, step};
+use vehicle_sim::{SimConfig, State, Target};
+
+use crate::flight::Flight;
 
 /// How a benchmark flight is run. Defaults are the report's test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -91,29 +93,24 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let dt_secs = sim.model.dt_secs;
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
     policy.reset();
-    let mut queue = TargetQueue::new(targets);
-    let mut state = State::START;
+    let mut flight = Flight::new(sim, targets, 0);
     let mut out_of_bounds_steps = 0u64;
     let mut diverged = false;
     let mut hit_steps = Vec::new();
     for index in 0..steps {
-        let observation = Observation {
-            state,
-            target: queue.aim(),
-        };
-        let thrusts = policy.act(&observation);
-        state = step(&sim.model, &state, thrusts);
-        if queue.update(&sim.world, &state) {
+        let step = flight.step(|observation| policy.act(observation));
+        if step.hit {
             hit_steps.push(index);
         }
+        let state = flight.state();
         observe(&StepRecord {
             index,
             state,
-            thrusts,
-            target: observation.target,
-            hits: queue.hits(),
+            thrusts: step.thrusts,
+            target: step.target,
+            hits: flight.hits(),
         });
-        if !sim.world.in_bounds(&state) {
+        if !step.in_bounds {
             out_of_bounds_steps += 1;
         }
         if !state.is_finite() {
@@ -124,7 +121,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
         }
         diverged |= state.x_m * state.x_m + state.y_m * state.y_m > divergence_radius_sq;
     }
-    let hits = queue.hits();
+    let hits = flight.hits();
     FlightReport {
         hits,
         steps,
@@ -134,16 +131,16 @@ pub fn fly_observed<P: Policy + ?Sized>(
             .last()
             .map(|&last| (last + 1) as f64 * dt_secs / hits as f64),
         diverged,
-        targets_exhausted: queue.is_exhausted(),
+        targets_exhausted: flight.is_exhausted(),
         hit_steps,
-        final_state: state,
+        final_state: flight.state(),
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use autopilot::Heuristic;
+    use policy::Heuristic;
     use vehicle_sim::targets::{TargetArea, generate};
 
     #[test]

@@ -1,25 +1,34 @@
-//! Offline work on the flight model: the benchmark and the learners.
+//! Offline work on the flight model: the benchmark and the learners. Pure computation on
+//! `vehicle_sim::step` and the `policy` crate; no sockets, no async.
 //!
+//! - [`flight`]: the one flight loop (act, step, hit test, bounds; optionally on late states).
 //! - [`eval`]: the report's test made reproducible: fly a policy for 120 s through a target
 //!   set and count hits, seconds off screen and divergence.
-//! - [`config`]: the trainer's TOML (`[model]`, `[world]`, `[heuristic]`, `[eval]`).
-//! - [`bench`]: raw-speed measurement of model and policy steps.
 //! - [`benchmark`]: the evaluation sets trained policies are scored on.
 //! - [`qlearn`]: Q-learning of the report's table policy.
-//! - [`neuro`]: neuroevolution (random search) of the report's network.
+//! - [`neuro`]: neuroevolution of the report's network (random search or ES, rayon).
+//! - [`streams`]: the layout of every RNG stream the trainer draws from.
+//! - [`config`]: the trainer's TOML (`[model]`, `[world]`, `[heuristic]`, `[eval]`, ...).
+//! - [`error`]: why a configuration was refused.
+//! - [`bench`]: raw-speed measurement of model and policy steps.
 //! - [`curve`]: learning-curve points and their PNG.
 //! - [`progress`]: the progress-report trait the learners call.
-//! - [`telemetry`]: rerun output of benchmark flights and learning curves.
+//! - [`telemetry`]: rerun output of benchmark flights and learning curves (feature `rerun`).
 
 pub mod bench;
 pub mod benchmark;
 pub mod config;
 pub mod curve;
+pub mod error;
 pub mod eval;
+pub mod flight;
 pub mod neuro;
 pub mod progress;
 pub mod qlearn;
+pub mod streams;
 pub mod telemetry;
 
 pub use config::TrainerConfig;
+pub use error::ConfigError;
 pub use eval::{EvalSettings, FlightReport, fly};
+pub use flight::{DelayLine, Flight};

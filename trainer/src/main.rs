@@ -5,9 +5,9 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
-use autopilot::policy_file::Provenance;
-use autopilot::{Heuristic, Policy, PolicyFile};
 use clap::{Parser, Subcommand};
+use policy::policy_file::Provenance;
+use policy::{Policy, PolicySource};
 use trainer::progress::Progress;
 use trainer::{TrainerConfig, benchmark, curve, eval, neuro, qlearn};
 use vehicle_sim::targets;
@@ -73,29 +73,23 @@ enum Command {
 #[derive(Debug, Subcommand)]
 enum Algorithm {
     /// Q-learning of the report's table policy ([qlearn] in the config).
-    Qlearn {
-        /// Policy file to write (JSON).
-        #[arg(long)]
-        out: PathBuf,
-        /// Training seed (default: [qlearn] seed, 1).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Also record the learning curve and a flight on evaluation set 101 to rerun (.rrd).
-        #[arg(long)]
-        rerun_save: Option<PathBuf>,
-    },
+    Qlearn(TrainArgs),
     /// Neuroevolution of the report's 8-64-2 network ([neuro] in the config), on all cores.
-    Neuro {
-        /// Policy file to write (JSON).
-        #[arg(long)]
-        out: PathBuf,
-        /// Training seed (default: [neuro] seed, 1).
-        #[arg(long)]
-        seed: Option<u64>,
-        /// Also record the learning curve and a flight on evaluation set 101 to rerun (.rrd).
-        #[arg(long)]
-        rerun_save: Option<PathBuf>,
-    },
+    Neuro(TrainArgs),
+}
+
+/// What every `train` subcommand takes.
+#[derive(Debug, clap::Args)]
+struct TrainArgs {
+    /// Policy file to write (JSON).
+    #[arg(long)]
+    out: PathBuf,
+    /// Training seed (default: the config's seed, 1).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Also record the learning curve and a flight on evaluation set 101 to rerun (.rrd).
+    #[arg(long)]
+    rerun_save: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -218,26 +212,18 @@ fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// `heuristic`, or a policy file path.
 fn load_policy(name: &str, config: &TrainerConfig) -> anyhow::Result<Box<dyn Policy>> {
-    if name == "heuristic" {
-        return Ok(Box::new(Heuristic::new(config.heuristic)?));
-    }
-    let path = Path::new(name);
-    if !path.exists() && !name.ends_with(".json") {
+    let source = PolicySource::parse(name);
+    if let Some(path) = source.path()
+        && !path.exists()
+        && !name.ends_with(".json")
+    {
         anyhow::bail!("--policy {name:?}: not `heuristic` and no such policy file");
     }
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("reading policy file {name}"))?;
-    let file = PolicyFile::from_json_str(&text).with_context(|| format!("policy file {name}"))?;
-    Ok(file.to_policy()?)
+    Ok(policy::load(&source, config.heuristic)?)
 }
 
-fn open_log(
-    path: &Path,
-    config: &TrainerConfig,
-) -> anyhow::Result<autopilot::rerun_log::FlightLog> {
-    let sink = autopilot::rerun_log::Sink::Save(path.to_path_buf());
-    autopilot::rerun_log::FlightLog::open("learning_to_fly_trainer", &sink, &config.world)
-        .with_context(|| format!("opening rerun recording {}", path.display()))
+fn open_log(path: &Path, config: &TrainerConfig) -> anyhow::Result<trainer::telemetry::Log> {
+    Ok(trainer::telemetry::open(path, &config.world)?)
 }
 
 /// A progress bar on stderr (hidden when stderr is not a terminal).
@@ -291,11 +277,11 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
     let sim = config.sim();
     let started = std::time::Instant::now();
     let (out, mut file, curve_points, steps, title, unit, rerun_save) = match algorithm {
-        Algorithm::Qlearn {
+        Algorithm::Qlearn(TrainArgs {
             out,
             seed,
             rerun_save,
-        } => {
+        }) => {
             let mut q = config.qlearn.clone();
             q.seed = seed.unwrap_or(q.seed);
             let bar = progress_bar(q.episodes, "episodes");
@@ -318,11 +304,11 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 rerun_save,
             )
         }
-        Algorithm::Neuro {
+        Algorithm::Neuro(TrainArgs {
             out,
             seed,
             rerun_save,
-        } => {
+        }) => {
             let mut n = config.neuro.clone();
             n.seed = seed.unwrap_or(n.seed);
             let bar = progress_bar(n.generations / n.restarts * n.restarts, "generations");

@@ -2,17 +2,20 @@
 //! velocity_y), nine controller actions, one decision per 25 steps, epsilon-greedy exploration
 //! decaying linearly, each episode on fresh training targets.
 
-use autopilot::policy_file::{Provenance, QTableFile};
-use autopilot::qtable::{ACTION_COUNT, QTablePolicy, QTableSpec};
-use autopilot::{Observation, PolicyFile};
-use rand::{Rng, SeedableRng};
+use policy::PolicyFile;
+use policy::policy_file::{Provenance, QTableFile};
+use policy::qtable::{ACTION_COUNT, QTablePolicy, QTableSpec};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use vehicle_sim::targets::{TargetArea, generate_with};
-use vehicle_sim::{SimConfig, State, TargetQueue, World, step};
+use vehicle_sim::{SimConfig, State};
 
 use crate::curve::CurvePoint;
+use crate::error::ConfigError;
+use crate::flight::Flight;
 use crate::progress::Progress;
+use crate::streams;
 
 /// Rewards of one decision (0.25 s).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -91,17 +94,14 @@ impl Default for QLearnConfig {
 }
 
 impl QLearnConfig {
-    pub fn validate(&self) -> anyhow::Result<()> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         self.spec.validate()?;
-        anyhow::ensure!(self.episodes > 0, "field `qlearn.episodes` must be >= 1");
-        anyhow::ensure!(
-            self.episode_steps > 0,
-            "field `qlearn.episode_steps` must be >= 1"
-        );
-        anyhow::ensure!(
-            self.targets_per_episode > 0,
-            "field `qlearn.targets_per_episode` must be >= 1"
-        );
+        ConfigError::at_least_one("qlearn.episodes", self.episodes)?;
+        ConfigError::at_least_one("qlearn.episode_steps", self.episode_steps)?;
+        ConfigError::at_least_one(
+            "qlearn.targets_per_episode",
+            self.targets_per_episode as u64,
+        )?;
         for (field, value) in [
             ("qlearn.alpha", self.alpha),
             ("qlearn.alpha_end", self.alpha_end),
@@ -109,18 +109,15 @@ impl QLearnConfig {
             ("qlearn.epsilon_start", self.epsilon_start),
             ("qlearn.epsilon_end", self.epsilon_end),
         ] {
-            anyhow::ensure!(
-                (0.0..=1.0).contains(&value),
-                "field `{field}` = {value}: must be in [0, 1]"
-            );
+            if !(0.0..=1.0).contains(&value) {
+                return Err(ConfigError::Invalid(format!(
+                    "field `{field}` = {value}: must be in [0, 1]"
+                )));
+            }
         }
         Ok(())
     }
 }
-
-/// Separates the training stream from `targets::generate` (stream 0) so that a training seed
-/// can never replay an evaluation set made with the same number.
-pub const TRAINING_STREAM: u64 = 1;
 
 fn epsilon_greedy(q: &[f64], state: usize, epsilon: f64, rng: &mut ChaCha8Rng) -> usize {
     if rng.random::<f64>() < epsilon {
@@ -153,12 +150,10 @@ pub fn train(
     progress: &dyn Progress,
 ) -> QLearnOutcome {
     let spec = &config.spec;
-    let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
-    rng.set_stream(TRAINING_STREAM);
+    let mut rng = streams::rng(config.seed, streams::TRAINING);
     let mut q = vec![0.0f64; spec.state_count() * ACTION_COUNT];
     let decision_steps = u64::from(spec.decision_steps);
     let decisions = config.episode_steps.div_ceil(decision_steps);
-    let world: World = sim.world;
     let window = (config.episodes / 200).max(1);
     let mut curve = Vec::new();
     let (mut window_hits, mut window_reward, mut window_episodes) = (0u64, 0.0f64, 0u64);
@@ -173,46 +168,38 @@ pub fn train(
         let epsilon = config.epsilon_start + (config.epsilon_end - config.epsilon_start) * fraction;
         let alpha = config.alpha + (config.alpha_end - config.alpha) * fraction;
         let targets = generate_with(&mut rng, config.targets_per_episode, area);
-        let mut queue = TargetQueue::new(&targets);
-        let mut state = State::START;
-        let mut observation = Observation {
-            state,
-            target: queue.aim(),
-        };
-        let mut s = spec.state_index(&observation);
+        let mut flight = Flight::new(sim, &targets, 0);
+        let mut s = spec.state_index(&flight.observation());
         let mut a = epsilon_greedy(&q, s, epsilon, &mut rng);
         let mut episode_reward = 0.0;
         let mut steps_left = config.episode_steps;
 
         for _ in 0..decisions {
-            let target_at_start = queue.aim();
-            let closing_at_start = closing_speed(&state, target_at_start);
+            let target_at_start = flight.target();
+            let closing_at_start = closing_speed(&flight.state(), target_at_start);
             let mut hits = 0u32;
             let steps_now = decision_steps.min(steps_left);
+            let mut in_bounds = true;
             for _ in 0..steps_now {
-                let thrusts = spec.actions.thrusts(a, &observation);
-                state = step(&sim.model, &state, thrusts);
-                if queue.update(&world, &state) {
-                    hits += 1;
-                }
-                observation = Observation {
-                    state,
-                    target: queue.aim(),
-                };
+                let step = flight.step(|observation| spec.actions.thrusts(a, observation));
+                hits += u32::from(step.hit);
+                in_bounds = step.in_bounds;
             }
             steps_left -= steps_now;
             steps_total += steps_now;
+            let state = flight.state();
             if !state.is_finite() {
                 break;
             }
-            let target = queue.aim();
+            let observation = flight.observation();
+            let target = observation.target;
             let (dx, dy) = observation.offset_to_target_m();
             let distance = (dx * dx + dy * dy).sqrt();
             let overshot = hits == 0
                 && target == target_at_start
                 && closing_at_start > 0.0
                 && closing_speed(&state, target) < 0.0;
-            let off_screen = !world.in_bounds(&state);
+            let off_screen = !in_bounds;
             let reward = config.rewards.hit * f64::from(hits)
                 - if overshot {
                     config.rewards.overshoot
@@ -243,7 +230,7 @@ pub fn train(
             a = epsilon_greedy(&q, s, epsilon, &mut rng);
         }
 
-        window_hits += queue.hits() as u64;
+        window_hits += flight.hits() as u64;
         window_reward += episode_reward;
         window_episodes += 1;
         if window_episodes == window || episode + 1 == config.episodes {

@@ -1,50 +1,92 @@
-//! The trainer's rerun output: a benchmark flight and learning curves, on request.
+//! The trainer's rerun output, on request: a benchmark flight and learning curves. With the
+//! `rerun` feature a [`Log`] is a rerun recording; without it no `Log` can be opened (the
+//! error says how to build with it), so nothing else in the trainer needs a feature switch.
 
-use autopilot::Policy;
-use autopilot::rerun_log::{FlightLog, WaypointStatus};
-use vehicle_sim::{SimConfig, Target};
+use std::path::{Path, PathBuf};
+
+use policy::Policy;
+use vehicle_sim::{SimConfig, Target, World};
 
 use crate::curve::CurvePoint;
-use crate::eval::{EvalSettings, FlightReport, fly_observed};
+use crate::eval::{EvalSettings, FlightReport};
 
-/// Targets shown ahead of the current one (a whole set would hide the flight).
-const TARGETS_AHEAD: usize = 2;
+/// Why a recording could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum LogError {
+    #[error("opening rerun recording {path}: {reason}")]
+    Open { path: PathBuf, reason: String },
+}
 
-fn log_targets(log: &FlightLog, time_secs: f64, targets: &[Target], hits: usize) {
-    let shown: Vec<_> = targets
-        .iter()
-        .enumerate()
-        .take(hits + 1 + TARGETS_AHEAD)
-        .map(|(i, t)| {
-            let status = match i.cmp(&hits) {
-                std::cmp::Ordering::Less => WaypointStatus::Reached,
-                std::cmp::Ordering::Equal => WaypointStatus::Current,
-                std::cmp::Ordering::Greater => WaypointStatus::Ahead,
-            };
-            (*t, 0.1, status)
+#[cfg(feature = "rerun")]
+pub use recording::FlightLog as Log;
+
+/// A recording; this build has none (built without the `rerun` feature).
+#[cfg(not(feature = "rerun"))]
+#[derive(Debug)]
+pub enum Log {}
+
+/// Opens a `.rrd` recording at `path` of flights in `world`.
+pub fn open(path: &Path, world: &World) -> Result<Log, LogError> {
+    #[cfg(feature = "rerun")]
+    {
+        let sink = recording::Sink::Save(path.to_path_buf());
+        Log::open("learning_to_fly_trainer", &sink, world).map_err(|e| LogError::Open {
+            path: path.to_path_buf(),
+            reason: e.to_string(),
         })
-        .collect();
-    log.waypoints(time_secs, &shown);
+    }
+    #[cfg(not(feature = "rerun"))]
+    {
+        let _ = world;
+        Err(LogError::Open {
+            path: path.to_path_buf(),
+            reason:
+                "this trainer was built without rerun (cargo build -p trainer --features rerun)"
+                    .into(),
+        })
+    }
 }
 
 /// Flies the benchmark like [`crate::eval::fly`] and logs every step.
+#[cfg(feature = "rerun")]
 pub fn fly_logged(
-    log: &mut FlightLog,
+    log: &mut Log,
     policy: &mut dyn Policy,
     sim: &SimConfig,
     targets: &[Target],
     settings: &EvalSettings,
 ) -> FlightReport {
+    use recording::WaypointStatus;
+
+    /// Targets shown ahead of the current one (a whole set would hide the flight).
+    const TARGETS_AHEAD: usize = 2;
+
+    let log_targets = |log: &Log, time_secs: f64, hits: usize| {
+        let shown: Vec<_> = targets
+            .iter()
+            .enumerate()
+            .take(hits + 1 + TARGETS_AHEAD)
+            .map(|(i, t)| {
+                let status = match i.cmp(&hits) {
+                    std::cmp::Ordering::Less => WaypointStatus::Reached,
+                    std::cmp::Ordering::Equal => WaypointStatus::Current,
+                    std::cmp::Ordering::Greater => WaypointStatus::Ahead,
+                };
+                (*t, 0.1, status)
+            })
+            .collect();
+        log.waypoints(time_secs, &shown);
+    };
     log.policy(0.0, &format!("Policy {}", policy.name()));
-    log_targets(log, 0.0, targets, 0);
+    log_targets(log, 0.0, 0);
     let dt = sim.model.dt_secs;
     let mut hits_logged = 0;
-    let report = fly_observed(policy, sim, targets, settings, |record| {
+    let report = crate::eval::fly_observed(policy, sim, targets, settings, |record| {
         let time_secs = (record.index + 1) as f64 * dt;
         log.step(time_secs, &record.state, record.thrusts, record.target);
         if record.hits != hits_logged {
             hits_logged = record.hits;
-            log_targets(log, time_secs, targets, record.hits);
+            log_targets(log, time_secs, record.hits);
             log.event(
                 time_secs,
                 "INFO",
@@ -63,9 +105,35 @@ pub fn fly_logged(
     report
 }
 
-/// Logs a learning curve on the `iteration` timeline.
-pub fn log_curve(log: &FlightLog, points: &[CurvePoint]) {
+#[cfg(not(feature = "rerun"))]
+pub fn fly_logged(
+    log: &mut Log,
+    _policy: &mut dyn Policy,
+    _sim: &SimConfig,
+    _targets: &[Target],
+    _settings: &EvalSettings,
+) -> FlightReport {
+    match *log {}
+}
+
+/// Logs a learning curve (`curve/hits`, `curve/reward`, `curve/exploration`) on the
+/// `iteration` timeline.
+#[cfg(feature = "rerun")]
+pub fn log_curve(log: &Log, points: &[CurvePoint]) {
+    let stream = log.stream();
     for p in points {
-        log.curve_point(p.iteration, p.mean_hits, p.mean_reward, p.exploration);
+        stream.set_time_sequence("iteration", p.iteration as i64);
+        for (path, value) in [
+            ("curve/hits", p.mean_hits),
+            ("curve/reward", p.mean_reward),
+            ("curve/exploration", p.exploration),
+        ] {
+            recording::log_quietly(stream.log(path, &rerun::Scalars::single(value)));
+        }
     }
+}
+
+#[cfg(not(feature = "rerun"))]
+pub fn log_curve(log: &Log, _points: &[CurvePoint]) {
+    match *log {}
 }

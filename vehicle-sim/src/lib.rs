@@ -7,16 +7,13 @@
 //! - [`world`]: screen bounds, the hit test and the queue of targets a flight consumes.
 //! - [`targets`]: seeded target-set generation and the `x,y` CSV format.
 //! - [`config`]: the TOML configuration (`[model]`, `[world]`) with the seed's defaults.
-//! - [`link`] (feature `link`): MAVLink frames on datagrams and the sim link's messages.
-//! - `service` (feature `service`): the simulator as a MAVLink UDP service; the only module
-//!   here with I/O and async.
+//! - `service` (feature `service`): the simulator as a MAVLink UDP service (the link itself is
+//!   the `sitl-link` crate); the only module here with I/O and async.
 //!
 //! Frame: the sim plane, x to the right (local North in MAVLink), y up, pitch in radians with
 //! positive pitch tilting the thrust towards +x. Units are metres, seconds, radians.
 
 pub mod config;
-#[cfg(feature = "link")]
-pub mod link;
 pub mod model;
 #[cfg(feature = "service")]
 pub mod service;

@@ -5,8 +5,9 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
+use sitl_link::Endpoint;
+use sitl_link::process::{main_with, shutdown_signal};
 use vehicle_sim::SimConfig;
-use vehicle_sim::link::Endpoint;
 use vehicle_sim::service::{self, Mode, ServiceConfig};
 
 #[derive(Debug, Parser)]
@@ -36,7 +37,7 @@ struct Cli {
 }
 
 fn main() -> ExitCode {
-    vehicle_sim::service::main_with(|| run(Cli::parse()))
+    main_with(|| run(Cli::parse()))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -74,12 +75,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         if cli.print_address {
             println!("listening on {}", socket.local_addr()?);
         }
-        service::run(
-            socket,
-            ServiceConfig::new(sim, mode),
-            service::shutdown_signal(),
-        )
-        .await;
+        service::run(socket, ServiceConfig::new(sim, mode), shutdown_signal()).await;
         Ok(())
     })
 }

@@ -85,6 +85,27 @@ impl State {
         ]
     }
 
+    /// The state of six variables in [`State::to_array`]'s order.
+    pub fn from_array(
+        [
+            x_m,
+            y_m,
+            velocity_x_mps,
+            velocity_y_mps,
+            pitch_rad,
+            pitch_velocity_radps,
+        ]: [f64; 6],
+    ) -> Self {
+        Self {
+            x_m,
+            y_m,
+            velocity_x_mps,
+            velocity_y_mps,
+            pitch_rad,
+            pitch_velocity_radps,
+        }
+    }
+
     /// True when every variable is a finite number.
     pub fn is_finite(&self) -> bool {
         self.to_array().iter().all(|v| v.is_finite())

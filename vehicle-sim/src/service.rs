@@ -16,11 +16,10 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavState, MavType};
-use mavlink::{MavHeader, MavlinkVersion};
+use sitl_link::{DecodeStats, MavMessage, Sender};
 use tokio::net::UdpSocket;
 use tokio::time::{Instant, MissedTickBehavior, interval, interval_at};
 
-use crate::link::{self, DecodeStats, MavMessage};
 use crate::{SimConfig, State, Thrusts, step};
 
 /// How the simulator advances time.
@@ -86,29 +85,20 @@ struct Sim {
     index: u64,
     held: Thrusts,
     peer: Option<SocketAddr>,
-    sequence: u8,
+    sender: Sender,
     report: ServiceReport,
 }
 
 impl Sim {
     fn new(config: ServiceConfig) -> Self {
         Self {
+            sender: Sender::new(config.system_id, config.component_id, None),
             config,
             state: State::START,
             index: 0,
             held: Thrusts::HALF,
             peer: None,
-            sequence: 0,
             report: ServiceReport::default(),
-        }
-    }
-
-    fn header(&mut self) -> MavHeader {
-        self.sequence = self.sequence.wrapping_add(1);
-        MavHeader {
-            system_id: u32::from(self.config.system_id),
-            component_id: self.config.component_id,
-            sequence: self.sequence,
         }
     }
 
@@ -127,8 +117,8 @@ impl Sim {
 
     async fn send(&mut self, socket: &UdpSocket, message: &MavMessage) {
         let Some(peer) = self.peer else { return };
-        let header = self.header();
-        let bytes = link::encode(MavlinkVersion::V2, header, message);
+        // The sim link is local and unsigned: no clock needed.
+        let bytes = self.sender.encode(message, 0.0);
         if let Err(error) = socket.send_to(&bytes, peer).await {
             self.report.send_errors += 1;
             tracing::debug!(%peer, %error, "send failed");
@@ -136,7 +126,7 @@ impl Sim {
     }
 
     async fn publish(&mut self, socket: &UdpSocket) {
-        let message = link::state_message(self.now_usec(), self.index, &self.state);
+        let message = sitl_link::state_message(self.now_usec(), self.index, &self.state.to_array());
         self.send(socket, &message).await;
     }
 
@@ -155,18 +145,19 @@ impl Sim {
     /// Handles one datagram; returns whether the state should be published.
     fn receive(&mut self, bytes: &[u8], from: SocketAddr) -> bool {
         self.report.datagrams_in += 1;
-        let frames = link::decode_datagram(bytes, &mut self.report.decode);
+        let frames = sitl_link::decode_datagram(bytes, &mut self.report.decode);
         if frames.is_empty() {
             return false;
         }
         self.peer = Some(from);
         let mut publish = false;
         for frame in frames {
-            let Some((time, thrusts)) = link::parse_actuators(&frame.message) else {
+            let Some((time, [left, right])) = sitl_link::parse_actuators(&frame.message) else {
                 // Anything else (a heartbeat) asks where we are: the start of a flight.
                 publish |= self.config.mode == Mode::Lockstep;
                 continue;
             };
+            let thrusts = Thrusts::new(left, right);
             match self.config.mode {
                 Mode::Realtime { .. } => {
                     self.held = thrusts;
@@ -258,47 +249,6 @@ pub async fn run(
     sim.report
 }
 
-/// The `main` of both service binaries: logs (RUST_LOG, default info) to stderr, runs `run`,
-/// and prints its error chain once.
-pub fn main_with(run: impl FnOnce() -> anyhow::Result<()>) -> std::process::ExitCode {
-    tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
-        )
-        .with_writer(std::io::stderr)
-        .init();
-    match run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
-        Err(error) => {
-            eprintln!("error: {error:#}");
-            std::process::ExitCode::FAILURE
-        }
-    }
-}
-
-/// Resolves on SIGINT or SIGTERM: the shutdown future both binaries hand to their `run`.
-pub async fn shutdown_signal() {
-    let interrupt = tokio::signal::ctrl_c();
-    #[cfg(unix)]
-    {
-        let mut terminate =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(signal) => signal,
-                Err(error) => {
-                    tracing::warn!(%error, "no SIGTERM handler; SIGINT only");
-                    let _ = interrupt.await;
-                    return;
-                }
-            };
-        tokio::select! {
-            _ = interrupt => {}
-            _ = terminate.recv() => {}
-        }
-    }
-    #[cfg(not(unix))]
-    let _ = interrupt.await;
-}
-
 #[cfg(test)]
 mod tests {
     use proptest::prelude::*;
@@ -342,8 +292,8 @@ mod tests {
                     controls,
                     ..Default::default()
                 });
-                let header = MavHeader { system_id: 1, component_id: 1, sequence: 0 };
-                sim.receive(&link::encode(MavlinkVersion::V2, header, &message), peer());
+                let header = mavlink::MavHeader { system_id: 1, component_id: 1, sequence: 0 };
+                sim.receive(&sitl_link::encode(mavlink::MavlinkVersion::V2, header, &message), peer());
                 let stepped = time == now;
                 prop_assert_eq!(sim.index, before + u64::from(stepped));
                 prop_assert!(sim.state.is_finite(), "{:?}", sim.state);

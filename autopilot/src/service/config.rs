@@ -17,8 +17,8 @@
 use serde::{Deserialize, Serialize};
 use vehicle_sim::World;
 
-use crate::frames::Home;
-use crate::heuristic::HeuristicGains;
+use policy::HeuristicGains;
+use sitl_link::frames::Home;
 
 /// Timings of the links.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -15,8 +15,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Context;
 use mavlink::{MavHeader, MavlinkVersion};
-use vehicle_sim::Thrusts;
-use vehicle_sim::link::{self, DecodeStats, MavMessage};
+use sitl_link::{self as link, DecodeStats, MavMessage};
 
 fn sibling(name: &str) -> anyhow::Result<PathBuf> {
     let exe = std::env::current_exe()?;
@@ -134,7 +133,7 @@ fn realtime(secs: f64) -> anyhow::Result<()> {
     let hello = link::encode(
         MavlinkVersion::V2,
         header,
-        &link::actuator_message(0, Thrusts::HALF),
+        &link::actuator_message(0, [0.5, 0.5]),
     );
     socket.send_to(&hello, &sim)?;
     socket.set_read_timeout(Some(Duration::from_millis(500)))?;
@@ -155,7 +154,7 @@ fn realtime(secs: f64) -> anyhow::Result<()> {
                 let reply = link::encode(
                     MavlinkVersion::V2,
                     header,
-                    &link::actuator_message(time_usec, Thrusts::HALF),
+                    &link::actuator_message(time_usec, [0.5, 0.5]),
                 );
                 socket.send_to(&reply, &sim)?;
             }

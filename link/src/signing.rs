@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use mavlink::{MAVLinkV2MessageRaw, MavHeader};
 use sha2::{Digest, Sha256};
 
-use super::MavMessage;
+use mavlink::dialects::common::MavMessage;
 
 /// Timestamps count 10 µs units since 2015-01-01 00:00 UTC (the MAVLink convention).
 pub const EPOCH_2015_UNIX_SECS: u64 = 1_420_070_400;
@@ -152,7 +152,7 @@ impl Verifier {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::link::{DecodeStats, decode_datagram};
+    use crate::{DecodeStats, decode_datagram};
     use mavlink::dialects::common::HEARTBEAT_DATA;
 
     fn key(text: &str) -> SigningKey {
@@ -186,7 +186,7 @@ mod tests {
         assert!(frames[0].signed, "the decoder reads signed frames too");
         let mut other = Verifier::new(key("another passphrase"));
         assert_eq!(other.check(&second), Check::BadSignature);
-        let plain = crate::link::encode(mavlink::MavlinkVersion::V2, header(), &message);
+        let plain = crate::encode(mavlink::MavlinkVersion::V2, header(), &message);
         assert_eq!(other.check(&plain), Check::Unsigned);
     }
 

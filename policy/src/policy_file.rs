@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::PolicyError;
 use crate::heuristic::{Heuristic, HeuristicGains};
 use crate::neural::{INPUT_NAMES, Network, NeuralPolicy, Topology};
-use crate::policy::Policy;
+use crate::observation::Policy;
 use crate::qtable::{ACTION_NAMES, QTablePolicy, QTableSpec};
 
 /// The one format version this build reads and writes.

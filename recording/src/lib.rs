@@ -10,9 +10,13 @@
 //! - `events`: mission events and STATUSTEXTs; `policy`: the policy in use.
 //!
 //! Time: the `sim_time` timeline (seconds of sim time).
+//!
+//! The autopilot and the trainer record flights through [`FlightLog`]; whatever else a
+//! program records (the trainer's learning curves) goes on the same [`FlightLog::stream`].
 
 use std::collections::VecDeque;
 
+use nalgebra::{Isometry2, Point2, Vector2};
 use rerun::{Color, RecordingStream, RecordingStreamBuilder};
 use vehicle_sim::{State, Target, Thrusts, World};
 
@@ -100,11 +104,14 @@ impl FlightLog {
     pub fn step(&mut self, time_secs: f64, state: &State, thrusts: Thrusts, target: Target) {
         self.rec.set_duration_secs("sim_time", time_secs);
         let (x, y, pitch) = (state.x_m as f32, state.y_m as f32, state.pitch_rad as f32);
-        // Body axes: up is the thrust direction (sin p, cos p), right is (cos p, -sin p).
-        let (s, c) = pitch.sin_cos();
-        let up = (s * BODY_HALF_HEIGHT_M, c * BODY_HALF_HEIGHT_M);
-        let right = (c * BODY_HALF_WIDTH_M, -s * BODY_HALF_WIDTH_M);
-        let corner = |a: f32, b: f32| (x + a * right.0 + b * up.0, y + a * right.1 + b * up.1);
+        // The body frame in the sim plane: at the drone, rotated clockwise by the pitch (its
+        // up axis is the thrust direction (sin p, cos p)).
+        let sim_from_body = Isometry2::new(Vector2::new(x, y), -pitch);
+        let corner = |a: f32, b: f32| {
+            let p = sim_from_body * Point2::new(a * BODY_HALF_WIDTH_M, b * BODY_HALF_HEIGHT_M);
+            (p.x, p.y)
+        };
+        let thrust_axis = sim_from_body * Vector2::y();
         let body = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter([
             corner(-1.0, -1.0),
             corner(1.0, -1.0),
@@ -115,7 +122,7 @@ impl FlightLog {
         .with_colors([Color::from_rgb(30, 100, 220)]);
         log_quietly(self.rec.log("world/drone", &body));
         let total = (thrusts.left + thrusts.right) as f32 * 0.1;
-        let arrow = rerun::Arrows2D::from_vectors([(s * total, c * total)])
+        let arrow = rerun::Arrows2D::from_vectors([(thrust_axis.x * total, thrust_axis.y * total)])
             .with_origins([(x, y)])
             .with_colors([Color::from_rgb(220, 50, 50)]);
         log_quietly(self.rec.log("world/drone/thrust", &arrow));
@@ -172,16 +179,9 @@ impl FlightLog {
         log_quietly(self.rec.log("policy", &rerun::TextLog::new(description)));
     }
 
-    /// A point of a learning curve, on the `iteration` timeline.
-    pub fn curve_point(&self, iteration: u64, hits: f64, reward: f64, exploration: f64) {
-        self.rec.set_time_sequence("iteration", iteration as i64);
-        for (path, value) in [
-            ("curve/hits", hits),
-            ("curve/reward", reward),
-            ("curve/exploration", exploration),
-        ] {
-            log_quietly(self.rec.log(path, &rerun::Scalars::single(value)));
-        }
+    /// The recording itself, for what else a program logs beside the flight.
+    pub fn stream(&self) -> &RecordingStream {
+        &self.rec
     }
 
     /// Sends what is buffered (the file or the viewer has everything logged so far).
@@ -199,7 +199,7 @@ impl Drop for FlightLog {
 }
 
 /// Telemetry must never stop a flight: a failed log call is reported and dropped.
-fn log_quietly(result: Result<(), RecordingStreamError>) {
+pub fn log_quietly(result: Result<(), RecordingStreamError>) {
     if let Err(error) = result {
         tracing_warn(&format!("rerun log failed: {error}"));
     }

@@ -1,24 +1,8 @@
-//! MAVLink on a datagram link: frame decoding with counted failures, encoding, connection
-//! strings, and the sim link's two messages. Pure: bytes in, bytes out; sockets belong to the
-//! services.
-//!
-//! The sim link (vehicle-sim <-> autopilot):
-//! - autopilot -> sim: `HIL_ACTUATOR_CONTROLS`, `controls[0]` / `controls[1]` = left / right
-//!   thrust in [0, 1], `time_usec` = the sim time of the state the command answers.
-//! - sim -> autopilot: `DEBUG_FLOAT_ARRAY` named `SIM_STATE`, `time_usec` = sim time,
-//!   `data[0..6]` = x, y, velocity_x, velocity_y, pitch, pitch_velocity as `f32` (what any
-//!   MAVLink reader sees), `data[6..12]` = the `f64` remainders (`value - f32(value)`), so the
-//!   autopilot recovers the state to ~1e-15, and `data[12]` = the sim's step index modulo 2^24.
+//! MAVLink frames on datagrams: decoding with counted failures, and encoding. Pure: bytes in,
+//! bytes out; sockets belong to the services.
 
-pub mod signing;
-
-use std::net::SocketAddr;
-
-pub use mavlink::dialects::common::MavMessage;
-use mavlink::dialects::common::{DEBUG_FLOAT_ARRAY_DATA, HIL_ACTUATOR_CONTROLS_DATA};
+use mavlink::dialects::common::MavMessage;
 use mavlink::{MAVLinkV1MessageRaw, MAVLinkV2MessageRaw, MavHeader, MavlinkVersion, Message};
-
-use crate::model::{State, Thrusts};
 
 const STX_V1: u8 = 0xFE;
 const STX_V2: u8 = 0xFD;
@@ -230,124 +214,6 @@ pub fn encode(version: MavlinkVersion, header: MavHeader, message: &MavMessage) 
     }
 }
 
-/// A UDP endpoint in rust-mavlink / pymavlink connection-string form.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Endpoint {
-    /// `udpin:ADDR:PORT`: bind there and answer whoever speaks.
-    In(SocketAddr),
-    /// `udpout:ADDR:PORT`: bind an ephemeral port and send there (until a peer answers from
-    /// elsewhere).
-    Out(SocketAddr),
-}
-
-/// Why a connection string was refused.
-#[derive(Debug, thiserror::Error, PartialEq)]
-#[error("connection string {text:?}: {reason} (expected udpin:HOST:PORT or udpout:HOST:PORT)")]
-pub struct EndpointError {
-    pub text: String,
-    pub reason: &'static str,
-}
-
-impl std::str::FromStr for Endpoint {
-    type Err = EndpointError;
-
-    fn from_str(text: &str) -> Result<Self, Self::Err> {
-        let error = |reason| EndpointError {
-            text: text.to_owned(),
-            reason,
-        };
-        let (scheme, address) = text.split_once(':').ok_or_else(|| error("no scheme"))?;
-        let address = address.trim_start_matches("//");
-        let address: SocketAddr = address
-            .parse()
-            .map_err(|_| error("not an IP address and port"))?;
-        match scheme {
-            "udpin" => Ok(Endpoint::In(address)),
-            "udpout" | "udp" => Ok(Endpoint::Out(address)),
-            _ => Err(error("unknown scheme")),
-        }
-    }
-}
-
-impl std::fmt::Display for Endpoint {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Endpoint::In(a) => write!(f, "udpin:{a}"),
-            Endpoint::Out(a) => write!(f, "udpout:{a}"),
-        }
-    }
-}
-
-/// The `DEBUG_FLOAT_ARRAY` name of the sim's state message.
-pub const SIM_STATE_NAME: &str = "SIM_STATE";
-
-fn split(value: f64) -> (f32, f32) {
-    let high = value as f32;
-    (high, (value - f64::from(high)) as f32)
-}
-
-/// The sim's state message for `time_usec`.
-pub fn state_message(time_usec: u64, step_index: u64, state: &State) -> MavMessage {
-    let mut data = [0.0f32; 58];
-    for (i, value) in state.to_array().into_iter().enumerate() {
-        let (high, low) = split(value);
-        data[i] = high;
-        data[6 + i] = low;
-    }
-    data[12] = (step_index % (1 << 24)) as f32;
-    MavMessage::DEBUG_FLOAT_ARRAY(DEBUG_FLOAT_ARRAY_DATA {
-        time_usec,
-        array_id: 0,
-        name: SIM_STATE_NAME.into(),
-        data,
-    })
-}
-
-/// The state and time of a sim state message, if `message` is one.
-pub fn parse_state(message: &MavMessage) -> Option<(u64, State)> {
-    let MavMessage::DEBUG_FLOAT_ARRAY(d) = message else {
-        return None;
-    };
-    if d.name.to_str().ok()? != SIM_STATE_NAME {
-        return None;
-    }
-    let v = |i: usize| f64::from(d.data[i]) + f64::from(d.data[6 + i]);
-    Some((
-        d.time_usec,
-        State {
-            x_m: v(0),
-            y_m: v(1),
-            velocity_x_mps: v(2),
-            velocity_y_mps: v(3),
-            pitch_rad: v(4),
-            pitch_velocity_radps: v(5),
-        },
-    ))
-}
-
-/// The autopilot's actuator message answering the state at `time_usec`.
-pub fn actuator_message(time_usec: u64, thrusts: Thrusts) -> MavMessage {
-    let mut controls = [0.0f32; 16];
-    controls[0] = thrusts.left as f32;
-    controls[1] = thrusts.right as f32;
-    MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
-        time_usec,
-        controls,
-        ..Default::default()
-    })
-}
-
-/// The time and raw (unclamped) thrusts of an actuator message, if `message` is one.
-pub fn parse_actuators(message: &MavMessage) -> Option<(u64, Thrusts)> {
-    let MavMessage::HIL_ACTUATOR_CONTROLS(d) = message else {
-        return None;
-    };
-    Some((
-        d.time_usec,
-        Thrusts::new(f64::from(d.controls[0]), f64::from(d.controls[1])),
-    ))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -397,43 +263,6 @@ mod tests {
         assert_eq!(stats.garbage_runs, 1);
     }
 
-    #[test]
-    fn state_message_carries_f64_precision() {
-        let state = State {
-            x_m: 0.123_456_789_012_345_6,
-            y_m: -0.3,
-            velocity_x_mps: 1e-9,
-            velocity_y_mps: -0.777_777_777_777,
-            pitch_rad: 0.1,
-            pitch_velocity_radps: -2.5,
-        };
-        let bytes = encode(
-            MavlinkVersion::V2,
-            header(),
-            &state_message(1_230_000, 123, &state),
-        );
-        let frames = decode_datagram(&bytes, &mut DecodeStats::default());
-        let (time, decoded) = parse_state(&frames[0].message).unwrap();
-        assert_eq!(time, 1_230_000);
-        for (a, b) in decoded.to_array().iter().zip(state.to_array()) {
-            assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{a} vs {b}");
-        }
-    }
-
-    #[test]
-    fn actuators_round_trip() {
-        let bytes = encode(
-            MavlinkVersion::V2,
-            header(),
-            &actuator_message(10_000, Thrusts::new(0.25, 0.75)),
-        );
-        let frames = decode_datagram(&bytes, &mut DecodeStats::default());
-        assert_eq!(
-            parse_actuators(&frames[0].message),
-            Some((10_000, Thrusts::new(0.25, 0.75)))
-        );
-    }
-
     proptest::proptest! {
         /// Any datagram: no panic, and every byte is either in a frame or counted.
         #[test]
@@ -451,24 +280,10 @@ mod tests {
             time in proptest::num::u64::ANY,
         ) {
             let mut bytes = before;
-            bytes.extend(encode(MavlinkVersion::V2, header(), &actuator_message(time, Thrusts::HALF)));
+            bytes.extend(encode(MavlinkVersion::V2, header(), &crate::sim::actuator_message(time, [0.5, 0.5])));
             bytes.extend(after);
             let frames = decode_datagram(&bytes, &mut DecodeStats::default());
-            proptest::prop_assert!(frames.iter().any(|f| parse_actuators(&f.message) == Some((time, Thrusts::HALF))));
+            proptest::prop_assert!(frames.iter().any(|f| crate::sim::parse_actuators(&f.message) == Some((time, [0.5, 0.5]))));
         }
-    }
-
-    #[test]
-    fn connection_strings() {
-        assert_eq!(
-            "udpin:0.0.0.0:14550".parse::<Endpoint>().unwrap(),
-            Endpoint::In("0.0.0.0:14550".parse().unwrap())
-        );
-        assert_eq!(
-            "udpout://127.0.0.1:4560".parse::<Endpoint>().unwrap(),
-            Endpoint::Out("127.0.0.1:4560".parse().unwrap())
-        );
-        assert!("tcp:1.2.3.4:5".parse::<Endpoint>().is_err());
-        assert!("udpin:localhost".parse::<Endpoint>().is_err());
     }
 }

@@ -5,7 +5,7 @@ use serde::{Deserialize, Serialize};
 use vehicle_sim::Thrusts;
 
 use crate::error::PolicyError;
-use crate::policy::{Observation, Policy};
+use crate::observation::{Observation, Policy};
 
 /// Gains of the heuristic. Defaults are the seed's.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

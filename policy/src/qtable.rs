@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use vehicle_sim::Thrusts;
 
 use crate::error::PolicyError;
-use crate::policy::{Observation, Policy};
+use crate::observation::{Observation, Policy};
 
 /// Number of actions: eight directions and drift.
 pub const ACTION_COUNT: usize = 9;

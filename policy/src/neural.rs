@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use vehicle_sim::Thrusts;
 
 use crate::error::PolicyError;
-use crate::policy::{Observation, Policy};
+use crate::observation::{Observation, Policy};
 
 /// Inputs: six observed values and two fed-back outputs.
 pub const INPUT_COUNT: usize = 8;

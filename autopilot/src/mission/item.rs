@@ -1,0 +1,229 @@
+//! What an uploaded item means in the sim plane, and the INT <-> float item forms.
+
+#![allow(
+    deprecated,
+    reason = "MISSION_ITEM, MISSION_REQUEST and frame 6 are deprecated but real clients send them"
+)]
+
+use mavlink::dialects::common::{
+    MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame, MavMissionResult,
+};
+use sitl_link::frames::{Home, NedVector, int, sim_from_ned};
+use vehicle_sim::{Target, World};
+
+use super::{DEFAULT_ACCEPTANCE_RADIUS_M, PLANE_TOLERANCE_M, Refusal, Waypoint};
+
+/// Interprets one item (already in INT form) for `home` and `fence`.
+pub fn interpret(
+    item: &MISSION_ITEM_INT_DATA,
+    home: &Home,
+    fence: &World,
+) -> Result<Option<Waypoint>, Refusal> {
+    if item.command != MavCmd::MAV_CMD_NAV_WAYPOINT {
+        return Ok(None);
+    }
+    let refuse = |result, reason: String| Refusal { result, reason };
+    let ned = match item.frame {
+        MavFrame::MAV_FRAME_LOCAL_NED => NedVector::new(
+            int::local_from_e4(item.x),
+            int::local_from_e4(item.y),
+            f64::from(item.z),
+        ),
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => {
+            home.ned_from_global_relative(
+                int::degrees_from_e7(item.x),
+                int::degrees_from_e7(item.y),
+                f64::from(item.z),
+            )
+        }
+        other => {
+            return Err(refuse(
+                MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME,
+                format!(
+                    "item {}: frame {other:?} unsupported (use 1, 3 or 6)",
+                    item.seq
+                ),
+            ));
+        }
+    };
+    let east_m = ned.y;
+    let sim = sim_from_ned(ned);
+    let (north_m, up_m) = (sim.x, sim.y);
+    if !up_m.is_finite() {
+        return Err(refuse(
+            MavMissionResult::MAV_MISSION_INVALID_PARAM7,
+            format!("item {}: altitude is not a number", item.seq),
+        ));
+    }
+    if east_m.abs() > PLANE_TOLERANCE_M {
+        return Err(refuse(
+            MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y,
+            format!("item {}: {east_m:.2} m east, off the 2D plane", item.seq),
+        ));
+    }
+    if !(fence.x_min_m..=fence.x_max_m).contains(&north_m) {
+        return Err(refuse(
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
+            format!(
+                "item {}: {north_m:.2} m north, outside geofence [{}, {}]",
+                item.seq, fence.x_min_m, fence.x_max_m
+            ),
+        ));
+    }
+    if !(fence.y_min_m..=fence.y_max_m).contains(&up_m) {
+        return Err(refuse(
+            MavMissionResult::MAV_MISSION_INVALID_PARAM7,
+            format!(
+                "item {}: altitude {up_m:.2} m outside geofence [{}, {}]",
+                item.seq, fence.y_min_m, fence.y_max_m
+            ),
+        ));
+    }
+    let radius = f64::from(item.param2);
+    let hold = f64::from(item.param1);
+    Ok(Some(Waypoint {
+        target: Target::new(north_m, up_m),
+        acceptance_radius_m: if radius.is_finite() && radius > 0.0 {
+            radius
+        } else {
+            DEFAULT_ACCEPTANCE_RADIUS_M
+        },
+        hold_secs: if hold.is_finite() && hold > 0.0 {
+            hold
+        } else {
+            0.0
+        },
+    }))
+}
+
+/// A float MISSION_ITEM in the INT form (global frames: degrees x 1e7; local: metres x 1e4).
+pub fn item_to_int(item: &MISSION_ITEM_DATA) -> MISSION_ITEM_INT_DATA {
+    let to_int: fn(f64) -> i32 = match item.frame {
+        MavFrame::MAV_FRAME_LOCAL_NED => int::local_e4,
+        _ => int::degrees_e7,
+    };
+    MISSION_ITEM_INT_DATA {
+        param1: item.param1,
+        param2: item.param2,
+        param3: item.param3,
+        param4: item.param4,
+        x: to_int(f64::from(item.x)),
+        y: to_int(f64::from(item.y)),
+        z: item.z,
+        seq: item.seq,
+        command: item.command,
+        target_system: item.target_system,
+        target_component: item.target_component,
+        frame: match item.frame {
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT => MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            other => other,
+        },
+        current: item.current,
+        autocontinue: item.autocontinue,
+        mission_type: item.mission_type,
+    }
+}
+
+/// The float form of a stored item, for clients that download with MISSION_REQUEST.
+pub fn item_to_float(item: &MISSION_ITEM_INT_DATA) -> MISSION_ITEM_DATA {
+    let (from_int, frame): (fn(i32) -> f64, _) = match item.frame {
+        MavFrame::MAV_FRAME_LOCAL_NED => (int::local_from_e4, MavFrame::MAV_FRAME_LOCAL_NED),
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => (
+            int::degrees_from_e7,
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        ),
+        other => (int::degrees_from_e7, other),
+    };
+    MISSION_ITEM_DATA {
+        param1: item.param1,
+        param2: item.param2,
+        param3: item.param3,
+        param4: item.param4,
+        x: from_int(item.x) as f32,
+        y: from_int(item.y) as f32,
+        z: item.z,
+        seq: item.seq,
+        command: item.command,
+        target_system: item.target_system,
+        target_component: item.target_component,
+        frame,
+        current: item.current,
+        autocontinue: item.autocontinue,
+        mission_type: item.mission_type,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mission::test_support::local_item;
+
+    #[test]
+    fn frames_map_onto_the_plane() {
+        let home = Home::default();
+        let world = World::default();
+        let w = interpret(&local_item(0, 0.3, 0.2), &home, &world)
+            .unwrap()
+            .unwrap();
+        assert!((w.target.x_m - 0.3).abs() < 1e-6 && (w.target.y_m - 0.2).abs() < 1e-6);
+        assert_eq!(w.acceptance_radius_m, 0.1);
+        let global = MISSION_ITEM_INT_DATA {
+            frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            x: int::degrees_e7(
+                home.global_from_ned(NedVector::new(-0.4, 0.0, 0.0))
+                    .latitude_deg,
+            ),
+            y: int::degrees_e7(home.longitude_deg),
+            z: -0.25,
+            param2: 0.2,
+            ..local_item(1, 0.0, 0.0)
+        };
+        let w = interpret(&global, &home, &world).unwrap().unwrap();
+        assert!((w.target.x_m + 0.4).abs() < 0.012, "{w:?}");
+        assert_eq!(w.target.y_m, -0.25);
+        assert!((w.acceptance_radius_m - 0.2).abs() < 1e-7);
+    }
+
+    #[test]
+    fn off_plane_and_outside_fence_are_refused_specifically() {
+        let home = Home::default();
+        let world = World::default();
+        let east = MISSION_ITEM_INT_DATA {
+            y: 2_000,
+            ..local_item(0, 0.1, 0.1)
+        };
+        assert_eq!(
+            interpret(&east, &home, &world).unwrap_err().result,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y
+        );
+        assert_eq!(
+            interpret(&local_item(0, 2.0, 0.1), &home, &world)
+                .unwrap_err()
+                .result,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X
+        );
+        assert_eq!(
+            interpret(&local_item(0, 0.1, 0.9), &home, &world)
+                .unwrap_err()
+                .result,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM7
+        );
+        let frame = MISSION_ITEM_INT_DATA {
+            frame: MavFrame::MAV_FRAME_BODY_FRD,
+            ..local_item(0, 0.1, 0.1)
+        };
+        assert_eq!(
+            interpret(&frame, &home, &world).unwrap_err().result,
+            MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME
+        );
+        let speed = MISSION_ITEM_INT_DATA {
+            command: MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            ..local_item(0, 9.0, 9.0)
+        };
+        assert_eq!(
+            interpret(&speed, &home, &world),
+            Ok(None),
+            "skipped, not refused"
+        );
+    }
+}

@@ -1,0 +1,27 @@
+//! Flight policies and their files: pure, no I/O but reading a policy file, no async, no
+//! clocks, no globals. The same object flies in the trainer's benchmark and in the autopilot.
+//!
+//! - [`observation`]: the [`Policy`] trait every controller implements (observation in, two
+//!   thrusts out, plus reset) and the [`Observation`] it sees.
+//! - [`heuristic`]: the seed's hand-written controller, the baseline of the report.
+//! - [`qtable`]: the report's Q-table policy (binned state, nine controller actions).
+//! - [`neural`]: the report's 8-64-2 network with its outputs fed back.
+//! - [`policy_file`]: the self-describing JSON policy files.
+//! - [`load`]: the one loader (`heuristic` or a file) every binary uses.
+//! - [`error`]: why a policy's parameters were refused.
+
+pub mod error;
+pub mod heuristic;
+pub mod load;
+pub mod neural;
+pub mod observation;
+pub mod policy_file;
+pub mod qtable;
+
+pub use error::PolicyError;
+pub use heuristic::{Heuristic, HeuristicGains};
+pub use load::{LoadError, PolicySource, load, load_file};
+pub use neural::{Network, NeuralPolicy, Topology};
+pub use observation::{Observation, Policy};
+pub use policy_file::{PolicyFile, PolicyFileError, Provenance};
+pub use qtable::{QTablePolicy, QTableSpec};

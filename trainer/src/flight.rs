@@ -1,0 +1,171 @@
+//! The one flight loop every offline flight uses (the benchmark, fitness flights, Q-learning
+//! episodes, bench-sim, the stall-tolerance example): the controller sees a state and the
+//! current target, the model steps, the hit test consumes the target, and the bounds are
+//! checked, in the seed's order.
+
+use policy::Observation;
+use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
+
+/// The states a controller sees, `delay_steps` old: the start state until the flight is that
+/// old. With no delay it is the current state.
+#[derive(Debug, Clone)]
+pub struct DelayLine {
+    ring: Vec<State>,
+    next: usize,
+}
+
+impl DelayLine {
+    pub fn new(delay_steps: usize, start: State) -> Self {
+        Self {
+            ring: vec![start; delay_steps + 1],
+            next: 0,
+        }
+    }
+
+    /// Takes the current state and returns the one `delay_steps` older.
+    pub fn push(&mut self, state: State) -> State {
+        self.ring[self.next] = state;
+        // A branch, not `%`: this runs every step of every flight.
+        self.next = if self.next + 1 == self.ring.len() {
+            0
+        } else {
+            self.next + 1
+        };
+        self.ring[self.next]
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// The command flown.
+    pub thrusts: Thrusts,
+    /// The target chased during the step.
+    pub target: Target,
+    /// The step hit (and consumed) the target.
+    pub hit: bool,
+    /// The state after the step is on screen.
+    pub in_bounds: bool,
+}
+
+/// A flight from the seed's start state through a target set.
+#[derive(Debug, Clone)]
+pub struct Flight<'a> {
+    sim: &'a SimConfig,
+    queue: TargetQueue<'a>,
+    state: State,
+    delay: DelayLine,
+}
+
+impl<'a> Flight<'a> {
+    /// A flight whose controller sees states `delay_steps` old (0: the current state).
+    pub fn new(sim: &'a SimConfig, targets: &'a [Target], delay_steps: usize) -> Self {
+        Self {
+            sim,
+            queue: TargetQueue::new(targets),
+            state: State::START,
+            delay: DelayLine::new(delay_steps, State::START),
+        }
+    }
+
+    /// One step: `command` gets what the controller sees and returns the thrusts to fly.
+    #[inline]
+    pub fn step(&mut self, command: impl FnOnce(&Observation) -> Thrusts) -> Step {
+        let target = self.queue.aim();
+        let seen = self.delay.push(self.state);
+        let thrusts = command(&Observation {
+            state: seen,
+            target,
+        });
+        self.state = step(&self.sim.model, &self.state, thrusts);
+        let hit = self.queue.update(&self.sim.world, &self.state);
+        Step {
+            thrusts,
+            target,
+            hit,
+            in_bounds: self.sim.world.in_bounds(&self.state),
+        }
+    }
+
+    /// The state now.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// The target now (the origin once the set is used up, as in the seed).
+    pub fn target(&self) -> Target {
+        self.queue.aim()
+    }
+
+    /// The current state and target, as an undelayed controller would see them.
+    pub fn observation(&self) -> Observation {
+        Observation {
+            state: self.state,
+            target: self.queue.aim(),
+        }
+    }
+
+    pub fn hits(&self) -> usize {
+        self.queue.hits()
+    }
+
+    pub fn is_exhausted(&self) -> bool {
+        self.queue.is_exhausted()
+    }
+
+    /// Puts the drone back at the start state; the targets go on where they were.
+    pub fn restart_from_start(&mut self) {
+        self.state = State::START;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use policy::{Heuristic, Policy};
+
+    use super::*;
+
+    #[test]
+    fn a_delay_line_hands_back_states_that_old() {
+        let state = |x| State {
+            x_m: x,
+            ..State::START
+        };
+        let mut line = DelayLine::new(2, State::START);
+        let seen: Vec<f64> = (1..=5)
+            .map(|i| line.push(state(f64::from(i))).x_m)
+            .collect();
+        assert_eq!(seen, [0.0, 0.0, 1.0, 2.0, 3.0]);
+        let mut none = DelayLine::new(0, State::START);
+        assert_eq!(none.push(state(7.0)).x_m, 7.0);
+    }
+
+    #[test]
+    fn a_step_acts_then_steps_then_tests_the_hit() {
+        let sim = SimConfig::default();
+        let targets = [Target::new(0.0, 0.0), Target::new(0.5, 0.0)];
+        let mut flight = Flight::new(&sim, &targets, 0);
+        let mut seen = None;
+        let first = flight.step(|observation| {
+            seen = Some(*observation);
+            Thrusts::HALF
+        });
+        assert_eq!(seen.map(|o| o.state), Some(State::START));
+        assert_eq!(first.target, targets[0]);
+        assert!(first.hit && first.in_bounds);
+        assert_eq!(flight.hits(), 1);
+        assert_eq!(flight.target(), targets[1]);
+        let mut heuristic = Heuristic::default();
+        let second = flight.step(|o| heuristic.act(o));
+        assert_eq!(second.target, targets[1]);
+        assert!(!second.hit);
+        assert_eq!(
+            flight.state(),
+            step(
+                &sim.model,
+                &step(&sim.model, &State::START, Thrusts::HALF),
+                second.thrusts
+            )
+        );
+    }
+}

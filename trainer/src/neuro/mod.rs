@@ -1,0 +1,309 @@
+//! Neuroevolution as in the report (section II.D): random search over the weights of the
+//! 8-64-2 network. Each generation mutates the best parameters uniformly in [-a, a] into n
+//! candidates, flies them all on the same training targets (the incumbent too, so it is
+//! judged on the same flights), and keeps a candidate that beats the incumbent. The mutation
+//! size a decays geometrically from `mutation_start` to `mutation_end` within each restart;
+//! restarts begin from new random parameters and share the generation budget.
+//!
+//! `search = "es"` swaps the keep-the-best step for an evolution strategy (Salimans et al.
+//! 2017, "Evolution Strategies as a Scalable Alternative to Reinforcement Learning"): n/2
+//! Gaussian perturbations of size a, each flown with both signs on the same targets, their
+//! centred ranks weighting an estimate of the fitness gradient, which Adam follows. Every
+//! flight informs the step, so one lucky flight cannot take over as it can with keep-the-best.
+
+//!
+//! - [`config`]: the hyper-parameters and rewards.
+//! - [`fitness`]: fitness flights.
+//! - [`search`]: random search and the evolution strategy.
+
+pub mod config;
+pub mod fitness;
+pub mod search;
+
+use policy::policy_file::{NeuralFile, Provenance};
+use policy::{Network, NeuralPolicy, PolicyFile};
+use rand::Rng;
+use rayon::prelude::*;
+use vehicle_sim::SimConfig;
+use vehicle_sim::targets::{Target, TargetArea, generate_with};
+
+pub use self::config::{NeuroConfig, NeuroRewards, Search};
+pub use self::fitness::{Fitness, FitnessFlight, fitness, flights_fitness};
+use self::search::{Adam, es_step, random_search_step};
+use crate::curve::CurvePoint;
+use crate::progress::Progress;
+use crate::streams;
+
+/// What training produced.
+#[derive(Debug)]
+pub struct NeuroOutcome {
+    pub network: Network,
+    pub curve: Vec<CurvePoint>,
+    pub steps: u64,
+    /// Training-stream selection hits of each network offered to the selection (restarts in
+    /// order, each restart's checkpoints in order).
+    pub restart_selection_hits: Vec<usize>,
+}
+
+/// Runs neuroevolution, candidates in parallel (rayon). Deterministic whatever the thread
+/// count: every random draw comes from a generator fixed by its (restart, generation,
+/// candidate).
+pub fn train(
+    config: &NeuroConfig,
+    sim: &SimConfig,
+    area: TargetArea,
+    progress: &dyn Progress,
+) -> NeuroOutcome {
+    let topology = config.topology();
+    let count = topology.parameter_count();
+    let per_restart = config.generations / config.restarts;
+    let mut targets_rng = streams::rng(config.seed, streams::TRAINING);
+    let mut curve = Vec::new();
+    let mut steps_total = 0u64;
+    let mut finalists = Vec::new();
+    let mut generation_index = 0u64;
+
+    for restart in 0..config.restarts {
+        let mut init = streams::rng(
+            config.seed,
+            streams::neuro_init(restart, per_restart, config.candidates),
+        );
+        // The incumbent (random search) or the distribution's mean (ES).
+        let mut best: Vec<f32> = (0..count)
+            .map(|_| init.random_range(-config.init_scale..=config.init_scale) as f32)
+            .collect();
+        let mut adam = Adam::new(count);
+        for generation in 0..per_restart {
+            let fraction = if per_restart > 1 {
+                generation as f64 / (per_restart - 1) as f64
+            } else {
+                1.0
+            };
+            let decay = |start: f64, end: f64| start * (end / start).powf(fraction);
+            let mutation = decay(config.mutation_start, config.mutation_end);
+            let learning_rate = decay(config.es_learning_rate, config.es_learning_rate_end);
+            let flights: Vec<FitnessFlight> = (0..config.flights_per_candidate)
+                .map(|_| {
+                    let targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
+                    // Drawn only when asked for, so the report's runs keep their targets.
+                    let delay_steps = if config.max_delay_steps > 0 {
+                        targets_rng.random_range(0..=config.max_delay_steps)
+                    } else {
+                        0
+                    };
+                    FitnessFlight {
+                        targets,
+                        delay_steps,
+                    }
+                })
+                .collect();
+            let score = |network: &Network| {
+                flights_fitness(
+                    network,
+                    sim,
+                    &flights,
+                    config.episode_steps,
+                    &config.rewards,
+                )
+            };
+            let stream0 =
+                streams::neuro_generation(restart, generation, per_restart, config.candidates);
+            let step = match config.search {
+                Search::RandomSearch => {
+                    random_search_step(config, topology, &mut best, mutation, stream0, &score)
+                }
+                Search::Es => es_step(
+                    config.candidates / 2,
+                    config.seed,
+                    topology,
+                    &mut best,
+                    &mut adam,
+                    (mutation, learning_rate),
+                    stream0,
+                    &score,
+                ),
+            };
+            steps_total += step.steps;
+            let (kept_fitness, improved) = (step.reported, step.improved);
+            generation_index += 1;
+            curve.push(CurvePoint {
+                iteration: generation_index,
+                mean_hits: kept_fitness.hits as f64,
+                mean_reward: kept_fitness.reward,
+                exploration: mutation,
+            });
+            progress.update(
+                generation_index,
+                &format!(
+                    "restart {}/{}, fitness {:.1}, hits {}{}",
+                    restart + 1,
+                    config.restarts,
+                    kept_fitness.reward,
+                    kept_fitness.hits,
+                    if improved { " *" } else { "" }
+                ),
+            );
+            if is_checkpoint(generation, per_restart, config.checkpoints_per_restart) {
+                finalists
+                    .push(Network::new(topology, best.clone()).expect("parameters stay finite"));
+            }
+        }
+    }
+
+    // Keep the finalist (a restart's last network or a checkpoint) that hits most on fresh
+    // training-stream flights of benchmark length.
+    let selection_sets: Vec<Vec<Target>> = (0..config.selection_flights)
+        .map(|_| generate_with(&mut targets_rng, 200, area))
+        .collect();
+    let benchmark_steps = crate::eval::step_count(120.0, sim.model.dt_secs);
+    let selection_hits: Vec<usize> = finalists
+        .par_iter()
+        .map(|network| {
+            selection_sets
+                .iter()
+                .map(|set| {
+                    let mut policy = NeuralPolicy::new(network.clone());
+                    crate::eval::fly(
+                        &mut policy,
+                        sim,
+                        set,
+                        &crate::eval::EvalSettings {
+                            duration_secs: benchmark_steps as f64 * sim.model.dt_secs,
+                            ..Default::default()
+                        },
+                    )
+                    .hits
+                })
+                .sum()
+        })
+        .collect();
+    steps_total += benchmark_steps * (config.selection_flights * finalists.len()) as u64;
+    let best_restart = selection_hits
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
+        .map_or(0, |(i, _)| i);
+    NeuroOutcome {
+        network: finalists.swap_remove(best_restart),
+        curve,
+        steps: steps_total,
+        restart_selection_hits: selection_hits,
+    }
+}
+
+/// Whether the network after `generation` (0-based) of a restart of `generations` is offered
+/// to the final selection: the last always; with `checkpoints` > 1, evenly spaced ones of the
+/// second half too.
+fn is_checkpoint(generation: u64, generations: u64, checkpoints: usize) -> bool {
+    let last = generations - 1;
+    if generation == last {
+        return true;
+    }
+    let checkpoints = checkpoints as u64;
+    if checkpoints <= 1 || generations < 2 * checkpoints {
+        return false;
+    }
+    // Checkpoints k = 1..checkpoints at last - (checkpoints - k) * spacing.
+    let spacing = (generations / 2) / checkpoints;
+    let from_end = last - generation;
+    from_end.is_multiple_of(spacing) && from_end / spacing < checkpoints
+}
+
+/// The policy file for a trained network.
+pub fn policy_file(outcome: &NeuroOutcome, provenance: Provenance) -> PolicyFile {
+    PolicyFile::Neural(NeuralFile::new(&outcome.network, provenance))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::progress::Silent;
+
+    #[test]
+    fn checkpoints_are_the_last_and_evenly_spaced_in_the_second_half() {
+        let picked = |generations, checkpoints| {
+            (0..generations)
+                .filter(|&g| is_checkpoint(g, generations, checkpoints))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(picked(1000, 1), vec![999]);
+        assert_eq!(picked(1000, 5), vec![599, 699, 799, 899, 999]);
+        assert_eq!(picked(6, 4), vec![5]);
+    }
+
+    fn small() -> NeuroConfig {
+        NeuroConfig {
+            candidates: 8,
+            generations: 6,
+            restarts: 2,
+            episode_steps: 500,
+            selection_flights: 1,
+            ..NeuroConfig::default()
+        }
+    }
+
+    #[test]
+    fn training_is_deterministic_across_thread_counts() {
+        for search in [Search::RandomSearch, Search::Es] {
+            deterministic_across_thread_counts(&NeuroConfig {
+                search,
+                checkpoints_per_restart: 2,
+                ..small()
+            });
+        }
+    }
+
+    fn deterministic_across_thread_counts(config: &NeuroConfig) {
+        let sim = SimConfig::default();
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| train(config, &sim, TargetArea::default(), &Silent))
+        };
+        let a = run(1);
+        let b = run(2);
+        assert_eq!(
+            a.network
+                .parameters()
+                .iter()
+                .map(|p| p.to_bits())
+                .collect::<Vec<_>>(),
+            b.network
+                .parameters()
+                .iter()
+                .map(|p| p.to_bits())
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(a.steps, b.steps);
+        assert_eq!(a.curve.len(), 6);
+    }
+
+    #[test]
+    fn search_beats_its_random_start() {
+        let config = NeuroConfig {
+            candidates: 16,
+            generations: 12,
+            restarts: 1,
+            episode_steps: 1_000,
+            selection_flights: 1,
+            ..NeuroConfig::default()
+        };
+        let sim = SimConfig::default();
+        let outcome = train(&config, &sim, TargetArea::default(), &Silent);
+        // Generation 0 flies the random start as its incumbent; a kept candidate always beat
+        // the incumbent on the same flights, so the last kept fitness is the best seen there.
+        let first = outcome.curve.first().unwrap();
+        let best = outcome
+            .curve
+            .iter()
+            .map(|p| p.mean_reward)
+            .fold(f64::MIN, f64::max);
+        assert!(
+            best > first.mean_reward || first.mean_reward >= 0.0,
+            "{:?}",
+            outcome.curve
+        );
+    }
+}

@@ -1,0 +1,231 @@
+//! How a generation moves the parameters: the report's keep-the-best random search, or an
+//! antithetic evolution strategy with centred ranks and Adam.
+
+use policy::{Network, Topology};
+use rand::Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+
+use super::config::NeuroConfig;
+use super::fitness::Fitness;
+use crate::streams;
+
+/// What one generation did.
+pub(super) struct GenerationStep {
+    /// Model steps flown.
+    pub steps: u64,
+    /// Fitness shown on the curve: the kept network's (random search), the mean's (ES).
+    pub reported: Fitness,
+    /// Random search: a candidate replaced the incumbent (ES: always false, the mean moves
+    /// every generation).
+    pub improved: bool,
+}
+
+/// The report's generation: n uniform mutants of `best`; the best of them replaces it if it
+/// beats `best` on the same flights.
+pub(super) fn random_search_step(
+    config: &NeuroConfig,
+    topology: Topology,
+    best: &mut Vec<f32>,
+    mutation: f64,
+    stream0: u64,
+    score: &(dyn Fn(&Network) -> Fitness + Sync),
+) -> GenerationStep {
+    let incumbent = Network::new(topology, best.clone()).expect("parameters stay finite");
+    let results: Vec<(Fitness, Option<Vec<f32>>)> = (0..=config.candidates)
+        .into_par_iter()
+        .map(|index| {
+            if index == 0 {
+                return (score(&incumbent), None);
+            }
+            let mut rng = streams::rng(config.seed, stream0 + index as u64);
+            let half_width = mutation as f32;
+            let params: Vec<f32> = best
+                .iter()
+                .map(|p| p + rng.random_range(-half_width..=half_width))
+                .collect();
+            let network = Network::new(topology, params.clone()).expect("parameters stay finite");
+            (score(&network), Some(params))
+        })
+        .collect();
+    let steps = results.iter().map(|(f, _)| f.steps).sum::<u64>();
+    let incumbent_fitness = results[0].0;
+    // The first of the best candidates (lowest index) wins ties: deterministic.
+    let mut winner: Option<usize> = None;
+    for (index, (f, _)) in results.iter().enumerate().skip(1) {
+        let to_beat = winner.map_or(incumbent_fitness.reward, |w| results[w].0.reward);
+        if f.reward > to_beat {
+            winner = Some(index);
+        }
+    }
+    let reported = winner.map_or(incumbent_fitness, |w| results[w].0);
+    if let Some(params) = winner.and_then(|w| results[w].1.as_ref()) {
+        best.clone_from(params);
+    }
+    GenerationStep {
+        steps,
+        reported,
+        improved: winner.is_some(),
+    }
+}
+
+/// Adam's running moments (Kingma & Ba 2015), one per parameter.
+pub(super) struct Adam {
+    first: Vec<f64>,
+    second: Vec<f64>,
+    steps: i32,
+}
+
+impl Adam {
+    const BETA1: f64 = 0.9;
+    const BETA2: f64 = 0.999;
+    const EPSILON: f64 = 1e-8;
+
+    pub(super) fn new(count: usize) -> Self {
+        Self {
+            first: vec![0.0; count],
+            second: vec![0.0; count],
+            steps: 0,
+        }
+    }
+
+    /// Moves `params` up `gradient` by about `learning_rate` per parameter.
+    fn ascend(&mut self, params: &mut [f32], gradient: &[f64], learning_rate: f64) {
+        self.steps += 1;
+        let correction1 = 1.0 - Self::BETA1.powi(self.steps);
+        let correction2 = 1.0 - Self::BETA2.powi(self.steps);
+        for (i, (p, g)) in params.iter_mut().zip(gradient).enumerate() {
+            self.first[i] = Self::BETA1 * self.first[i] + (1.0 - Self::BETA1) * g;
+            self.second[i] = Self::BETA2 * self.second[i] + (1.0 - Self::BETA2) * g * g;
+            let first = self.first[i] / correction1;
+            let second = self.second[i] / correction2;
+            *p += (learning_rate * first / (second.sqrt() + Self::EPSILON)) as f32;
+        }
+    }
+}
+
+/// Centred ranks in [-0.5, 0.5] (ties broken by index): the ES weights, immune to the scale
+/// and outliers of the raw rewards.
+fn centred_ranks(rewards: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..rewards.len()).collect();
+    order.sort_by(|&a, &b| rewards[a].total_cmp(&rewards[b]).then(a.cmp(&b)));
+    let mut ranks = vec![0.0; rewards.len()];
+    let top = (rewards.len().max(2) - 1) as f64;
+    for (rank, index) in order.into_iter().enumerate() {
+        ranks[index] = rank as f64 / top - 0.5;
+    }
+    ranks
+}
+
+/// One ES generation: n/2 antithetic pairs around `mean` (plus the mean itself, flown for the
+/// curve), then an Adam step along the rank-weighted perturbations.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "one generation's whole context, called once"
+)]
+pub(super) fn es_step(
+    pairs: usize,
+    seed: u64,
+    topology: Topology,
+    mean: &mut [f32],
+    adam: &mut Adam,
+    (sigma, learning_rate): (f64, f64),
+    stream0: u64,
+    score: &(dyn Fn(&Network) -> Fitness + Sync),
+) -> GenerationStep {
+    let count = mean.len();
+    // One perturbation per pair, drawn once (each is used by both signs and the gradient).
+    let noises: Vec<Vec<f64>> = (0..pairs)
+        .map(|pair| {
+            let mut rng = streams::rng(seed, stream0 + 1 + pair as u64);
+            (0..count).map(|_| rng.sample(StandardNormal)).collect()
+        })
+        .collect();
+    let flown: Vec<Fitness> = (0..=2 * pairs)
+        .into_par_iter()
+        .map(|index| {
+            if index == 0 {
+                let network =
+                    Network::new(topology, mean.to_vec()).expect("parameters stay finite");
+                return score(&network);
+            }
+            let sign = if index % 2 == 1 { 1.0 } else { -1.0 };
+            let epsilon = &noises[(index - 1) / 2];
+            let params: Vec<f32> = mean
+                .iter()
+                .zip(epsilon)
+                .map(|(&p, &e)| (f64::from(p) + sign * sigma * e) as f32)
+                .collect();
+            score(&Network::new(topology, params).expect("parameters stay finite"))
+        })
+        .collect();
+    let steps = flown.iter().map(|f| f.steps).sum::<u64>();
+    // A diverged flight scores -inf; ranks order it last without poisoning the arithmetic.
+    let ranks = centred_ranks(&flown[1..].iter().map(|f| f.reward).collect::<Vec<_>>());
+    let mut gradient = vec![0.0f64; count];
+    for (pair, epsilon) in noises.iter().enumerate() {
+        let weight = ranks[2 * pair] - ranks[2 * pair + 1];
+        if weight == 0.0 {
+            continue;
+        }
+        for (g, e) in gradient.iter_mut().zip(epsilon) {
+            *g += weight * e;
+        }
+    }
+    let scale = 1.0 / (2.0 * pairs as f64 * sigma);
+    gradient.iter_mut().for_each(|g| *g *= scale);
+    adam.ascend(mean, &gradient, learning_rate);
+    GenerationStep {
+        steps,
+        reported: flown[0],
+        improved: false,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn centred_ranks_span_minus_half_to_half_whatever_the_scale() {
+        let ranks = centred_ranks(&[3.0, f64::NEG_INFINITY, 1e9, 3.0]);
+        let expected = [-1.0 / 6.0, -0.5, 0.5, 1.0 / 6.0];
+        for (rank, want) in ranks.iter().zip(expected) {
+            assert!((rank - want).abs() < 1e-12, "{ranks:?}");
+        }
+    }
+
+    #[test]
+    fn es_climbs_a_known_gradient() {
+        // Fitness = -(distance of the parameters from 0.3): ES should move every one towards it.
+        let topology = Topology {
+            hidden: 2,
+            ..Topology::REPORT
+        };
+        let count = topology.parameter_count();
+        let mut mean = vec![0.0f32; count];
+        let mut adam = Adam::new(count);
+        let score = |network: &Network| Fitness {
+            reward: -network
+                .parameters()
+                .iter()
+                .map(|&p| (f64::from(p) - 0.3).powi(2))
+                .sum::<f64>(),
+            hits: 0,
+            steps: 1,
+        };
+        for generation in 0..300 {
+            es_step(
+                20,
+                7,
+                topology,
+                &mut mean,
+                &mut adam,
+                (0.05, 0.01),
+                generation * 100,
+                &score,
+            );
+        }
+        assert!(mean.iter().all(|&p| (p - 0.3).abs() < 0.05), "{mean:?}");
+    }
+}
