@@ -333,43 +333,58 @@ mod tests {
         assert_eq!(sigmoid(0.0), 0.5);
     }
 
-    #[test]
-    fn forward_matches_a_plain_implementation() {
-        let topology = Topology::REPORT;
-        let parameters: Vec<f32> = (0..topology.parameter_count())
-            .map(|i| ((i * 7919) % 200) as f32 / 100.0 - 1.0)
-            .collect();
-        let network = Network::new(topology, parameters.clone()).unwrap();
-        let inputs = [0.3, -0.2, 0.1, 0.05, -0.01, 0.2, 0.5, 0.4];
-        let outputs = network.forward(&inputs, &mut vec![0.0; 64]);
+    /// The network as its definition reads, in f64 with nalgebra: hidden = act(W1 x + b1),
+    /// outputs = sigmoid(W2 hidden + b2). The reference the fast f32 kernel is checked against.
+    fn reference_forward(network: &Network, inputs: &[f32; INPUT_COUNT]) -> [f64; OUTPUT_COUNT] {
+        use nalgebra::{DMatrix, DVector};
+        let h = network.topology().hidden;
+        let p: Vec<f64> = network.parameters().iter().map(|&v| f64::from(v)).collect();
+        // Stored input-major (`w1[input][hidden]`): column i of W1 is input i's row.
+        let w1 = DMatrix::from_column_slice(h, INPUT_COUNT, &p[..INPUT_COUNT * h]);
+        let b1 = DVector::from_column_slice(&p[INPUT_COUNT * h..(INPUT_COUNT + 1) * h]);
+        let w2_start = (INPUT_COUNT + 1) * h;
+        let w2 =
+            DMatrix::from_row_slice(OUTPUT_COUNT, h, &p[w2_start..w2_start + OUTPUT_COUNT * h]);
+        let b2 = DVector::from_column_slice(&p[w2_start + OUTPUT_COUNT * h..]);
+        let x = DVector::from_iterator(INPUT_COUNT, inputs.iter().map(|&v| f64::from(v)));
+        let sigmoid = |v: f64| 1.0 / (1.0 + (-v).exp());
+        let hidden = (w1 * x + b1).map(|v| match network.topology().hidden_activation {
+            Activation::Sigmoid => sigmoid(v),
+            Activation::Tanh => v.tanh(),
+        });
+        let outputs = (w2 * hidden + b2).map(sigmoid);
+        [outputs[0], outputs[1]]
+    }
 
-        let h = 64;
-        let plain_sigmoid = |x: f64| 1.0 / (1.0 + (-x).exp());
-        let hidden: Vec<f64> = (0..h)
-            .map(|j| {
-                let b = parameters[8 * h + j] as f64;
-                plain_sigmoid(
-                    b + (0..8)
-                        .map(|i| parameters[i * h + j] as f64 * inputs[i] as f64)
-                        .sum::<f64>(),
-                )
-            })
-            .collect();
-        for k in 0..2 {
-            let w2 = &parameters[9 * h + k * h..9 * h + (k + 1) * h];
-            let b2 = parameters[11 * h + k] as f64;
-            let expected = plain_sigmoid(
-                b2 + w2
-                    .iter()
-                    .zip(&hidden)
-                    .map(|(w, x)| *w as f64 * x)
-                    .sum::<f64>(),
-            );
-            assert!(
-                (outputs[k] as f64 - expected).abs() < 1e-5,
-                "output {k}: {} vs {expected}",
-                outputs[k]
-            );
+    #[test]
+    fn the_fast_kernel_matches_the_reference() {
+        for (hidden, hidden_activation) in [
+            (64, Activation::Sigmoid),
+            (64, Activation::Tanh),
+            (12, Activation::Tanh),
+        ] {
+            let topology = Topology {
+                hidden,
+                hidden_activation,
+                ..Topology::REPORT
+            };
+            let parameters: Vec<f32> = (0..topology.parameter_count())
+                .map(|i| ((i * 7919) % 200) as f32 / 100.0 - 1.0)
+                .collect();
+            let network = Network::new(topology, parameters).unwrap();
+            for inputs in [
+                [0.3, -0.2, 0.1, 0.05, -0.01, 0.2, 0.5, 0.4],
+                [-0.7, 0.45, -1.2, 0.9, 0.6, -2.0, 0.0, 1.0],
+            ] {
+                let fast = network.forward(&inputs, &mut vec![0.0; hidden]);
+                let reference = reference_forward(&network, &inputs);
+                for (k, (fast, reference)) in fast.iter().zip(reference).enumerate() {
+                    assert!(
+                        (f64::from(*fast) - reference).abs() < 1e-5,
+                        "{hidden} {hidden_activation:?} output {k}: {fast} vs {reference}"
+                    );
+                }
+            }
         }
     }
 

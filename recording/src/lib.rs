@@ -30,6 +30,30 @@ const TRAIL_POINTS: usize = 400;
 /// A trail point every this many steps.
 const TRAIL_EVERY: u64 = 5;
 
+/// The body frame in the sim plane: at the drone, rotated clockwise by the pitch, so its up
+/// axis is the thrust direction (sin p, cos p).
+fn sim_from_body(state: &State) -> Isometry2<f32> {
+    Isometry2::new(
+        Vector2::new(state.x_m as f32, state.y_m as f32),
+        -(state.pitch_rad as f32),
+    )
+}
+
+/// The drawn body's closed outline in the sim plane.
+fn body_outline(sim_from_body: &Isometry2<f32>) -> [(f32, f32); 5] {
+    [
+        (-1.0, -1.0),
+        (1.0, -1.0),
+        (1.0, 1.0),
+        (-1.0, 1.0),
+        (-1.0, -1.0),
+    ]
+    .map(|(a, b)| {
+        let p = sim_from_body * Point2::new(a * BODY_HALF_WIDTH_M, b * BODY_HALF_HEIGHT_M);
+        (p.x, p.y)
+    })
+}
+
 /// Where the telemetry goes.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Sink {
@@ -103,22 +127,12 @@ impl FlightLog {
     /// The state after a step, the thrusts that made it and the target chased.
     pub fn step(&mut self, time_secs: f64, state: &State, thrusts: Thrusts, target: Target) {
         self.rec.set_duration_secs("sim_time", time_secs);
-        let (x, y, pitch) = (state.x_m as f32, state.y_m as f32, state.pitch_rad as f32);
-        // The body frame in the sim plane: at the drone, rotated clockwise by the pitch (its
-        // up axis is the thrust direction (sin p, cos p)).
-        let sim_from_body = Isometry2::new(Vector2::new(x, y), -pitch);
-        let corner = |a: f32, b: f32| {
-            let p = sim_from_body * Point2::new(a * BODY_HALF_WIDTH_M, b * BODY_HALF_HEIGHT_M);
-            (p.x, p.y)
-        };
+        let (x, y) = (state.x_m as f32, state.y_m as f32);
+        let sim_from_body = sim_from_body(state);
         let thrust_axis = sim_from_body * Vector2::y();
-        let body = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter([
-            corner(-1.0, -1.0),
-            corner(1.0, -1.0),
-            corner(1.0, 1.0),
-            corner(-1.0, 1.0),
-            corner(-1.0, -1.0),
-        ])])
+        let body = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter(
+            body_outline(&sim_from_body),
+        )])
         .with_colors([Color::from_rgb(30, 100, 220)]);
         log_quietly(self.rec.log("world/drone", &body));
         let total = (thrusts.left + thrusts.right) as f32 * 0.1;
@@ -207,4 +221,28 @@ pub fn log_quietly(result: Result<(), RecordingStreamError>) {
 
 fn tracing_warn(text: &str) {
     tracing::warn!("{text}");
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_body_is_drawn_where_the_drone_is_and_tilted_with_the_thrust() {
+        let level = State {
+            x_m: 0.2,
+            y_m: -0.1,
+            ..State::START
+        };
+        let outline = body_outline(&sim_from_body(&level));
+        assert!((outline[0].0 - (0.2 - BODY_HALF_WIDTH_M)).abs() < 1e-6);
+        assert!((outline[2].1 - (-0.1 + BODY_HALF_HEIGHT_M)).abs() < 1e-6);
+        assert_eq!(outline[0], outline[4], "closed");
+        let tilted = State {
+            pitch_rad: 0.5,
+            ..State::START
+        };
+        let thrust = sim_from_body(&tilted) * Vector2::y();
+        assert!((thrust.x - 0.5f32.sin()).abs() < 1e-6 && (thrust.y - 0.5f32.cos()).abs() < 1e-6);
+    }
 }

@@ -14,7 +14,11 @@ from collections import defaultdict
 from rerun.experimental import RrdReader
 
 
-def main():
+def main() -> int:
+    """Exit 0 with the summary printed; 2 without a file argument."""
+    if len(sys.argv) != 2:
+        print("usage: rrd_summary.py FILE.rrd", file=sys.stderr)
+        return 2
     rows = defaultdict(int)
     timelines = defaultdict(set)
     for chunk in RrdReader(sys.argv[1]).stream():
@@ -24,7 +28,8 @@ def main():
         "rows": dict(rows),
         "timelines": {path: sorted(names) for path, names in timelines.items()},
     }, sort_keys=True))
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -18,6 +18,14 @@ pub struct CurvePoint {
     pub exploration: f64,
 }
 
+/// Why a learning curve could not be drawn.
+#[derive(Debug, thiserror::Error)]
+#[error("writing learning curve {path}: {reason}")]
+pub struct CurveError {
+    pub path: std::path::PathBuf,
+    pub reason: String,
+}
+
 /// Draws hits and reward against iterations into a PNG. Axis labels need a font: the DejaVu
 /// font of Debian's `fonts-dejavu-core` is used when present, otherwise the plot has no text.
 pub fn write_png(
@@ -25,10 +33,14 @@ pub fn write_png(
     title: &str,
     iteration_label: &str,
     points: &[CurvePoint],
-) -> anyhow::Result<()> {
+) -> Result<(), CurveError> {
+    let error = |e: &dyn std::fmt::Display| CurveError {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    };
     let has_font = register_font();
     let root = BitMapBackend::new(path, (1000, 700)).into_drawing_area();
-    root.fill(&WHITE)?;
+    root.fill(&WHITE).map_err(|e| error(&e))?;
     let (upper, lower) = root.split_vertically(350);
     let max_x = points.last().map_or(1, |p| p.iteration).max(1);
     draw_series(
@@ -40,7 +52,8 @@ pub fn write_png(
         points,
         |p| p.mean_hits,
         BLUE,
-    )?;
+    )
+    .map_err(|e| error(&e))?;
     draw_series(
         &lower,
         None,
@@ -50,9 +63,9 @@ pub fn write_png(
         points,
         |p| p.mean_reward,
         RED,
-    )?;
-    root.present()
-        .map_err(|e| anyhow::anyhow!("writing learning curve {}: {e}", path.display()))?;
+    )
+    .map_err(|e| error(&e))?;
+    root.present().map_err(|e| error(&e))?;
     Ok(())
 }
 
@@ -66,7 +79,7 @@ fn draw_series(
     points: &[CurvePoint],
     value: impl Fn(&CurvePoint) -> f64,
     color: RGBColor,
-) -> anyhow::Result<()> {
+) -> Result<(), Box<dyn std::error::Error>> {
     let values: Vec<f64> = points
         .iter()
         .map(&value)

@@ -7,7 +7,7 @@
 //! - [`gcs`]: the GCS links: peers, outbox, signing, STATUSTEXT chunking, bad frames.
 //! - [`policy_watch`]: the policy file, re-read when it is replaced.
 //! - [`recorder`]: where a flight is recorded (rerun, or nowhere).
-//! - `autopilot` and `commands`: the state they share and how frames and ticks reach them.
+//! - `autopilot` and `gcs_frames`: the state they share and how frames and ticks reach them.
 //!
 //! This file is the wiring: one task owns the [`autopilot::Autopilot`] and reacts to a state
 //! from the sim (run the mission and the policy, answer with actuators), a datagram from a GCS
@@ -18,13 +18,19 @@
 
 mod autopilot;
 pub mod commander;
-mod commands;
 pub mod config;
 pub mod gcs;
+mod gcs_frames;
 pub mod mission_link;
 pub mod policy_watch;
 pub mod recorder;
 pub mod telemetry;
+#[cfg(test)]
+#[allow(
+    deprecated,
+    reason = "clients still send MISSION_SET_CURRENT and frame 6"
+)]
+mod traffic_tests;
 
 use std::future::Future;
 use std::net::SocketAddr;
