@@ -315,6 +315,18 @@ pub fn trainer_eval(policy: &str, targets: &Path) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("trainer eval --json prints JSON")
 }
 
+/// Runs one of the tests' own scripts (`tests/scripts/NAME`) to completion (or `timeout`).
+pub fn test_script(name: &str, args: &[&str], timeout: Duration) -> Output {
+    let child = Command::new(python())
+        .arg(repo().join("tests").join("scripts").join(name))
+        .args(args)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start python");
+    wait_with_timeout(child, timeout)
+}
+
 pub fn spawn_script(name: &str, args: &[&str]) -> Child {
     Command::new(python())
         .arg(repo().join("gcs-scripts").join(name))

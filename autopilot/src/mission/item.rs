@@ -11,7 +11,7 @@ use mavlink::dialects::common::{
 use sitl_link::frames::{Home, NedVector, int, sim_from_ned};
 use vehicle_sim::{Target, World};
 
-use super::{DEFAULT_ACCEPTANCE_RADIUS_M, PLANE_TOLERANCE_M, Refusal, Waypoint};
+use super::{PLANE_TOLERANCE_M, Refusal, Waypoint};
 
 /// Interprets one item (already in INT form) for `home` and `fence`.
 pub fn interpret(
@@ -83,11 +83,7 @@ pub fn interpret(
     let hold = f64::from(item.param1);
     Ok(Some(Waypoint {
         target: Target::new(north_m, up_m),
-        acceptance_radius_m: if radius.is_finite() && radius > 0.0 {
-            radius
-        } else {
-            DEFAULT_ACCEPTANCE_RADIUS_M
-        },
+        acceptance_radius_m: (radius.is_finite() && radius > 0.0).then_some(radius),
         hold_secs: if hold.is_finite() && hold > 0.0 {
             hold
         } else {
@@ -166,7 +162,7 @@ mod tests {
             .unwrap()
             .unwrap();
         assert!((w.target.x_m - 0.3).abs() < 1e-6 && (w.target.y_m - 0.2).abs() < 1e-6);
-        assert_eq!(w.acceptance_radius_m, 0.1);
+        assert_eq!(w.acceptance_radius_m, None, "the default, read when flown");
         let global = MISSION_ITEM_INT_DATA {
             frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
             x: int::degrees_e7(
@@ -181,7 +177,7 @@ mod tests {
         let w = interpret(&global, &home, &world).unwrap().unwrap();
         assert!((w.target.x_m + 0.4).abs() < 0.012, "{w:?}");
         assert_eq!(w.target.y_m, -0.25);
-        assert!((w.acceptance_radius_m - 0.2).abs() < 1e-7);
+        assert!((w.radius_m(0.1) - 0.2).abs() < 1e-7);
     }
 
     #[test]

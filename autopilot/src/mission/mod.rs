@@ -20,11 +20,12 @@ use vehicle_sim::Target;
 
 pub use item::{interpret, item_to_float, item_to_int};
 pub use run::{MissionRun, RunEvent, RunState};
-pub use upload::{Peer, Upload, UploadOutput, ack};
+pub use upload::{Peer, Upload, UploadOutput, ack, typed_ack};
 
 /// Largest mission accepted, items. Larger uploads are refused with `MAV_MISSION_NO_SPACE`.
 pub const MAX_MISSION_ITEMS: u16 = 1000;
-/// Acceptance radius when NAV_WAYPOINT's param2 is 0 or NaN, m (the seed's target size).
+/// Acceptance radius when NAV_WAYPOINT's param2 is 0 or NaN, m (the seed's target size): the
+/// default of `[mission] default_acceptance_radius_m` (parameter NAV_ACC_RAD).
 pub const DEFAULT_ACCEPTANCE_RADIUS_M: f64 = 0.1;
 /// How far east of the plane a point may be and still count as on it, m.
 pub const PLANE_TOLERANCE_M: f64 = 0.05;
@@ -37,8 +38,16 @@ pub const UPLOAD_MAX_RETRIES: u32 = 8;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Waypoint {
     pub target: Target,
-    pub acceptance_radius_m: f64,
+    /// The item's own radius (param2), m; `None`: the default, read when the waypoint is flown.
+    pub acceptance_radius_m: Option<f64>,
     pub hold_secs: f64,
+}
+
+impl Waypoint {
+    /// The radius the waypoint is reached within, m, given the default radius now.
+    pub fn radius_m(&self, default_m: f64) -> f64 {
+        self.acceptance_radius_m.unwrap_or(default_m)
+    }
 }
 
 /// Why an item was refused: the MISSION_ACK result and a sentence for STATUSTEXT.

@@ -118,8 +118,14 @@ impl MissionRun {
     }
 
     /// Advances the run after a model step: skips non-waypoint items, tests the hit (distance
-    /// strictly below the acceptance radius, like the seed), waits out holds.
-    pub fn update(&mut self, state: &State, time_secs: f64) -> Vec<RunEvent> {
+    /// strictly below the acceptance radius, like the seed; items without their own radius use
+    /// `default_radius_m`), waits out holds.
+    pub fn update(
+        &mut self,
+        state: &State,
+        time_secs: f64,
+        default_radius_m: f64,
+    ) -> Vec<RunEvent> {
         let mut events = Vec::new();
         while self.state == RunState::Active {
             let Some(item) = self.mission.items.get(self.current) else {
@@ -140,7 +146,7 @@ impl MissionRun {
                 }
                 break;
             }
-            if World::is_within(state, waypoint.target, waypoint.acceptance_radius_m) {
+            if World::is_within(state, waypoint.target, waypoint.radius_m(default_radius_m)) {
                 events.push(RunEvent::Reached(item.item.seq));
                 if waypoint.hold_secs > 0.0 {
                     self.hold_until_secs = Some(time_secs + waypoint.hold_secs);
@@ -169,9 +175,9 @@ impl MissionRun {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mission::StoredItem;
     use crate::mission::interpret;
     use crate::mission::test_support::local_item;
+    use crate::mission::{DEFAULT_ACCEPTANCE_RADIUS_M, StoredItem};
     use sitl_link::frames::Home;
 
     fn mission(points: &[(f64, f64)]) -> Mission {
@@ -197,17 +203,20 @@ mod tests {
         assert_eq!(run.target(Target::ORIGIN), Target::ORIGIN);
         assert!(run.start(None));
         assert_eq!(
-            run.update(&State::START, 0.01),
+            run.update(&State::START, 0.01, DEFAULT_ACCEPTANCE_RADIUS_M),
             vec![RunEvent::Reached(0), RunEvent::Current(1)]
         );
         assert!((run.target(Target::ORIGIN).x_m - 0.5).abs() < 1e-6);
-        assert!(run.update(&State::START, 0.02).is_empty());
+        assert!(
+            run.update(&State::START, 0.02, DEFAULT_ACCEPTANCE_RADIUS_M)
+                .is_empty()
+        );
         let there = State {
             x_m: 0.5,
             ..State::START
         };
         assert_eq!(
-            run.update(&there, 0.03),
+            run.update(&there, 0.03, DEFAULT_ACCEPTANCE_RADIUS_M),
             vec![RunEvent::Reached(1), RunEvent::Complete]
         );
         assert_eq!(run.state, RunState::Complete);
@@ -224,9 +233,18 @@ mod tests {
         let mut run = MissionRun::default();
         run.replace(m);
         run.start(None);
-        assert_eq!(run.update(&State::START, 0.0), vec![RunEvent::Reached(0)]);
-        assert!(run.update(&State::START, 0.5).is_empty());
-        assert_eq!(run.update(&State::START, 1.0), vec![RunEvent::Current(1)]);
+        assert_eq!(
+            run.update(&State::START, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M),
+            vec![RunEvent::Reached(0)]
+        );
+        assert!(
+            run.update(&State::START, 0.5, DEFAULT_ACCEPTANCE_RADIUS_M)
+                .is_empty()
+        );
+        assert_eq!(
+            run.update(&State::START, 1.0, DEFAULT_ACCEPTANCE_RADIUS_M),
+            vec![RunEvent::Current(1)]
+        );
         assert!(!run.set_current(7));
         assert!(run.set_current(0));
     }
@@ -238,12 +256,18 @@ mod tests {
         assert!(!run.start(None));
         assert!(!run.set_current(0));
         run.pause();
-        assert!(run.update(&State::START, 0.0).is_empty());
+        assert!(
+            run.update(&State::START, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M)
+                .is_empty()
+        );
         let hold = Target::new(0.2, 0.1);
         assert_eq!(run.target(hold), Target::ORIGIN);
         // Even a run forced active on nothing completes instead of indexing out of range.
         run.state = RunState::Active;
         assert_eq!(run.target(hold), hold);
-        assert_eq!(run.update(&State::START, 0.0), vec![RunEvent::Complete]);
+        assert_eq!(
+            run.update(&State::START, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M),
+            vec![RunEvent::Complete]
+        );
     }
 }

@@ -52,11 +52,16 @@ pub struct Upload {
 
 /// A MISSION_ACK for the mission (not fence or rally) protocol, addressed to `peer`.
 pub fn ack(peer: Peer, result: MavMissionResult) -> MavMessage {
+    typed_ack(peer, result, MavMissionType::MAV_MISSION_TYPE_MISSION)
+}
+
+/// A MISSION_ACK for the plan of `mission_type` (mission, fence, rally), addressed to `peer`.
+pub fn typed_ack(peer: Peer, result: MavMissionResult, mission_type: MavMissionType) -> MavMessage {
     MavMessage::MISSION_ACK(MISSION_ACK_DATA {
         target_system: peer.system_id,
         target_component: peer.component_id,
         mavtype: result,
-        mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        mission_type,
         opaque_id: 0,
     })
 }
@@ -84,14 +89,10 @@ impl Upload {
         now_ms: u64,
     ) -> Vec<UploadOutput> {
         if count.mission_type != MavMissionType::MAV_MISSION_TYPE_MISSION {
-            return vec![UploadOutput::Send(MavMessage::MISSION_ACK(
-                MISSION_ACK_DATA {
-                    mission_type: count.mission_type,
-                    ..match ack(peer, MavMissionResult::MAV_MISSION_UNSUPPORTED) {
-                        MavMessage::MISSION_ACK(a) => a,
-                        _ => unreachable!("ack builds a MISSION_ACK"),
-                    }
-                },
+            return vec![UploadOutput::Send(typed_ack(
+                peer,
+                MavMissionResult::MAV_MISSION_UNSUPPORTED,
+                count.mission_type,
             ))];
         }
         let restarted = self.transfer.take().is_some();

@@ -9,7 +9,7 @@ use policy::{Observation, Policy};
 use sitl_link::{DecodeStats, MavMessage};
 use vehicle_sim::{State, Target, Thrusts};
 
-use super::commander::{Commander, FailsafeEvent, FlightMode};
+use super::commander::{Commander, FailsafeEvent, FlightMode, ModeRequest};
 use super::config::{AutopilotConfig, GcsLostAction};
 use super::gcs::{Dest, GcsLinks};
 use super::mission_link::MissionLink;
@@ -30,6 +30,9 @@ pub(super) struct Autopilot {
     pub gcs: GcsLinks,
     /// Where to hold when a mission is paused.
     pub hold_point: Target,
+    /// Where to fly instead of the mission's target: home in AUTO.RTL, the point of a
+    /// DO_REPOSITION. Cleared by a mission start.
+    pub goto: Option<Target>,
     pub state: State,
     pub sim_time_usec: Option<u64>,
     /// The last command sent to the sim and the sim time it answered.
@@ -63,7 +66,7 @@ impl Autopilot {
         let timings = config.link;
         let ms = std::time::Duration::from_millis;
         let mut autopilot = Autopilot {
-            commander: Commander::new(config.failsafe, ms(timings.sim_lost_ms), now),
+            commander: Commander::new(ms(timings.sim_lost_ms), now),
             streams: Streams::new(
                 ms(timings.telemetry_interval_ms),
                 ms(timings.status_interval_ms),
@@ -81,6 +84,7 @@ impl Autopilot {
             policy,
             run: MissionRun::default(),
             hold_point: Target::ORIGIN,
+            goto: None,
             state: State::START,
             sim_time_usec: None,
             last_actuator: None,
@@ -112,6 +116,7 @@ impl Autopilot {
             armed: self.commander.armed,
             run: &self.run,
             home: &self.config.home,
+            geofence: &self.config.geofence,
             errors_comm: self.gcs.decode.errors() + self.sim_decode.errors(),
         }
     }
@@ -141,12 +146,18 @@ impl Autopilot {
         }
     }
 
-    fn target(&self) -> Target {
-        self.run.target(self.hold_point)
+    pub(super) fn target(&self) -> Target {
+        self.goto
+            .unwrap_or_else(|| self.run.target(self.hold_point))
+    }
+
+    fn here(&self) -> Target {
+        Target::new(self.state.x_m, self.state.y_m)
     }
 
     /// Records the mission's waypoints, coloured by where the run stands.
     pub(super) fn record_waypoints(&mut self) {
+        let default_radius_m = self.config.mission.default_acceptance_radius_m;
         let complete = self.run.state == RunState::Complete;
         let current = self.run.current;
         let points: Vec<_> = self
@@ -164,7 +175,7 @@ impl Autopilot {
                 } else {
                     WaypointStatus::Ahead
                 };
-                Some((w.target, w.acceptance_radius_m, status))
+                Some((w.target, w.radius_m(default_radius_m), status))
             })
             .collect();
         let time_secs = self.time_secs();
@@ -209,7 +220,8 @@ impl Autopilot {
         self.sim_time_usec = Some(time_usec);
         self.state = state;
         let time_secs = time_usec as f64 / 1e6;
-        let events = self.run.update(&state, time_secs);
+        let default_radius_m = self.config.mission.default_acceptance_radius_m;
+        let events = self.run.update(&state, time_secs, default_radius_m);
         if !events.is_empty() {
             self.record_waypoints();
         }
@@ -267,6 +279,7 @@ impl Autopilot {
             return MavResult::MAV_RESULT_DENIED;
         }
         self.commander.mode = FlightMode::Mission;
+        self.goto = None;
         self.record_waypoints();
         self.push_position();
         self.status(
@@ -284,11 +297,41 @@ impl Autopilot {
     /// Holds where the vehicle is (a running mission pauses there) in `mode`.
     pub fn hold(&mut self, mode: FlightMode) -> MavResult {
         if self.run.state == RunState::Active {
-            self.hold_point = Target::new(self.state.x_m, self.state.y_m);
+            self.hold_point = self.here();
             self.run.pause();
+        }
+        if self.goto.is_some() {
+            // Leaving a return or a go-to: stop where the vehicle is.
+            self.goto = Some(self.here());
         }
         self.commander.mode = mode;
         MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// Flies to `point` (or holds where the vehicle is) in `mode`; a running mission pauses.
+    pub fn go_to(&mut self, point: Option<Target>, mode: FlightMode) -> MavResult {
+        self.hold(mode);
+        self.goto = Some(point.unwrap_or_else(|| self.here()));
+        MavResult::MAV_RESULT_ACCEPTED
+    }
+
+    /// A mode change, from DO_SET_MODE or SET_MODE; the next HEARTBEAT shows it.
+    pub fn set_mode(&mut self, request: ModeRequest) -> MavResult {
+        match request {
+            ModeRequest::Mission => self.start_mission(None),
+            ModeRequest::Hold(mode) => self.hold(mode),
+            ModeRequest::Return => {
+                self.status(MavSeverity::MAV_SEVERITY_INFO, "Returning home (AUTO.RTL)");
+                self.go_to(Some(Target::ORIGIN), FlightMode::Return)
+            }
+            ModeRequest::Refused { main, sub, reason } => {
+                self.status(
+                    MavSeverity::MAV_SEVERITY_WARNING,
+                    &format!("Mode {main}.{sub} refused: {reason}"),
+                );
+                MavResult::MAV_RESULT_UNSUPPORTED
+            }
+        }
     }
 
     pub(super) fn announce(&mut self, event: FailsafeEvent) {
@@ -313,7 +356,7 @@ impl Autopilot {
             }
         }
         self.poll_policy(now);
-        for event in self.commander.check(now) {
+        for event in self.commander.check(now, &self.config.failsafe) {
             self.announce(event);
         }
         self.gcs.log_bad_frames(self.sim_decode, now);

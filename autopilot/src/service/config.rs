@@ -4,6 +4,8 @@
 //! [home]        # latitude_deg = 47.397742, longitude_deg = 8.545594, altitude_amsl_m = 488.0
 //! [geofence]    # the world: x_min_m = -0.75 ... hit_radius_m = 0.1 (the seed's screen)
 //! [heuristic]   # gains of `--policy heuristic`
+//! [mission]
+//! default_acceptance_radius_m = 0.1   # waypoints without their own radius (param2)
 //! [link]
 //! telemetry_interval_ms = 100   # ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT (wall clock)
 //! status_interval_ms = 1000     # SYS_STATUS, EXTENDED_SYS_STATE, MISSION_CURRENT, HOME_POSITION
@@ -19,6 +21,23 @@ use vehicle_sim::World;
 
 use policy::HeuristicGains;
 use sitl_link::frames::Home;
+
+/// How missions are flown.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MissionConfig {
+    /// Acceptance radius of waypoints whose param2 is 0 or NaN, m. Default 0.1 (the seed's
+    /// target size). Parameter NAV_ACC_RAD; a change applies to the waypoint flown next.
+    pub default_acceptance_radius_m: f64,
+}
+
+impl Default for MissionConfig {
+    fn default() -> Self {
+        Self {
+            default_acceptance_radius_m: crate::mission::DEFAULT_ACCEPTANCE_RADIUS_M,
+        }
+    }
+}
 
 /// Timings of the links.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -84,6 +103,7 @@ pub struct AutopilotConfig {
     /// Mission items outside this are refused; its hit radius is not used (items carry theirs).
     pub geofence: World,
     pub heuristic: HeuristicGains,
+    pub mission: MissionConfig,
     pub link: LinkTimings,
     pub failsafe: Failsafe,
 }
@@ -128,6 +148,12 @@ impl AutopilotConfig {
                     "field `{field}` = 0: must be >= 1"
                 )));
             }
+        }
+        let radius = config.mission.default_acceptance_radius_m;
+        if !(radius.is_finite() && radius > 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "field `mission.default_acceptance_radius_m` = {radius}: must be > 0"
+            )));
         }
         let lost = config.failsafe.gcs_lost_secs;
         if !(lost.is_finite() && lost > 0.0) {

@@ -1,6 +1,12 @@
 //! The mission protocol on the GCS links: MISSION_* messages in, replies and mission changes
 //! out. It owns the upload under way and which link it came on (items from another link are
 //! ignored until it ends); downloads read the stored mission. Sans-IO: time is passed in.
+//!
+//! Plans are keyed by `mission_type`. Only the mission (0) is stored; there are no fence or
+//! rally plans (the geofence is the world, set in `[geofence]`), so, as an autopilot without
+//! them: their lists have 0 items, clearing them succeeds, an empty upload is accepted and any
+//! other is refused `MAV_MISSION_UNSUPPORTED` with a STATUSTEXT. None of this touches the
+//! mission; MISSION_CLEAR_ALL of the mission (0) or of everything (255) clears it.
 
 #![allow(
     deprecated,
@@ -16,6 +22,19 @@ use vehicle_sim::World;
 
 use super::gcs::Dest;
 use crate::mission::{self, Mission, MissionRun, Peer, Upload, UploadOutput};
+
+const MISSION: MavMissionType = MavMissionType::MAV_MISSION_TYPE_MISSION;
+const ALL: MavMissionType = MavMissionType::MAV_MISSION_TYPE_ALL;
+
+/// "Fence", "Rally", ... for messages.
+fn plan_name(mission_type: MavMissionType) -> &'static str {
+    match mission_type {
+        MavMissionType::MAV_MISSION_TYPE_FENCE => "Fence",
+        MavMissionType::MAV_MISSION_TYPE_RALLY => "Rally",
+        MavMissionType::MAV_MISSION_TYPE_ALL => "All-type",
+        _ => "Mission",
+    }
+}
 
 /// What the mission protocol wants done.
 #[derive(Debug, Clone, PartialEq)]
@@ -65,6 +84,27 @@ impl MissionLink {
         now_ms: u64,
     ) -> Option<Vec<MissionOutput>> {
         Some(match message {
+            MavMessage::MISSION_COUNT(count) if count.mission_type != MISSION => {
+                let result = if count.count == 0 {
+                    MavMissionResult::MAV_MISSION_ACCEPTED
+                } else {
+                    MavMissionResult::MAV_MISSION_UNSUPPORTED
+                };
+                let mut out = vec![MissionOutput::Send(
+                    Dest::Link(link),
+                    mission::typed_ack(peer, result, count.mission_type),
+                )];
+                if count.count > 0 {
+                    out.push(MissionOutput::Status(
+                        MavSeverity::MAV_SEVERITY_WARNING,
+                        format!(
+                            "{} plans are not supported (the geofence is the world); mission kept",
+                            plan_name(count.mission_type)
+                        ),
+                    ));
+                }
+                out
+            }
             MavMessage::MISSION_COUNT(count) => {
                 self.upload_link = link;
                 let out = self.upload.on_count(peer, count, now_ms);
@@ -93,14 +133,27 @@ impl MissionLink {
             }
             MavMessage::MISSION_REQUEST_INT(r) => vec![download(link, peer, r.seq, true, run)],
             MavMessage::MISSION_REQUEST(r) => vec![download(link, peer, r.seq, false, run)],
-            MavMessage::MISSION_CLEAR_ALL(_) => vec![
-                MissionOutput::Send(
+            MavMessage::MISSION_CLEAR_ALL(c) => {
+                let ack = MissionOutput::Send(
                     Dest::Link(link),
-                    mission::ack(peer, MavMissionResult::MAV_MISSION_ACCEPTED),
-                ),
-                MissionOutput::Status(MavSeverity::MAV_SEVERITY_INFO, "Mission cleared".into()),
-                MissionOutput::Cleared,
-            ],
+                    mission::typed_ack(
+                        peer,
+                        MavMissionResult::MAV_MISSION_ACCEPTED,
+                        c.mission_type,
+                    ),
+                );
+                if c.mission_type == MISSION || c.mission_type == ALL {
+                    let text = "Mission cleared".to_owned();
+                    vec![
+                        ack,
+                        MissionOutput::Status(MavSeverity::MAV_SEVERITY_INFO, text),
+                        MissionOutput::Cleared,
+                    ]
+                } else {
+                    // Nothing of that type is stored: clearing it succeeds and keeps the mission.
+                    vec![ack]
+                }
+            }
             MavMessage::MISSION_SET_CURRENT(s) => vec![MissionOutput::SetCurrent(s.seq)],
             _ => return None,
         })
@@ -307,5 +360,72 @@ mod tests {
         let heartbeat = MavMessage::HEARTBEAT(Default::default());
         let run = MissionRun::default();
         assert!(link.handle(0, PEER, &heartbeat, &run, 0).is_none());
+    }
+
+    fn clear(mission_type: MavMissionType) -> MavMessage {
+        MavMessage::MISSION_CLEAR_ALL(mavlink::dialects::common::MISSION_CLEAR_ALL_DATA {
+            mission_type,
+            ..Default::default()
+        })
+    }
+
+    fn acked(out: &[MissionOutput]) -> Vec<(MavMissionResult, MavMissionType)> {
+        out.iter()
+            .filter_map(|o| match o {
+                MissionOutput::Send(_, MavMessage::MISSION_ACK(a)) => {
+                    Some((a.mavtype, a.mission_type))
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fence_and_rally_plans_never_touch_the_mission() {
+        use MavMissionResult::{MAV_MISSION_ACCEPTED, MAV_MISSION_UNSUPPORTED};
+        use MavMissionType::{MAV_MISSION_TYPE_FENCE as FENCE, MAV_MISSION_TYPE_RALLY as RALLY};
+        let mut f = Fixture::new();
+        f.handle(0, count(1), 0);
+        f.handle(0, item(0, 0.3), 1);
+        assert_eq!(f.run.mission.len(), 1);
+        for plan in [FENCE, RALLY] {
+            // MAVProxy's `fence clear`: acknowledged for that plan, nothing else happens.
+            let out = f.handle(0, clear(plan), 2);
+            assert_eq!(acked(&out), [(MAV_MISSION_ACCEPTED, plan)]);
+            assert!(!out.iter().any(|o| matches!(o, MissionOutput::Cleared)));
+            let empty = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                mission_type: plan,
+                ..Default::default()
+            });
+            assert_eq!(
+                acked(&f.handle(0, empty, 3)),
+                [(MAV_MISSION_ACCEPTED, plan)]
+            );
+            let points = MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+                count: 4,
+                mission_type: plan,
+                ..Default::default()
+            });
+            let out = f.handle(0, points, 4);
+            assert_eq!(acked(&out), [(MAV_MISSION_UNSUPPORTED, plan)]);
+            assert!(out.iter().any(|o| matches!(o, MissionOutput::Status(..))));
+            let list = MavMessage::MISSION_REQUEST_LIST(MISSION_REQUEST_LIST_DATA {
+                mission_type: plan,
+                ..Default::default()
+            });
+            assert!(matches!(
+                f.handle(0, list, 5).as_slice(),
+                [MissionOutput::Send(_, MavMessage::MISSION_COUNT(c))] if c.count == 0 && c.mission_type == plan
+            ));
+        }
+        assert_eq!(f.run.mission.len(), 1, "the mission is intact");
+        for plan in [
+            MavMissionType::MAV_MISSION_TYPE_MISSION,
+            MavMissionType::MAV_MISSION_TYPE_ALL,
+        ] {
+            let out = f.handle(0, clear(plan), 6);
+            assert_eq!(acked(&out), [(MAV_MISSION_ACCEPTED, plan)]);
+            assert!(out.iter().any(|o| matches!(o, MissionOutput::Cleared)));
+        }
     }
 }

@@ -5,6 +5,7 @@
 //! - [`mission_link`]: the MISSION_* protocol and which link owns an upload.
 //! - [`telemetry`]: message builders, named message ids, streams and their intervals.
 //! - [`gcs`]: the GCS links: peers, outbox, signing, STATUSTEXT chunking, bad frames.
+//! - [`params`]: the parameter protocol over the config (PX4's names where PX4 has them).
 //! - [`policy_watch`]: the policy file, re-read when it is replaced.
 //! - [`recorder`]: where a flight is recorded (rerun, or nowhere).
 //! - `autopilot` and `gcs_frames`: the state they share and how frames and ticks reach them.
@@ -22,6 +23,7 @@ pub mod config;
 pub mod gcs;
 mod gcs_frames;
 pub mod mission_link;
+pub mod params;
 pub mod policy_watch;
 pub mod recorder;
 pub mod telemetry;

@@ -15,7 +15,7 @@ use mavlink::dialects::common::{
 };
 use sitl_link::MavMessage;
 use sitl_link::frames::{Home, SimVector, aerospace_pitch_from_sim, int, ned_from_sim};
-use vehicle_sim::State;
+use vehicle_sim::{State, World};
 
 use super::commander::FlightMode;
 use crate::mission::{MissionRun, RunState};
@@ -51,6 +51,27 @@ pub const STATUS_STREAMS: [u32; 4] = [
 /// Fastest stream SET_MESSAGE_INTERVAL may ask for.
 pub const MIN_STREAM_INTERVAL: Duration = Duration::from_millis(1);
 
+/// What the simulated vehicle has: IMU, magnetometer, barometer and GPS (the sim's state is
+/// exact), attitude and position control, motor outputs, the geofence, and a passed pre-arm
+/// check (it flies armed from the start).
+const SIMULATED_SENSORS: MavSysStatusSensor = MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_GYRO
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_ACCEL)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_3D_MAG)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_GPS)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_AHRS)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE)
+    .union(MavSysStatusSensor::MAV_SYS_STATUS_PREARM_CHECK);
+
+/// The PX4 release whose conventions (custom modes, mission and command handling) this
+/// autopilot follows, as AUTOPILOT_VERSION reports it: QGroundControl needs >= 1.4.1.
+pub const PX4_VERSION: (u8, u8, u8) = (1, 15, 0);
+
 /// What the messages describe, at one moment.
 #[derive(Debug, Clone, Copy)]
 pub struct Snapshot<'a> {
@@ -61,6 +82,8 @@ pub struct Snapshot<'a> {
     pub armed: bool,
     pub run: &'a MissionRun,
     pub home: &'a Home,
+    /// The geofence (the world): SYS_STATUS reports it healthy while the vehicle is inside.
+    pub geofence: &'a World,
     /// Frames refused on any link so far.
     pub errors_comm: u64,
 }
@@ -74,7 +97,10 @@ impl Snapshot<'_> {
         let mut base_mode = MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
             | MavModeFlag::MAV_MODE_FLAG_STABILIZE_ENABLED
             | MavModeFlag::MAV_MODE_FLAG_GUIDED_ENABLED;
-        if self.mode == FlightMode::Mission || self.mode == FlightMode::Hold {
+        if matches!(
+            self.mode,
+            FlightMode::Mission | FlightMode::Hold | FlightMode::Return
+        ) {
             base_mode |= MavModeFlag::MAV_MODE_FLAG_AUTO_ENABLED;
         }
         if self.armed {
@@ -170,11 +196,19 @@ impl Snapshot<'_> {
         })
     }
 
+    /// SYS_STATUS as PX4 SITL reports a simulated vehicle: its sensors (perfect, so present,
+    /// enabled and healthy: what MAVSDK's health and QGroundControl's readiness read), the
+    /// controllers, the geofence (healthy while inside the world) and the pre-arm check.
     pub fn sys_status(&self) -> MavMessage {
+        let present = SIMULATED_SENSORS;
+        let mut health = present;
+        if !self.geofence.contains(self.state.x_m, self.state.y_m) {
+            health.remove(MavSysStatusSensor::MAV_SYS_STATUS_GEOFENCE);
+        }
         MavMessage::SYS_STATUS(SYS_STATUS_DATA {
-            onboard_control_sensors_present: MavSysStatusSensor::empty(),
-            onboard_control_sensors_enabled: MavSysStatusSensor::empty(),
-            onboard_control_sensors_health: MavSysStatusSensor::empty(),
+            onboard_control_sensors_present: present,
+            onboard_control_sensors_enabled: present,
+            onboard_control_sensors_health: health,
             voltage_battery: u16::MAX,
             current_battery: -1,
             battery_remaining: -1,
@@ -209,23 +243,38 @@ impl Snapshot<'_> {
     }
 }
 
-/// AUTOPILOT_VERSION: this crate's version and the capabilities clients check.
+/// `version` as the 8 printable bytes of AUTOPILOT_VERSION's custom version fields (padded
+/// with spaces: MAVSDK prints them as text).
+fn custom_version(version: &str) -> [u8; 8] {
+    let mut bytes = [b' '; 8];
+    for (slot, byte) in bytes
+        .iter_mut()
+        .zip(version.bytes().filter(u8::is_ascii_graphic))
+    {
+        *slot = byte;
+    }
+    bytes
+}
+
+/// AUTOPILOT_VERSION: the PX4 release we follow, our own version, and the capabilities we
+/// have (MISSION_INT is the one MAVSDK insists on before it uploads anything).
 pub fn autopilot_version() -> MavMessage {
-    let version = env!("CARGO_PKG_VERSION")
-        .split('.')
-        .map(|p| p.parse::<u32>().unwrap_or(0))
-        .chain(std::iter::repeat(0))
-        .take(3)
-        .fold(0u32, |acc, part| (acc << 8) | (part & 0xFF));
+    let (major, minor, patch) = PX4_VERSION;
+    // FIRMWARE_VERSION_TYPE_OFFICIAL (255) in the low byte: a release.
+    let px4 = (u32::from(major) << 24) | (u32::from(minor) << 16) | (u32::from(patch) << 8) | 0xFF;
+    let ours = custom_version(env!("CARGO_PKG_VERSION"));
     MavMessage::AUTOPILOT_VERSION(AUTOPILOT_VERSION_DATA {
-        // MISSION_INT is the one MAVSDK insists on before it uploads anything.
         capabilities: MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
             | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_COMMAND_INT
-            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2,
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MAVLINK2
+            | MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE,
         uid: 1,
-        // major.minor.patch in the top three bytes, 255 = release.
-        flight_sw_version: (version << 8) | 0xFF,
+        flight_sw_version: px4,
+        middleware_sw_version: px4,
+        flight_custom_version: ours,
+        middleware_custom_version: ours,
+        os_custom_version: custom_version("sitl"),
         ..Default::default()
     })
 }
@@ -375,6 +424,7 @@ mod tests {
             armed: true,
             run: &run,
             home: &home,
+            geofence: &World::default(),
             errors_comm: 3,
         };
         let [attitude, local, global] = snapshot.position();
@@ -404,5 +454,37 @@ mod tests {
                 Some(*id)
             );
         }
+    }
+
+    #[test]
+    fn autopilot_version_is_a_px4_release_with_printable_custom_versions() {
+        let MavMessage::AUTOPILOT_VERSION(v) = autopilot_version() else {
+            panic!()
+        };
+        assert_eq!(v.flight_sw_version >> 8, (1 << 16) | (15 << 8));
+        assert_eq!(v.flight_sw_version & 0xFF, 0xFF, "release");
+        assert!(
+            v.flight_sw_version >> 8 >= (1 << 16) | (4 << 8) | 1,
+            "QGroundControl's minimum"
+        );
+        for bytes in [
+            v.flight_custom_version,
+            v.middleware_custom_version,
+            v.os_custom_version,
+        ] {
+            assert!(
+                bytes.iter().all(|b| b.is_ascii_graphic() || *b == b' '),
+                "{bytes:?}"
+            );
+        }
+        assert!(
+            v.flight_custom_version
+                .starts_with(env!("CARGO_PKG_VERSION").as_bytes())
+        );
+        assert_eq!(custom_version("0.1.0-very-long"), *b"0.1.0-ve");
+        assert!(
+            v.capabilities
+                .contains(MavProtocolCapability::MAV_PROTOCOL_CAPABILITY_MISSION_INT)
+        );
     }
 }
