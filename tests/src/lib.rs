@@ -82,10 +82,17 @@ impl Drop for Guard {
     }
 }
 
-/// Starts vehicle-sim on a free port with `args` added; returns it and its port.
+/// Starts vehicle-sim on a free port with `args` added; returns it and its port. Lockstep runs
+/// as fast as possible (`--speed 0`) unless `args` say otherwise.
 pub fn start_sim(args: &[&str]) -> (Guard, u16) {
+    let paced = args.iter().any(|a| *a == "--speed" || *a == "--realtime");
     let mut sim = Command::new(bin("vehicle-sim"))
         .args(["--listen", "udpin:127.0.0.1:0", "--print-address"])
+        .args(if paced {
+            &[][..]
+        } else {
+            &["--speed", "0"][..]
+        })
         .args(args)
         .stdout(Stdio::piped())
         .stderr(Stdio::null())

@@ -22,14 +22,15 @@ struct Cli {
     /// Where to listen for the autopilot (udpin:HOST:PORT; port 0 picks a free one).
     #[arg(long, default_value = "udpin:0.0.0.0:4560")]
     listen: String,
-    /// Step once per actuator message (deterministic, as fast as the link) [default].
+    /// Step once per actuator message, deterministic [default], paced by --speed.
     #[arg(long, conflicts_with = "realtime")]
     lockstep: bool,
     /// Step at 100 Hz of wall time (times --speed), holding the last command.
     #[arg(long)]
     realtime: bool,
-    /// Real-time speed factor.
-    #[arg(long, default_value_t = 1.0)]
+    /// Times real time. Lockstep: the pace (0: as fast as the autopilot answers, for
+    /// benchmarks and tests); real time: the stepping rate (> 0). As PX4_SIM_SPEED_FACTOR.
+    #[arg(long, env = "PX4_SIM_SPEED_FACTOR", default_value_t = 1.0)]
     speed: f64,
     /// Print the bound address as `listening on HOST:PORT` on stdout (for scripts and tests).
     #[arg(long)]
@@ -56,8 +57,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
     };
     anyhow::ensure!(
-        cli.speed.is_finite() && cli.speed > 0.0,
-        "--speed {}: must be > 0",
+        cli.speed.is_finite() && (cli.speed > 0.0 || (cli.speed == 0.0 && !cli.realtime)),
+        "--speed {}: must be > 0 (or 0 in lockstep: as fast as possible)",
         cli.speed
     );
     let mode = if cli.realtime {
@@ -75,7 +76,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         if cli.print_address {
             println!("listening on {}", socket.local_addr()?);
         }
-        service::run(socket, ServiceConfig::new(sim, mode), shutdown_signal()).await;
+        let config = ServiceConfig {
+            lockstep_speed: cli.speed,
+            ..ServiceConfig::new(sim, mode)
+        };
+        service::run(socket, config, shutdown_signal()).await;
         Ok(())
     })
 }

@@ -4,6 +4,9 @@
 //!   time; a command for an earlier time (a retransmit) is answered by re-sending the current
 //!   state, so a lost datagram costs a retry, never a skipped or doubled step. Any other
 //!   message (a heartbeat) also gets the current state: that is how a flight begins.
+//! - Paced lockstep (`lockstep_speed` > 0, PX4's PX4_SIM_SPEED_FACTOR): the same steps, but a
+//!   new state is sent no sooner than `dt_secs / speed` after the last, so a flight runs at
+//!   `speed` times real time and stays deterministic.
 //! - Real time: a step every `dt_secs / speed` of wall time with the last command held.
 //!   When the process is starved the sim falls behind the wall clock (as Gazebo's real-time
 //!   factor drops) rather than bursting the missed steps open loop: a 25 ms stall at 20x
@@ -18,7 +21,7 @@ use std::time::Duration;
 use mavlink::dialects::common::{HEARTBEAT_DATA, MavAutopilot, MavModeFlag, MavState, MavType};
 use sitl_link::{DecodeStats, MavMessage, Sender};
 use tokio::net::UdpSocket;
-use tokio::time::{Instant, MissedTickBehavior, interval, interval_at};
+use tokio::time::{Instant, MissedTickBehavior, interval, interval_at, sleep_until};
 
 use crate::{SimConfig, State, Thrusts, step};
 
@@ -36,6 +39,11 @@ pub enum Mode {
 pub struct ServiceConfig {
     pub sim: SimConfig,
     pub mode: Mode,
+    /// Lockstep pace, times real time: a state is never sent before `dt_secs / speed` of wall
+    /// time has passed since the last (PX4's PX4_SIM_SPEED_FACTOR). 0: as fast as the link
+    /// answers. Still deterministic: pacing delays states, it never changes a step. Default 0
+    /// here; the binary's `--speed` defaults to 1.
+    pub lockstep_speed: f64,
     /// MAVLink system id the sim speaks as. Default 1 (the vehicle it simulates).
     pub system_id: u8,
     /// MAVLink component id. Default 25 (MAV_COMP_ID_USER1: not the autopilot's 1).
@@ -47,6 +55,7 @@ impl ServiceConfig {
         Self {
             sim,
             mode,
+            lockstep_speed: 0.0,
             system_id: 1,
             component_id: 25,
         }
@@ -72,6 +81,16 @@ pub struct ServiceReport {
     pub decode: DecodeStats,
     pub datagrams_in: u64,
     pub send_errors: u64,
+}
+
+/// Why a received datagram asks for the state.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+enum Publish {
+    No,
+    /// A heartbeat or a stale command: the current state again.
+    Resend,
+    /// A step was taken: the new state (paced in lockstep).
+    Stepped,
 }
 
 /// Sim time of step `index`, µs: exact integer arithmetic so both ends agree.
@@ -142,19 +161,21 @@ impl Sim {
         self.send(socket, &message).await;
     }
 
-    /// Handles one datagram; returns whether the state should be published.
-    fn receive(&mut self, bytes: &[u8], from: SocketAddr) -> bool {
+    /// Handles one datagram; returns whether (and why) the state should be published.
+    fn receive(&mut self, bytes: &[u8], from: SocketAddr) -> Publish {
         self.report.datagrams_in += 1;
         let frames = sitl_link::decode_datagram(bytes, &mut self.report.decode);
         if frames.is_empty() {
-            return false;
+            return Publish::No;
         }
         self.peer = Some(from);
-        let mut publish = false;
+        let mut publish = Publish::No;
         for frame in frames {
             let Some((time, [left, right])) = sitl_link::parse_actuators(&frame.message) else {
                 // Anything else (a heartbeat) asks where we are: the start of a flight.
-                publish |= self.config.mode == Mode::Lockstep;
+                if self.config.mode == Mode::Lockstep {
+                    publish = publish.max(Publish::Resend);
+                }
                 continue;
             };
             let thrusts = Thrusts::new(left, right);
@@ -170,10 +191,10 @@ impl Sim {
                     let now = self.now_usec();
                     if time == now {
                         self.advance(thrusts);
-                        publish = true;
+                        publish = Publish::Stepped;
                     } else if time < now {
                         self.report.stale_commands += 1;
-                        publish = true;
+                        publish = publish.max(Publish::Resend);
                     } else {
                         self.report.future_commands += 1;
                     }
@@ -205,6 +226,12 @@ pub async fn run(
     // Late steps push the schedule back instead of bursting open loop (see the module doc).
     stepper.set_missed_tick_behavior(MissedTickBehavior::Delay);
     let mut log_tick = interval(Duration::from_secs(10));
+    let speed = sim.config.lockstep_speed;
+    let pace =
+        (mode == Mode::Lockstep && speed > 0.0).then(|| Duration::from_secs_f64(dt_secs / speed));
+    // When the next paced state goes out, and when the last one did.
+    let mut paced_at: Option<Instant> = None;
+    let mut last_paced: Option<Instant> = None;
     let mut buffer = vec![0u8; 2048];
     tokio::pin!(shutdown);
     tracing::info!(?mode, local = ?socket.local_addr().ok(), "vehicle-sim running");
@@ -212,11 +239,18 @@ pub async fn run(
         tokio::select! {
             () = &mut shutdown => break,
             received = socket.recv_from(&mut buffer) => match received {
-                Ok((len, from)) => {
-                    if sim.receive(&buffer[..len], from) {
-                        sim.publish(&socket).await;
+                Ok((len, from)) => match (sim.receive(&buffer[..len], from), pace) {
+                    (Publish::No, _) => {}
+                    (Publish::Stepped, Some(period)) => {
+                        // Paced lockstep: the new state waits for its wall-clock slot; a late
+                        // one goes at once (the pace never bursts to catch up).
+                        let now = Instant::now();
+                        paced_at = Some(last_paced.map_or(now, |last| (last + period).max(now)));
                     }
-                }
+                    // A resend while a paced state is pending: that state is the answer.
+                    (Publish::Resend, Some(_)) if paced_at.is_some() => {}
+                    _ => sim.publish(&socket).await,
+                },
                 // ICMP port-unreachable from a vanished peer surfaces here on Linux.
                 Err(error) => tracing::debug!(%error, "receive failed"),
             },
@@ -226,6 +260,10 @@ pub async fn run(
                 }
                 let held = sim.held;
                 sim.advance(held);
+                sim.publish(&socket).await;
+            }
+            () = sleep_until(paced_at.unwrap_or_else(Instant::now)), if paced_at.is_some() => {
+                last_paced = paced_at.take();
                 sim.publish(&socket).await;
             }
             _ = heartbeat.tick() => sim.heartbeat(&socket).await,

@@ -61,7 +61,8 @@ fn arg(args: &[String], name: &str, default: &str) -> String {
 }
 
 fn lockstep(secs: f64, policy: &str) -> anyhow::Result<()> {
-    let (_sim, port) = start_sim(&[])?;
+    // As fast as possible: the figure is the link's speed, not a pace.
+    let (_sim, port) = start_sim(&["--speed", "0"])?;
     let gcs = UdpSocket::bind("127.0.0.1:0")?;
     let gcs_port = gcs.local_addr()?.port();
     let _autopilot = Kill(
