@@ -27,16 +27,21 @@ struct Cli {
     /// is watched: replace it (rename or rewrite) and the new policy flies from then on.
     #[arg(long, default_value = "heuristic")]
     policy: String,
-    /// The simulator (udpout:HOST:PORT).
-    #[arg(long, default_value = "udpout:127.0.0.1:4560")]
-    sim: String,
+    /// Instance N of several, as PX4 SITL's `-i N`: system id N+1, the sim on 4560+N, the API
+    /// link on 14540+N, the GCS link on 14550 (all instances share it). Default 0.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=253))]
+    instance: u8,
+    /// The simulator (udpout:HOST:PORT). Default udpout:127.0.0.1:4560+instance.
+    #[arg(long)]
+    sim: Option<String>,
     /// A GCS link; repeat for more. Default: udpout:127.0.0.1:14550 (GCS) and
-    /// udpout:127.0.0.1:14540 (API, MAVSDK), as PX4 SITL. udpin:HOST:PORT listens instead.
+    /// udpout:127.0.0.1:14540+instance (API, MAVSDK), as PX4 SITL. udpin:HOST:PORT listens
+    /// instead.
     #[arg(long)]
     gcs: Vec<String>,
-    /// MAVLink system id.
-    #[arg(long, default_value_t = 1)]
-    sysid: u8,
+    /// MAVLink system id. Default instance + 1.
+    #[arg(long)]
+    sysid: Option<u8>,
     /// MAVLink 2 signing key file (64 hex digits, or a passphrase whose SHA-256 is the key):
     /// sign everything sent to GCS links, refuse unsigned commands and mission traffic.
     #[arg(long)]
@@ -77,21 +82,26 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let sim_address = match cli.sim.parse::<Endpoint>().context("--sim")? {
+    let instance = u16::from(cli.instance);
+    let sim_spec = cli
+        .sim
+        .clone()
+        .unwrap_or_else(|| format!("udpout:127.0.0.1:{}", 4560 + instance));
+    let sim_address = match sim_spec.parse::<Endpoint>().context("--sim")? {
         Endpoint::Out(address) => address,
-        Endpoint::In(_) => anyhow::bail!(
-            "--sim {}: the autopilot connects to the sim; use udpout:",
-            cli.sim
-        ),
+        Endpoint::In(_) => {
+            anyhow::bail!("--sim {sim_spec}: the autopilot connects to the sim; use udpout:")
+        }
     };
     let gcs_specs = if cli.gcs.is_empty() {
         vec![
             "udpout:127.0.0.1:14550".to_owned(),
-            "udpout:127.0.0.1:14540".to_owned(),
+            format!("udpout:127.0.0.1:{}", 14540 + instance),
         ]
     } else {
         cli.gcs.clone()
     };
+    let system_id = cli.sysid.unwrap_or(cli.instance + 1);
     let endpoints = gcs_specs
         .iter()
         .map(|s| s.parse::<Endpoint>().with_context(|| format!("--gcs {s}")))
@@ -138,7 +148,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             None => Box::new(service::NoRecorder),
         };
         let options = service::Options {
-            system_id: cli.sysid,
+            system_id,
             policy_path: source.path().map(PathBuf::from),
             recorder,
             signing,

@@ -434,6 +434,12 @@ pub struct GcsClient {
     pub autopilot: Option<std::net::SocketAddr>,
     pub stats: sitl_link::DecodeStats,
     sequence: u8,
+    /// The system commands and missions are addressed to (default 1).
+    target_system: u8,
+    /// With several vehicles on one socket: where each system was heard, and the one whose
+    /// frames `wait_for` looks at (others are skipped).
+    systems: std::collections::BTreeMap<u8, std::net::SocketAddr>,
+    only_system: Option<u8>,
 }
 
 impl GcsClient {
@@ -445,6 +451,9 @@ impl GcsClient {
             autopilot: None,
             stats: Default::default(),
             sequence: 0,
+            target_system: 1,
+            systems: Default::default(),
+            only_system: None,
         }
     }
 
@@ -477,6 +486,64 @@ impl GcsClient {
         self.socket.send_to(bytes, to).expect("send");
     }
 
+    /// Talks to system `system_id` from now on (several vehicles on one GCS socket): sends go
+    /// to where it was heard, `wait_for` sees only its frames. Waits until it is heard.
+    pub fn select(&mut self, system_id: u8, timeout: Duration) {
+        self.only_system = None;
+        let deadline = Instant::now() + timeout;
+        while !self.systems.contains_key(&system_id) {
+            assert!(
+                Instant::now() < deadline,
+                "system {system_id} not heard within {timeout:?}"
+            );
+            self.wait_for(Duration::from_millis(200), |_| None::<()>);
+        }
+        self.autopilot = self.systems.get(&system_id).copied();
+        self.target_system = system_id;
+        self.only_system = Some(system_id);
+    }
+
+    /// Listens to every system again (after [`GcsClient::select`]).
+    pub fn select_all(&mut self) {
+        self.only_system = None;
+    }
+
+    /// Like [`GcsClient::wait_for`] over every system, with the system id that matched.
+    pub fn wait_for_from<T>(
+        &mut self,
+        timeout: Duration,
+        pick: impl FnMut(&sitl_link::MavMessage) -> Option<T>,
+    ) -> Option<(u8, T)> {
+        self.wait_matching(timeout, None, pick)
+    }
+
+    fn wait_matching<T>(
+        &mut self,
+        timeout: Duration,
+        only: Option<u8>,
+        mut pick: impl FnMut(&sitl_link::MavMessage) -> Option<T>,
+    ) -> Option<(u8, T)> {
+        let deadline = Instant::now() + timeout;
+        let mut buffer = [0u8; 2048];
+        while Instant::now() < deadline {
+            let Ok((n, from)) = self.socket.recv_from(&mut buffer) else {
+                continue;
+            };
+            for frame in sitl_link::decode_datagram(&buffer[..n], &mut self.stats) {
+                let system = frame.header.system_id as u8;
+                self.systems.insert(system, from);
+                if only.is_some_and(|only| only != system) {
+                    continue;
+                }
+                self.autopilot = Some(from);
+                if let Some(found) = pick(&frame.message) {
+                    return Some((system, found));
+                }
+            }
+        }
+        None
+    }
+
     /// Uploads NAV_WAYPOINTs at (north, up) in LOCAL_NED and answers the autopilot's requests
     /// until its MISSION_ACK, whose result is returned (within `timeout` per answer).
     pub fn upload_mission(
@@ -488,9 +555,10 @@ impl GcsClient {
             MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame,
         };
         use sitl_link::MavMessage;
+        let target_system = self.target_system;
         self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
             count: points.len() as u16,
-            target_system: 1,
+            target_system,
             target_component: 1,
             ..Default::default()
         }));
@@ -511,7 +579,7 @@ impl GcsClient {
                         frame: MavFrame::MAV_FRAME_LOCAL_NED,
                         x: sitl_link::frames::int::local_e4(north_m),
                         z: -up_m as f32,
-                        target_system: 1,
+                        target_system,
                         target_component: 1,
                         autocontinue: 1,
                         ..Default::default()
@@ -541,7 +609,7 @@ impl GcsClient {
                 param5,
                 param6,
                 param7,
-                target_system: 1,
+                target_system: self.target_system,
                 target_component: 1,
                 confirmation: 0,
             },
@@ -565,26 +633,16 @@ impl GcsClient {
         .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?} within {timeout:?}"))
     }
 
-    /// The first message for which `pick` returns Some, within `timeout`.
+    /// The first message for which `pick` returns Some, within `timeout` (from the selected
+    /// system only, after [`GcsClient::select`]).
     pub fn wait_for<T>(
         &mut self,
         timeout: Duration,
-        mut pick: impl FnMut(&sitl_link::MavMessage) -> Option<T>,
+        pick: impl FnMut(&sitl_link::MavMessage) -> Option<T>,
     ) -> Option<T> {
-        let deadline = Instant::now() + timeout;
-        let mut buffer = [0u8; 2048];
-        while Instant::now() < deadline {
-            let Ok((n, from)) = self.socket.recv_from(&mut buffer) else {
-                continue;
-            };
-            self.autopilot = Some(from);
-            for frame in sitl_link::decode_datagram(&buffer[..n], &mut self.stats) {
-                if let Some(found) = pick(&frame.message) {
-                    return Some(found);
-                }
-            }
-        }
-        None
+        let only = self.only_system;
+        self.wait_matching(timeout, only, pick)
+            .map(|(_, found)| found)
     }
 }
 

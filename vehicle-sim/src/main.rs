@@ -19,9 +19,14 @@ struct Cli {
     /// TOML with [model] and [world]; the seed's values when absent.
     #[arg(long)]
     config: Option<PathBuf>,
-    /// Where to listen for the autopilot (udpin:HOST:PORT; port 0 picks a free one).
-    #[arg(long, default_value = "udpin:0.0.0.0:4560")]
-    listen: String,
+    /// Where to listen for the autopilot (udpin:HOST:PORT; port 0 picks a free one). Default
+    /// udpin:0.0.0.0:4560+instance.
+    #[arg(long)]
+    listen: Option<String>,
+    /// Instance N of several, as PX4 SITL's `-i N`: listens on 4560+N (the autopilot of the
+    /// same instance connects there). Default 0.
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=253))]
+    instance: u8,
     /// Step once per actuator message, deterministic [default], paced by --speed.
     #[arg(long, conflicts_with = "realtime")]
     lockstep: bool,
@@ -50,10 +55,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         None => SimConfig::default(),
     };
-    let address = match cli.listen.parse::<Endpoint>()? {
+    let listen = cli
+        .listen
+        .clone()
+        .unwrap_or_else(|| format!("udpin:0.0.0.0:{}", 4560 + u16::from(cli.instance)));
+    let address = match listen.parse::<Endpoint>()? {
         Endpoint::In(address) => address,
         Endpoint::Out(_) => {
-            anyhow::bail!("--listen {}: the simulator listens; use udpin:", cli.listen)
+            anyhow::bail!("--listen {listen}: the simulator listens; use udpin:")
         }
     };
     anyhow::ensure!(
@@ -78,6 +87,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         let config = ServiceConfig {
             lockstep_speed: cli.speed,
+            system_id: cli.instance + 1,
             ..ServiceConfig::new(sim, mode)
         };
         service::run(socket, config, shutdown_signal()).await;
