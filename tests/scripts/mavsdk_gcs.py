@@ -5,7 +5,7 @@ tests with the pinned mavsdk package (its bundled library).
     python3 mavsdk_gcs.py udpin://127.0.0.1:PORT
 
 Prints one `key value` line per check (health_all_ok, armable, global_position_ok,
-home_position_ok, params N, NAV_ACC_RAD, hold, rtl, pause) and exits 0; 3 when no autopilot
+home_position_ok, params N, NAV_ACC_RAD, MIS_TAKEOFF_ALT, takeoff, rtl, hold, pause) and exits 0; 3 when no autopilot
 is found or a value never arrives.
 """
 
@@ -55,6 +55,11 @@ def main() -> int:
         print(f"params {len(all_params.int_params) + len(all_params.float_params)}", flush=True)
         param.set_param_float("NAV_ACC_RAD", 0.2)
         print(f"NAV_ACC_RAD {param.get_param_float('NAV_ACC_RAD'):.3f}", flush=True)
+        # MAVSDK's takeoff reads MIS_TAKEOFF_ALT; in the air it means: climb there and hold.
+        action.set_takeoff_altitude(0.3)
+        print(f"MIS_TAKEOFF_ALT {param.get_param_float('MIS_TAKEOFF_ALT'):.3f}", flush=True)
+        action.takeoff()
+        print("takeoff accepted", flush=True)
         action.return_to_launch()
         mode = until(telemetry.flight_mode, lambda m: m.name == "RETURN_TO_LAUNCH", "RTL mode")
         print(f"rtl {mode.name}", flush=True)

@@ -6,6 +6,7 @@
 //! [heuristic]   # gains of `--policy heuristic`
 //! [mission]
 //! default_acceptance_radius_m = 0.1   # waypoints without their own radius (param2)
+//! takeoff_altitude_m = 0.2            # MAV_CMD_NAV_TAKEOFF without an altitude: up from home
 //! [link]
 //! telemetry_interval_ms = 100   # ATTITUDE, LOCAL_POSITION_NED, GLOBAL_POSITION_INT (wall clock)
 //! status_interval_ms = 1000     # SYS_STATUS, EXTENDED_SYS_STATE, MISSION_CURRENT, HOME_POSITION
@@ -29,12 +30,17 @@ pub struct MissionConfig {
     /// Acceptance radius of waypoints whose param2 is 0 or NaN, m. Default 0.1 (the seed's
     /// target size). Parameter NAV_ACC_RAD; a change applies to the waypoint flown next.
     pub default_acceptance_radius_m: f64,
+    /// Height a MAV_CMD_NAV_TAKEOFF without its own altitude climbs to, m above home (the
+    /// vehicle is already in the air: take-off means "go to that height and hold"). Default
+    /// 0.2. Parameter MIS_TAKEOFF_ALT (what MAVSDK's `action.takeoff()` reads).
+    pub takeoff_altitude_m: f64,
 }
 
 impl Default for MissionConfig {
     fn default() -> Self {
         Self {
             default_acceptance_radius_m: crate::mission::DEFAULT_ACCEPTANCE_RADIUS_M,
+            takeoff_altitude_m: 0.2,
         }
     }
 }

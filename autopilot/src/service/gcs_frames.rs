@@ -292,6 +292,39 @@ impl Autopilot {
         }
     }
 
+    /// NAV_TAKEOFF: the vehicle is already in the air, so climb (or descend) on the spot to the
+    /// command's altitude (param7 / z, AMSL for COMMAND_LONG and the global frames) or, without
+    /// one, MIS_TAKEOFF_ALT above home, and hold there. Refused outside the world.
+    fn takeoff(&mut self, position: Position) -> MavResult {
+        let home = self.config.home;
+        let up_m = match position {
+            Position::Long {
+                altitude_amsl_m, ..
+            } if altitude_amsl_m.is_finite() => f64::from(altitude_amsl_m) - home.altitude_amsl_m,
+            Position::Int { frame, z, .. } if z.is_finite() => match frame {
+                MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => {
+                    f64::from(z) - home.altitude_amsl_m
+                }
+                MavFrame::MAV_FRAME_LOCAL_NED => -f64::from(z),
+                _ => f64::from(z),
+            },
+            _ => self.config.mission.takeoff_altitude_m,
+        };
+        let point = Target::new(self.state.x_m, up_m);
+        if !self.config.geofence.contains(point.x_m, point.y_m) {
+            self.status(
+                MavSeverity::MAV_SEVERITY_ERROR,
+                &format!("Takeoff refused: {up_m:.2} m up is outside the geofence"),
+            );
+            return MavResult::MAV_RESULT_DENIED;
+        }
+        self.status(
+            MavSeverity::MAV_SEVERITY_INFO,
+            &format!("Takeoff: to {up_m:.2} m up, then holding"),
+        );
+        self.go_to(Some(point), FlightMode::Hold)
+    }
+
     /// Runs a command from link `link`; `p` are param1..param7 (COMMAND_INT's x and y as f32),
     /// `position` the command's position fields as sent.
     pub(super) fn on_command(
@@ -312,6 +345,7 @@ impl Autopilot {
             MavCmd::MAV_CMD_DO_SET_MODE => self.set_mode(ModeRequest::from_params(p[1], p[2])),
             MavCmd::MAV_CMD_NAV_RETURN_TO_LAUNCH => self.set_mode(ModeRequest::Return),
             MavCmd::MAV_CMD_DO_REPOSITION => self.reposition(position),
+            MavCmd::MAV_CMD_NAV_TAKEOFF => self.takeoff(position),
             MavCmd::MAV_CMD_NAV_LAND => {
                 self.status(
                     MavSeverity::MAV_SEVERITY_WARNING,
@@ -540,5 +574,40 @@ mod tests {
             super::super::commander::px4::MAIN_AUTO,
             super::super::commander::px4::SUB_AUTO_LAND,
         )
+    }
+
+    #[test]
+    fn takeoff_climbs_on_the_spot_to_its_altitude_or_the_parameter_and_holds() {
+        let mut a = autopilot();
+        a.state.x_m = 0.1;
+        let takeoff = |altitude_amsl_m: f32| {
+            MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+                command: MavCmd::MAV_CMD_NAV_TAKEOFF,
+                param7: altitude_amsl_m,
+                target_system: 1,
+                target_component: 1,
+                ..Default::default()
+            })
+        };
+        assert_eq!(
+            command(&mut a, takeoff(f32::NAN)),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert_eq!(
+            a.target(),
+            Target::new(0.1, a.config.mission.takeoff_altitude_m)
+        );
+        let amsl = (a.config.home.altitude_amsl_m - 0.3) as f32;
+        assert_eq!(
+            command(&mut a, takeoff(amsl)),
+            MavResult::MAV_RESULT_ACCEPTED
+        );
+        assert!((a.target().y_m + 0.3).abs() < 1e-4, "{:?}", a.target());
+        let too_high = (a.config.home.altitude_amsl_m + 5.0) as f32;
+        assert_eq!(
+            command(&mut a, takeoff(too_high)),
+            MavResult::MAV_RESULT_DENIED
+        );
+        assert!(statustexts(&a).concat().contains("outside the geofence"));
     }
 }

@@ -73,6 +73,17 @@ pub const PARAMS: &[Param] = &[
         set: |c, v| c.mission.default_acceptance_radius_m = v,
     },
     Param {
+        name: "MIS_TAKEOFF_ALT",
+        kind: Kind::Real32,
+        unit: "m",
+        min: -0.5,
+        max: 0.5,
+        applies: Applies::Live,
+        what: "height MAV_CMD_NAV_TAKEOFF climbs to without its own altitude, above home: [mission] takeoff_altitude_m",
+        get: |c| c.mission.takeoff_altitude_m,
+        set: |c, v| c.mission.takeoff_altitude_m = v,
+    },
+    Param {
         name: "COM_DL_LOSS_T",
         kind: Kind::Real32,
         unit: "s",
