@@ -39,6 +39,11 @@ struct Cli {
     /// instead.
     #[arg(long)]
     gcs: Vec<String>,
+    /// Where parameters and the last accepted mission survive a restart (made if missing).
+    /// Default: $XDG_STATE_HOME/learning-to-fly/instance-N (~/.local/state/...), one per
+    /// instance as PX4 SITL's rootfs, outside any checkout.
+    #[arg(long)]
+    state_dir: Option<PathBuf>,
     /// MAVLink system id. Default instance + 1.
     #[arg(long)]
     sysid: Option<u8>,
@@ -56,6 +61,21 @@ struct Cli {
 
 fn main() -> ExitCode {
     main_with(|| run(Cli::parse()))
+}
+
+/// $XDG_STATE_HOME/learning-to-fly/instance-N, or ~/.local/state/learning-to-fly/instance-N.
+fn default_state_dir(instance: u8) -> anyhow::Result<PathBuf> {
+    let base = match std::env::var_os("XDG_STATE_HOME") {
+        Some(dir) if !dir.is_empty() => PathBuf::from(dir),
+        _ => {
+            let home = std::env::var_os("HOME")
+                .context("no HOME for the default state directory: pass --state-dir")?;
+            PathBuf::from(home).join(".local").join("state")
+        }
+    };
+    Ok(base
+        .join("learning-to-fly")
+        .join(format!("instance-{instance}")))
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -102,6 +122,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         cli.gcs.clone()
     };
     let system_id = cli.sysid.unwrap_or(cli.instance + 1);
+    let state_dir = match &cli.state_dir {
+        Some(dir) => dir.clone(),
+        None => default_state_dir(cli.instance)?,
+    };
+    let state = service::StateDir::open(&state_dir)?;
     let endpoints = gcs_specs
         .iter()
         .map(|s| s.parse::<Endpoint>().with_context(|| format!("--gcs {s}")))
@@ -149,6 +174,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         };
         let options = service::Options {
             system_id,
+            state: Some(state),
             policy_path: source.path().map(PathBuf::from),
             recorder,
             signing,

@@ -71,6 +71,19 @@ pub fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// `--state-dir` and a new temporary folder for one autopilot: every autopilot a test starts
+/// keeps its state there, never in the clone or the user's state directory.
+pub fn state_dir_args() -> [String; 2] {
+    static COUNT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
+    let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let dir = std::env::temp_dir().join(format!("sitl-state-{}-{n}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    [
+        "--state-dir".to_owned(),
+        dir.to_str().expect("a UTF-8 path").to_owned(),
+    ]
+}
+
 /// Kills the child when dropped, so a failing test leaves no process behind.
 #[derive(Debug)]
 pub struct Guard(pub Child);
@@ -170,6 +183,9 @@ impl StackBuilder {
         ]);
         for port in &gcs_ports {
             autopilot.args(["--gcs", &format!("udpout:127.0.0.1:{port}")]);
+        }
+        if !self.autopilot_args.iter().any(|a| a == "--state-dir") {
+            autopilot.args(state_dir_args());
         }
         autopilot.args(&self.autopilot_args);
         let stderr = match &self.log {

@@ -31,6 +31,7 @@ fn three_instances_with_three_policies_fly_their_missions_through_one_gcs_socket
         // Free ports instead of 4560+N (tests never use fixed ports); the instance sets the ids.
         let (sim, sim_port) = start_sim(&["--instance", &instance.to_string(), "--speed", "1"]);
         let autopilot = Command::new(bin("autopilot"))
+            .args(state_dir_args())
             .args(["--instance", &instance.to_string(), "--policy", policy])
             .args(["--sim", &format!("udpout:127.0.0.1:{sim_port}")])
             .args(["--gcs", &format!("udpout:127.0.0.1:{gcs_port}")])

@@ -236,6 +236,7 @@ fn garbage_on_the_autopilots_sim_link_changes_nothing() {
     let sim = local_socket(0);
     let _autopilot = Guard(
         std::process::Command::new(bin("autopilot"))
+            .args(state_dir_args())
             .args(["--sim", &format!("udpout:{}", sim.local_addr().unwrap())])
             .args(["--gcs", &format!("udpout:127.0.0.1:{}", free_udp_port())])
             .stdout(std::process::Stdio::null())

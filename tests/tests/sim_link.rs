@@ -98,6 +98,7 @@ fn after_a_stall_the_autopilot_answers_the_newest_state_only() {
     let (sim, port) = fake_peer();
     let autopilot = Guard(
         Command::new(bin("autopilot"))
+            .args(state_dir_args())
             .args([
                 "--sim",
                 &format!("udpout:127.0.0.1:{port}"),

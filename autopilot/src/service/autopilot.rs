@@ -15,6 +15,7 @@ use super::gcs::{Dest, GcsLinks};
 use super::mission_link::MissionLink;
 use super::policy_watch::{PolicyChange, PolicyWatch};
 use super::recorder::{Level, Recorder, WaypointStatus};
+use super::state::StateDir;
 use super::telemetry::{Snapshot, Streams};
 use super::{COMPONENT_ID, Options, ServiceReport};
 use crate::mission::{MissionRun, RunEvent, RunState};
@@ -41,6 +42,8 @@ pub(super) struct Autopilot {
     started: Instant,
     recorder: Box<dyn Recorder>,
     watch: Option<PolicyWatch>,
+    /// Where parameters and the mission are kept across restarts.
+    state_dir: Option<StateDir>,
     pub report: ServiceReport,
 }
 
@@ -57,12 +60,17 @@ fn level(severity: MavSeverity) -> Level {
 
 impl Autopilot {
     pub fn new(
-        config: AutopilotConfig,
+        mut config: AutopilotConfig,
         options: Options,
         policy: Box<dyn Policy>,
         default_peers: Vec<Option<std::net::SocketAddr>>,
         now: Instant,
     ) -> Self {
+        let loaded = options
+            .state
+            .as_ref()
+            .map(|state| state.load(&mut config))
+            .unwrap_or_default();
         let timings = config.link;
         let ms = std::time::Duration::from_millis;
         let mut autopilot = Autopilot {
@@ -92,10 +100,26 @@ impl Autopilot {
             started: now,
             recorder: options.recorder,
             watch: options.policy_path.map(|path| PolicyWatch::new(path, now)),
+            state_dir: options.state,
             report: ServiceReport::default(),
         };
         let name = format!("Policy {}", autopilot.policy.name());
         autopilot.recorder.policy(0.0, &name);
+        for refusal in &loaded.refusals {
+            autopilot.status(MavSeverity::MAV_SEVERITY_ERROR, refusal);
+        }
+        if let Some(state_dir) = &autopilot.state_dir {
+            let dir = state_dir.path().display().to_string();
+            if !loaded.params.is_empty() {
+                let names = loaded.params.join(", ");
+                tracing::info!("parameters from {dir} (over --config): {names}");
+            }
+            if let Some(mission) = loaded.mission {
+                let text = format!("Mission of {} items restored from {dir}", mission.len());
+                autopilot.run.replace(mission);
+                autopilot.status(MavSeverity::MAV_SEVERITY_INFO, &text);
+            }
+        }
         autopilot
     }
 
@@ -331,6 +355,34 @@ impl Autopilot {
                 );
                 MavResult::MAV_RESULT_UNSUPPORTED
             }
+        }
+    }
+
+    /// Keeps the mission (after a commit or a clear) in the state directory, if there is one.
+    pub(super) fn save_mission(&mut self) {
+        let result = self
+            .state_dir
+            .as_ref()
+            .map(|dir| dir.save_mission(&self.run.mission));
+        if let Some(Err(error)) = result {
+            self.status(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Mission not saved to the state directory: {error}"),
+            );
+        }
+    }
+
+    /// Keeps the parameters (after a PARAM_SET) in the state directory, if there is one.
+    pub(super) fn save_params(&mut self) {
+        let result = self
+            .state_dir
+            .as_ref()
+            .map(|dir| dir.save_params(&self.config));
+        if let Some(Err(error)) = result {
+            self.status(
+                MavSeverity::MAV_SEVERITY_WARNING,
+                &format!("Parameters not saved to the state directory: {error}"),
+            );
         }
     }
 

@@ -168,8 +168,9 @@ impl Autopilot {
             MavMessage::PARAM_SET(p) => {
                 let name = p.param_id.to_str().unwrap_or("").to_owned();
                 let outcome = params::set(&mut self.config, &name, p.param_value, p.param_type);
-                if let Some((severity, text)) = outcome.refusal {
-                    self.status(severity, &text);
+                match outcome.refusal {
+                    Some((severity, text)) => self.status(severity, &text),
+                    None => self.save_params(),
                 }
                 // Every link hears the value now (as PX4 does), changed or not.
                 if let Some(answer) = outcome.answer {
@@ -202,6 +203,7 @@ impl Autopilot {
                 MissionOutput::Status(severity, text) => self.status(severity, &text),
                 MissionOutput::Commit(mission) => {
                     self.run.replace(mission);
+                    self.save_mission();
                     self.record_waypoints();
                     if self.run.state == RunState::NoMission
                         && self.commander.mode == FlightMode::Mission
@@ -212,6 +214,7 @@ impl Autopilot {
                 }
                 MissionOutput::Cleared => {
                     self.run.replace(Mission::default());
+                    self.save_mission();
                     self.push_mission_current();
                 }
                 MissionOutput::SetCurrent(seq) => {

@@ -8,6 +8,7 @@
 //! - [`params`]: the parameter protocol over the config (PX4's names where PX4 has them).
 //! - [`policy_watch`]: the policy file, re-read when it is replaced.
 //! - [`recorder`]: where a flight is recorded (rerun, or nowhere).
+//! - [`state`]: the state directory (parameters and the mission, across restarts).
 //! - `autopilot` and `gcs_frames`: the state they share and how frames and ticks reach them.
 //!
 //! This file is the wiring: one task owns the [`autopilot::Autopilot`] and reacts to a state
@@ -26,6 +27,7 @@ pub mod mission_link;
 pub mod params;
 pub mod policy_watch;
 pub mod recorder;
+pub mod state;
 pub mod telemetry;
 #[cfg(test)]
 #[allow(
@@ -51,6 +53,7 @@ pub use self::commander::{FORCE_DISARM, FlightMode, px4};
 pub use self::config::{AutopilotConfig, Failsafe, GcsLostAction, LinkTimings};
 pub use self::policy_watch::POLICY_POLL;
 pub use self::recorder::{NoRecorder, Recorder};
+pub use self::state::StateDir;
 use policy::Policy;
 
 /// The autopilot's component id: MAVSDK only discovers an autopilot speaking from 1.
@@ -104,6 +107,8 @@ pub struct Options {
     /// MAVLink 2 signing on the GCS links: everything sent is signed; everything received but
     /// HEARTBEAT must be signed with this key (telemetry stays readable without it).
     pub signing: Option<SigningKey>,
+    /// Where parameters and the mission survive a restart. Default none (nothing is kept).
+    pub state: Option<StateDir>,
 }
 
 impl std::fmt::Debug for Options {
@@ -112,6 +117,7 @@ impl std::fmt::Debug for Options {
             .field("system_id", &self.system_id)
             .field("policy_path", &self.policy_path)
             .field("signing", &self.signing)
+            .field("state", &self.state)
             .finish_non_exhaustive()
     }
 }
@@ -123,6 +129,7 @@ impl Default for Options {
             policy_path: None,
             recorder: Box::new(NoRecorder),
             signing: None,
+            state: None,
         }
     }
 }

@@ -311,33 +311,43 @@ pub fn set(
         );
     }
     let value = decode(param.kind, wire);
-    match param.applies {
-        Applies::Fixed => return refuse(config, "a constant".into()),
-        Applies::AtStart => {
-            return refuse(
-                config,
-                "read at start only; set it in the --config file".into(),
-            );
-        }
-        Applies::Live => {}
+    if let Err(reason) = apply(config, index, value) {
+        return refuse(config, reason);
     }
-    if !value.is_finite() {
-        return refuse(config, "not a number".into());
-    }
-    if !(param.min..=param.max).contains(&value) {
-        return refuse(
-            config,
-            format!(
-                "{value} outside [{}, {}] {}",
-                param.min, param.max, param.unit
-            ),
-        );
-    }
-    (param.set)(config, value);
     SetOutcome {
         answer: Some(value_message(config, index)),
         refusal: None,
     }
+}
+
+/// Sets parameter `index` to `value` if it is settable and `value` is a number in range.
+pub fn apply(config: &mut AutopilotConfig, index: usize, value: f64) -> Result<(), String> {
+    let param = &PARAMS[index];
+    match param.applies {
+        Applies::Fixed => return Err("a constant".into()),
+        Applies::AtStart => return Err("read at start only; set it in the --config file".into()),
+        Applies::Live => {}
+    }
+    if !value.is_finite() {
+        return Err("not a number".into());
+    }
+    if !(param.min..=param.max).contains(&value) {
+        return Err(format!(
+            "{value} outside [{}, {}] {}",
+            param.min, param.max, param.unit
+        ));
+    }
+    (param.set)(config, value);
+    Ok(())
+}
+
+/// The settable parameters and their values in `config` (what the state directory keeps).
+pub fn settable(config: &AutopilotConfig) -> Vec<(&'static str, f64)> {
+    PARAMS
+        .iter()
+        .filter(|p| p.applies == Applies::Live)
+        .map(|p| (p.name, (p.get)(config)))
+        .collect()
 }
 
 #[cfg(test)]

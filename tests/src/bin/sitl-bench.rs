@@ -65,8 +65,12 @@ fn lockstep(secs: f64, policy: &str) -> anyhow::Result<()> {
     let (_sim, port) = start_sim(&["--speed", "0"])?;
     let gcs = UdpSocket::bind("127.0.0.1:0")?;
     let gcs_port = gcs.local_addr()?.port();
+    // A state directory of its own, so the benchmark keeps nothing anywhere else.
+    let state = std::env::temp_dir().join(format!("sitl-bench-state-{}", std::process::id()));
     let _autopilot = Kill(
         Command::new(sibling("autopilot")?)
+            .arg("--state-dir")
+            .arg(&state)
             .args([
                 "--sim",
                 &format!("udpout:127.0.0.1:{port}"),
