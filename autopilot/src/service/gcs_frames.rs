@@ -408,10 +408,10 @@ mod tests {
     use mavlink::dialects::common::{
         COMMAND_INT_DATA, COMMAND_LONG_DATA, MavModeFlag, SET_MODE_DATA,
     };
-    use mavlink::{MavHeader, MavlinkVersion};
     use policy::Heuristic;
 
     use super::*;
+    use crate::service::traffic_tests::frame;
     use crate::service::{AutopilotConfig, Options};
 
     fn autopilot() -> Autopilot {
@@ -427,18 +427,7 @@ mod tests {
     }
 
     fn send(autopilot: &mut Autopilot, message: MavMessage) {
-        let frame = Frame {
-            header: MavHeader {
-                system_id: 255,
-                component_id: 190,
-                sequence: 0,
-            },
-            version: MavlinkVersion::V2,
-            message,
-            signed: false,
-            signed_bytes: None,
-        };
-        autopilot.on_gcs_frame(0, frame, Instant::now());
+        autopilot.on_gcs_frame(0, frame(message), Instant::now());
     }
 
     fn command(autopilot: &mut Autopilot, message: MavMessage) -> MavResult {

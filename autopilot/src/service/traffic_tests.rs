@@ -34,7 +34,8 @@ const FRAMES: [MavFrame; 5] = [
     MavFrame::MAV_FRAME_BODY_FRD,
 ];
 
-fn frame(message: MavMessage) -> Frame {
+/// `message` as a GCS (system 255, component 190) sends it.
+pub(super) fn frame(message: MavMessage) -> Frame {
     Frame {
         header: MavHeader {
             system_id: 255,
