@@ -29,8 +29,8 @@ struct Cli {
     policy: String,
     /// Instance N of several, as PX4 SITL's `-i N`: system id N+1, the sim on 4560+N, the API
     /// link on 14540+N, the GCS link on 14550 (all instances share it). Default 0.
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(u8).range(0..=253))]
-    instance: u8,
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=253))]
+    instance: Option<u8>,
     /// The simulator (udpout:HOST:PORT). Default udpout:127.0.0.1:4560+instance.
     #[arg(long)]
     sim: Option<String>,
@@ -44,7 +44,8 @@ struct Cli {
     /// instance as PX4 SITL's rootfs, outside any checkout.
     #[arg(long)]
     state_dir: Option<PathBuf>,
-    /// MAVLink system id. Default instance + 1.
+    /// MAVLink system id. Default: instance + 1 with --instance, else the config's
+    /// [mavlink] system_id (1).
     #[arg(long)]
     sysid: Option<u8>,
     /// MAVLink 2 signing key file (64 hex digits, or a passphrase whose SHA-256 is the key):
@@ -80,7 +81,7 @@ fn default_state_dir(instance: u8) -> anyhow::Result<PathBuf> {
 
 fn run(cli: Cli) -> anyhow::Result<()> {
     // Everything that can be wrong with the input is found before a socket opens.
-    let config = match &cli.config {
+    let mut config = match &cli.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading config {}", path.display()))?;
@@ -102,7 +103,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         None => None,
     };
-    let instance = u16::from(cli.instance);
+    let instance = u16::from(cli.instance.unwrap_or(0));
     let sim_spec = cli
         .sim
         .clone()
@@ -121,10 +122,13 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     } else {
         cli.gcs.clone()
     };
-    let system_id = cli.sysid.unwrap_or(cli.instance + 1);
+    if let Some(system_id) = cli.sysid.or(cli.instance.map(|n| n + 1)) {
+        anyhow::ensure!(system_id >= 1, "--sysid 0: must be in 1-254");
+        config.mavlink.system_id = system_id;
+    }
     let state_dir = match &cli.state_dir {
         Some(dir) => dir.clone(),
-        None => default_state_dir(cli.instance)?,
+        None => default_state_dir(cli.instance.unwrap_or(0))?,
     };
     let state = service::StateDir::open(&state_dir)?;
     let endpoints = gcs_specs
@@ -173,7 +177,6 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             None => Box::new(service::NoRecorder),
         };
         let options = service::Options {
-            system_id,
             state: Some(state),
             policy_path: source.path().map(PathBuf::from),
             recorder,

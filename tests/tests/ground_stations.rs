@@ -75,7 +75,7 @@ fn mavsdk_reads_health_params_and_flies_its_actions() {
         "global_position_ok True",
         "home_position_ok True",
         "calibrated True",
-        "params 15",
+        "params 16",
         "NAV_ACC_RAD 0.200",
         "MIS_TAKEOFF_ALT 0.300",
         "takeoff accepted",
@@ -94,9 +94,9 @@ fn a_parameter_set_with_pymavlink_changes_the_radius_the_next_waypoint_is_reache
     let list = script("params.py", &["--connect", &connect], SCRIPT_TIMEOUT);
     let text = stdout(&list);
     assert!(list.status.success(), "{}", describe(&list));
-    assert!(text.starts_with("count 15\n"), "{text}");
+    assert!(text.starts_with("count 16\n"), "{text}");
     // The count line and one line per announced parameter.
-    assert_eq!(text.lines().count(), 16, "{text}");
+    assert_eq!(text.lines().count(), 17, "{text}");
     for line in [
         "NAV_ACC_RAD = 0.1",
         "SYS_AUTOSTART = 0",

@@ -94,7 +94,7 @@ fn mavproxy_fetches_parameters_sets_one_lists_the_mission_and_clears_the_fence_o
 
     console.expect("Detected vehicle 1:1");
     let received = console.expect("Received");
-    assert!(received.contains("Received 15 parameters"), "{received}");
+    assert!(received.contains("Received 16 parameters"), "{received}");
     say("param set NAV_ACC_RAD 0.3");
     // `param show` prints MAVProxy's copy, updated when the vehicle's PARAM_VALUE arrives.
     let deadline = Instant::now() + WAIT;

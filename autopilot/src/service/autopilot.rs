@@ -72,6 +72,7 @@ impl Autopilot {
             .map(|state| state.load(&mut config))
             .unwrap_or_default();
         let timings = config.link;
+        let system_id = config.mavlink.system_id;
         let ms = std::time::Duration::from_millis;
         let mut autopilot = Autopilot {
             commander: Commander::new(ms(timings.sim_lost_ms), now),
@@ -80,15 +81,10 @@ impl Autopilot {
                 ms(timings.status_interval_ms),
                 now,
             ),
-            gcs: GcsLinks::new(
-                default_peers,
-                options.system_id,
-                COMPONENT_ID,
-                options.signing,
-            ),
+            gcs: GcsLinks::new(default_peers, system_id, COMPONENT_ID, options.signing),
             mission_link: MissionLink::new(config.home, config.geofence),
             config,
-            system_id: options.system_id,
+            system_id,
             policy,
             run: MissionRun::default(),
             hold_point: Target::ORIGIN,

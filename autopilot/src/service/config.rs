@@ -4,6 +4,8 @@
 //! [home]        # latitude_deg = 47.397742, longitude_deg = 8.545594, altitude_amsl_m = 488.0
 //! [geofence]    # the world: x_min_m = -0.75 ... hit_radius_m = 0.1 (the seed's screen)
 //! [heuristic]   # gains of `--policy heuristic`
+//! [mavlink]
+//! system_id = 1                       # our MAVLink system id (--sysid, --instance N: N+1)
 //! [mission]
 //! default_acceptance_radius_m = 0.1   # waypoints without their own radius (param2)
 //! takeoff_altitude_m = 0.2            # MAV_CMD_NAV_TAKEOFF without an altitude: up from home
@@ -22,6 +24,21 @@ use vehicle_sim::World;
 
 use policy::HeuristicGains;
 use sitl_link::frames::Home;
+
+/// Who we are on MAVLink.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MavlinkConfig {
+    /// Our system id, 1-254. Default 1; `--sysid` wins, then `--instance N` (N+1). Parameter
+    /// MAV_SYS_ID (read at start).
+    pub system_id: u8,
+}
+
+impl Default for MavlinkConfig {
+    fn default() -> Self {
+        Self { system_id: 1 }
+    }
+}
 
 /// How missions are flown.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -109,6 +126,7 @@ pub struct AutopilotConfig {
     /// Mission items outside this are refused; its hit radius is not used (items carry theirs).
     pub geofence: World,
     pub heuristic: HeuristicGains,
+    pub mavlink: MavlinkConfig,
     pub mission: MissionConfig,
     pub link: LinkTimings,
     pub failsafe: Failsafe,
@@ -155,6 +173,12 @@ impl AutopilotConfig {
                 )));
             }
         }
+        if !(1..=254).contains(&config.mavlink.system_id) {
+            return Err(ConfigError::Invalid(format!(
+                "field `mavlink.system_id` = {}: must be in 1-254",
+                config.mavlink.system_id
+            )));
+        }
         let radius = config.mission.default_acceptance_radius_m;
         if !(radius.is_finite() && radius > 0.0) {
             return Err(ConfigError::Invalid(format!(
@@ -185,6 +209,14 @@ mod tests {
         assert!(err.to_string().contains("link.sim_retry_ms"), "{err}");
         let err = AutopilotConfig::from_toml_str("[geofence]\nx_min_m = 1.0\n").unwrap_err();
         assert!(err.to_string().contains("geofence.x_min_m"), "{err}");
+        let err = AutopilotConfig::from_toml_str("[mavlink]\nsystem_id = 0\n").unwrap_err();
+        assert!(err.to_string().contains("mavlink.system_id"), "{err}");
+        let err = AutopilotConfig::from_toml_str("[mission]\ndefault_acceptance_radius_m = -1\n")
+            .unwrap_err();
+        assert!(
+            err.to_string().contains("default_acceptance_radius_m"),
+            "{err}"
+        );
         let err = AutopilotConfig::from_toml_str("[home]\nlat = 1.0\n").unwrap_err();
         assert!(err.to_string().contains("lat"), "{err}");
     }

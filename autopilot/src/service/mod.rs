@@ -98,8 +98,6 @@ pub struct ServiceReport {
 
 /// What the autopilot runs with besides its config, policy and links.
 pub struct Options {
-    /// MAVLink system id. Default 1.
-    pub system_id: u8,
     /// The file the policy came from: watched, and a replacement flown from the next step on.
     pub policy_path: Option<std::path::PathBuf>,
     /// Where the flight is recorded. Default nowhere.
@@ -114,7 +112,6 @@ pub struct Options {
 impl std::fmt::Debug for Options {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Options")
-            .field("system_id", &self.system_id)
             .field("policy_path", &self.policy_path)
             .field("signing", &self.signing)
             .field("state", &self.state)
@@ -125,7 +122,6 @@ impl std::fmt::Debug for Options {
 impl Default for Options {
     fn default() -> Self {
         Self {
-            system_id: 1,
             policy_path: None,
             recorder: Box::new(NoRecorder),
             signing: None,
@@ -151,7 +147,7 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> ServiceReport {
     let timings = config.link;
-    let system_id = options.system_id;
+    let system_id = config.mavlink.system_id;
     let default_peers = gcs.iter().map(|link| link.default_peer).collect();
     let mut autopilot = Autopilot::new(
         config,

@@ -115,6 +115,17 @@ pub const PARAMS: &[Param] = &[
         },
     },
     Param {
+        name: "MAV_SYS_ID",
+        kind: Kind::Int32,
+        unit: "",
+        min: 1.0,
+        max: 254.0,
+        applies: Applies::AtStart,
+        what: "our MAVLink system id: [mavlink] system_id (--sysid, --instance N: N+1)",
+        get: |c| f64::from(c.mavlink.system_id),
+        set: |c, v| c.mavlink.system_id = v as u8,
+    },
+    Param {
         name: "L2F_TLM_INT_MS",
         kind: Kind::Int32,
         unit: "ms",
