@@ -105,6 +105,8 @@ fn after_a_stall_the_autopilot_answers_the_newest_state_only() {
                 "--policy",
                 "heuristic",
             ])
+            // A GCS link to a local port of its own, not the default fixed 14550 / 14540.
+            .args(["--gcs", &format!("udpout:127.0.0.1:{}", free_udp_port())])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
