@@ -23,7 +23,12 @@ impl DelayLine {
     }
 
     /// Takes the current state and returns the one `delay_steps` older.
+    #[inline]
     pub fn push(&mut self, state: State) -> State {
+        if self.ring.len() == 1 {
+            // No delay (every benchmark flight): nothing to remember.
+            return state;
+        }
         self.ring[self.next] = state;
         // A branch, not `%`: this runs every step of every flight.
         self.next = if self.next + 1 == self.ring.len() {
