@@ -15,9 +15,9 @@
 use std::time::Duration;
 
 use mavlink::dialects::common::{
-    COMMAND_LONG_DATA, MISSION_CLEAR_ALL_DATA, MISSION_REQUEST_LIST_DATA, MavCmd, MavMissionResult,
-    MavMissionType, MavModeFlag, MavParamType, MavResult, PARAM_REQUEST_LIST_DATA, PARAM_SET_DATA,
-    SET_MODE_DATA,
+    COMMAND_LONG_DATA, MISSION_CLEAR_ALL_DATA, MISSION_REQUEST_INT_DATA, MISSION_REQUEST_LIST_DATA,
+    MavCmd, MavMissionResult, MavMissionType, MavModeFlag, MavParamType, MavResult,
+    PARAM_REQUEST_LIST_DATA, PARAM_SET_DATA, SET_MODE_DATA,
 };
 use sitl_link::MavMessage;
 use sitl_tests::*;
@@ -225,6 +225,37 @@ fn qgroundcontrol_connects_starts_pauses_and_resumes_a_mission() {
         gcs.upload_mission(&far, WAIT),
         MavMissionResult::MAV_MISSION_ACCEPTED
     );
+    // ... and the mission download QGroundControl does on connect.
+    gcs.send(&MavMessage::MISSION_REQUEST_LIST(
+        MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ));
+    let count = gcs
+        .wait_for(WAIT, |m| match m {
+            MavMessage::MISSION_COUNT(c) => Some(c.count),
+            _ => None,
+        })
+        .unwrap();
+    assert_eq!(count, 4);
+    for seq in 0..count {
+        gcs.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+            seq,
+            target_system: 1,
+            target_component: 1,
+            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+        }));
+        let item = gcs
+            .wait_for(WAIT, |m| match m {
+                MavMessage::MISSION_ITEM_INT(i) => Some((i.seq, i.x)),
+                _ => None,
+            })
+            .unwrap();
+        let north_m = far[usize::from(seq)].0;
+        assert_eq!(item, (seq, sitl_link::frames::int::local_e4(north_m)));
+    }
 
     // Start (SET_MODE AUTO.MISSION), pause (DO_REPOSITION without a position), resume.
     set_mode(&mut gcs, AUTO_MISSION);
