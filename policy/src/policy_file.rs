@@ -118,19 +118,19 @@ pub enum PolicyFile {
 /// Why a policy file was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum PolicyFileError {
+    // The parser's message is part of this one (not a `source`), so a printed chain says it once.
     #[error("not valid JSON: {0}")]
-    Json(#[source] serde_json::Error),
+    Json(serde_json::Error),
     #[error("field `kind` is missing or not a string (expected \"qtable\" or \"neural\")")]
     MissingKind,
     #[error("field `kind` = {0:?}: unknown policy kind (expected \"qtable\" or \"neural\")")]
     UnknownKind(String),
     #[error("field `format_version` = {found}: this build reads version {FORMAT_VERSION}")]
     Version { found: String },
-    #[error("{kind} policy: {source}")]
+    #[error("{kind} policy: {error}")]
     Fields {
         kind: &'static str,
-        #[source]
-        source: serde_json::Error,
+        error: serde_json::Error,
     },
     #[error("field `{field}`: expected {expected:?}, found {found:?}")]
     Spec {
@@ -253,9 +253,9 @@ impl PolicyFile {
         let file = match kind.as_str() {
             "qtable" => {
                 let file: QTableFile =
-                    serde_json::from_value(value).map_err(|source| PolicyFileError::Fields {
+                    serde_json::from_value(value).map_err(|error| PolicyFileError::Fields {
                         kind: "qtable",
-                        source,
+                        error,
                     })?;
                 check_names("observation", &QTABLE_OBSERVATION, &file.observation)?;
                 check_names("action", &ACTION_NAMES, &file.action)?;
@@ -263,9 +263,9 @@ impl PolicyFile {
             }
             "neural" => {
                 let file: NeuralFile =
-                    serde_json::from_value(value).map_err(|source| PolicyFileError::Fields {
+                    serde_json::from_value(value).map_err(|error| PolicyFileError::Fields {
                         kind: "neural",
-                        source,
+                        error,
                     })?;
                 check_names("observation", &INPUT_NAMES, &file.observation)?;
                 check_names("action", &NEURAL_ACTION, &file.action)?;
@@ -278,9 +278,9 @@ impl PolicyFile {
             }
             "heuristic" => {
                 let file: HeuristicFile =
-                    serde_json::from_value(value).map_err(|source| PolicyFileError::Fields {
+                    serde_json::from_value(value).map_err(|error| PolicyFileError::Fields {
                         kind: "heuristic",
-                        source,
+                        error,
                     })?;
                 PolicyFile::Heuristic(file)
             }

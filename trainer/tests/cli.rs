@@ -147,6 +147,23 @@ fn bad_config_and_policy_fail_cleanly() {
     ]);
     assert!(!out.status.success());
     assert!(stderr(&out).contains("nonsense"));
+
+    // Each cause is printed once: the file, then why.
+    let broken = temp_file("broken.json", "{\"kind\": \"neural\"");
+    let out = trainer(&[
+        "eval",
+        "--policy",
+        broken.to_str().unwrap(),
+        "--targets",
+        set.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let message = stderr(&out);
+    assert!(
+        message.contains("broken.json: not valid JSON: EOF"),
+        "{message}"
+    );
+    assert_eq!(message.matches("EOF while parsing").count(), 1, "{message}");
 }
 
 /// A policy file's JSON without the fields that differ between identical runs.
