@@ -26,6 +26,17 @@ fn refused(program: &str, args: &[&str], expected: &[&str]) {
             "{program} {args:?}: {part:?} missing from {message}"
         );
     }
+    // The error chain names each cause once (the parser's message is not repeated).
+    let last = message
+        .lines()
+        .filter(|l| !l.trim().is_empty())
+        .next_back()
+        .unwrap_or("");
+    assert_eq!(
+        message.matches(last.trim()).count(),
+        1,
+        "{program} {args:?}: {message}"
+    );
     assert!(!message.contains("panicked"), "{message}");
 }
 
@@ -45,6 +56,14 @@ fn malformed_files_are_refused_before_any_socket() {
         &["--config", &bad_link, "--sim", sim],
         &["link.toml", "link.sim_retry_ms", ">= 1"],
     );
+    let syntax = write("syntax.toml", "[link\n");
+    for program in ["autopilot", "vehicle-sim"] {
+        refused(
+            program,
+            &["--config", &syntax],
+            &["syntax.toml", "unclosed table"],
+        );
+    }
     let unknown = write("unknown.toml", "[home]\nlatitude = 1.0\n");
     refused(
         "autopilot",

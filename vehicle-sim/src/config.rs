@@ -35,7 +35,8 @@ pub struct SimConfig {
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{0}")]
+    // Transparent: the parser's message is printed once in an error chain.
+    #[error(transparent)]
     Toml(#[from] toml::de::Error),
     #[error("field `{field}` = {value}: {reason}")]
     Invalid {

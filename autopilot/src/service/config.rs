@@ -135,7 +135,8 @@ pub struct AutopilotConfig {
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("{0}")]
+    // Transparent: the parser's message is printed once in an error chain.
+    #[error(transparent)]
     Toml(#[from] toml::de::Error),
     #[error("{0}")]
     Invalid(String),
