@@ -29,8 +29,7 @@ fn refused(program: &str, args: &[&str], expected: &[&str]) {
     // The error chain names each cause once (the parser's message is not repeated).
     let last = message
         .lines()
-        .filter(|l| !l.trim().is_empty())
-        .next_back()
+        .rfind(|l| !l.trim().is_empty())
         .unwrap_or("");
     assert_eq!(
         message.matches(last.trim()).count(),
