@@ -9,11 +9,11 @@ use policy::{Observation, Policy};
 use sitl_link::{DecodeStats, MavMessage};
 use vehicle_sim::{State, Target, Thrusts};
 
-use super::commander::{Commander, FailsafeEvent, FlightMode, ModeRequest};
-use super::config::{AutopilotConfig, GcsLostAction};
+use super::commander::{Commander, FlightMode, ModeRequest};
+use super::config::AutopilotConfig;
 use super::gcs::{Dest, GcsLinks};
 use super::mission_link::MissionLink;
-use super::policy_watch::{PolicyChange, PolicyWatch};
+use super::policy_watch::PolicyWatch;
 use super::recorder::{Level, Recorder, WaypointStatus};
 use super::state::StateDir;
 use super::telemetry::{Snapshot, Streams};
@@ -39,11 +39,11 @@ pub(super) struct Autopilot {
     /// The last command sent to the sim and the sim time it answered.
     pub last_actuator: Option<(u64, Thrusts)>,
     pub sim_decode: DecodeStats,
-    started: Instant,
-    recorder: Box<dyn Recorder>,
-    watch: Option<PolicyWatch>,
+    pub(super) started: Instant,
+    pub(super) recorder: Box<dyn Recorder>,
+    pub(super) watch: Option<PolicyWatch>,
     /// Where parameters and the mission are kept across restarts.
-    state_dir: Option<StateDir>,
+    pub(super) state_dir: Option<StateDir>,
     pub report: ServiceReport,
 }
 
@@ -350,99 +350,6 @@ impl Autopilot {
                     &format!("Mode {main}.{sub} refused: {reason}"),
                 );
                 MavResult::MAV_RESULT_UNSUPPORTED
-            }
-        }
-    }
-
-    /// Keeps the mission (after a commit or a clear) in the state directory, if there is one.
-    pub(super) fn save_mission(&mut self) {
-        let result = self
-            .state_dir
-            .as_ref()
-            .map(|dir| dir.save_mission(&self.run.mission));
-        if let Some(Err(error)) = result {
-            self.status(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("Mission not saved to the state directory: {error}"),
-            );
-        }
-    }
-
-    /// Keeps the parameters (after a PARAM_SET) in the state directory, if there is one.
-    pub(super) fn save_params(&mut self) {
-        let result = self
-            .state_dir
-            .as_ref()
-            .map(|dir| dir.save_params(&self.config));
-        if let Some(Err(error)) = result {
-            self.status(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("Parameters not saved to the state directory: {error}"),
-            );
-        }
-    }
-
-    pub(super) fn announce(&mut self, event: FailsafeEvent) {
-        if event == FailsafeEvent::GcsLost(GcsLostAction::Hold) {
-            self.hold(FlightMode::Hold);
-        }
-        let (severity, text) = event.announcement();
-        self.status(severity, text);
-        if event == FailsafeEvent::GcsLost(GcsLostAction::Hold) {
-            self.push_mission_current();
-        }
-    }
-
-    // --- the clock -------------------------------------------------------------------------
-
-    /// Everything due on the wall clock: streams, the policy file, failsafes, the bad-frame
-    /// log line, upload retries.
-    pub fn tick(&mut self, now: Instant) {
-        for id in self.streams.due(now) {
-            if let Some(message) = self.snapshot().message(id) {
-                self.gcs.push(Dest::All, message);
-            }
-        }
-        self.poll_policy(now);
-        for event in self.commander.check(now, &self.config.failsafe) {
-            self.announce(event);
-        }
-        self.gcs.log_bad_frames(self.sim_decode, now);
-        let out = self.mission_link.on_tick(self.now_ms(now));
-        self.apply_mission(out);
-    }
-
-    fn poll_policy(&mut self, now: Instant) {
-        let Some(watch) = self.watch.as_mut() else {
-            return;
-        };
-        let Some(change) = watch.poll(now) else {
-            return;
-        };
-        let name = watch.file_name();
-        match change {
-            PolicyChange::Gone => {
-                let text = format!(
-                    "Policy file {name} is gone; still flying {}",
-                    self.policy.name()
-                );
-                self.status(MavSeverity::MAV_SEVERITY_WARNING, &text);
-            }
-            PolicyChange::Loaded(policy) => {
-                self.policy = policy;
-                self.report.policy_swaps += 1;
-                let text = format!("Policy now {} from {name}", self.policy.name());
-                let time_secs = self.time_secs();
-                self.recorder.policy(time_secs, &text);
-                self.status(MavSeverity::MAV_SEVERITY_NOTICE, &text);
-            }
-            PolicyChange::Refused(reason) => {
-                self.report.policy_refusals += 1;
-                let text = format!(
-                    "Policy file {name} refused, still flying {}: {reason}",
-                    self.policy.name()
-                );
-                self.status(MavSeverity::MAV_SEVERITY_ERROR, &text);
             }
         }
     }

@@ -9,7 +9,8 @@
 //! - [`policy_watch`]: the policy file, re-read when it is replaced.
 //! - [`recorder`]: where a flight is recorded (rerun, or nowhere).
 //! - [`state`]: the state directory (parameters and the mission, across restarts).
-//! - `autopilot` and `gcs_frames`: the state they share and how frames and ticks reach them.
+//! - `autopilot`, `gcs_frames`, `commands` and `ticks`: the state they share, and what GCS
+//!   frames, commands and the clock do to it.
 //!
 //! This file is the wiring: one task owns the [`autopilot::Autopilot`] and reacts to a state
 //! from the sim (run the mission and the policy, answer with actuators), a datagram from a GCS
@@ -20,6 +21,7 @@
 
 mod autopilot;
 pub mod commander;
+mod commands;
 pub mod config;
 pub mod gcs;
 mod gcs_frames;
@@ -29,6 +31,7 @@ pub mod policy_watch;
 pub mod recorder;
 pub mod state;
 pub mod telemetry;
+mod ticks;
 #[cfg(test)]
 #[allow(
     deprecated,
