@@ -31,7 +31,7 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
 from mavsdk.plugins.telemetry import Telemetry
 
-from sitl_link import global_points, north_of, read_points
+from sitl_link import global_points, north_of, poll_until, read_points
 
 
 def main() -> int:
@@ -56,15 +56,7 @@ def main() -> int:
 
     def wait_until(read, valid, what):
         """Telemetry arrives after discovery: poll until it holds a real value."""
-        while time.monotonic() < deadline:
-            try:
-                value = read()
-                if valid(value):
-                    return value
-            except Exception:  # not received yet
-                pass
-            time.sleep(0.1)
-        raise TimeoutError(f"no {what} from the autopilot")
+        return poll_until(read, valid, what, deadline)
 
     try:
         home = wait_until(telemetry.home, lambda h: math.isfinite(h.latitude_deg), "home position")

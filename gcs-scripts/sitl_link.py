@@ -99,6 +99,22 @@ def global_points(path, home_latitude_deg, home_longitude_deg):
     return points
 
 
+# --- waiting -----------------------------------------------------------------------------
+
+def poll_until(read, valid, what, deadline):
+    """Polls `read()` (which may raise while nothing has arrived) until `valid(value)`, up to
+    `deadline` (time.monotonic()); raises TimeoutError naming `what`."""
+    while time.monotonic() < deadline:
+        try:
+            value = read()
+            if valid(value):
+                return value
+        except Exception:  # not received yet
+            pass
+        time.sleep(0.1)
+    raise TimeoutError(f"no {what} from the autopilot")
+
+
 # --- signing ----------------------------------------------------------------------------------
 
 def read_signing_key(path):

@@ -11,12 +11,17 @@ is found or a value never arrives.
 
 import sys
 import time
+from pathlib import Path
 
 from mavsdk import ComponentType, Configuration, Mavsdk
 from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission import Mission
 from mavsdk.plugins.param import Param
 from mavsdk.plugins.telemetry import Telemetry
+
+# The scripts' shared module, beside them in gcs-scripts/.
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "gcs-scripts"))
+from sitl_link import poll_until  # noqa: E402
 
 
 def main() -> int:
@@ -33,15 +38,7 @@ def main() -> int:
     deadline = time.monotonic() + 30.0
 
     def until(read, valid, what):
-        while time.monotonic() < deadline:
-            try:
-                value = read()
-                if valid(value):
-                    return value
-            except Exception:  # not received yet
-                pass
-            time.sleep(0.1)
-        raise TimeoutError(what)
+        return poll_until(read, valid, what, deadline)
 
     try:
         health = until(telemetry.health, lambda h: h.is_global_position_ok and h.is_home_position_ok, "health")

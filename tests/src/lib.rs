@@ -606,6 +606,24 @@ impl GcsClient {
         }
     }
 
+    /// MISSION_REQUEST_LIST of the mission: the MISSION_COUNT answered.
+    pub fn mission_count(&mut self, timeout: Duration) -> u16 {
+        use mavlink::dialects::common::{MISSION_REQUEST_LIST_DATA, MavMissionType};
+        use sitl_link::MavMessage;
+        self.send(&MavMessage::MISSION_REQUEST_LIST(
+            MISSION_REQUEST_LIST_DATA {
+                target_system: self.target_system,
+                target_component: 1,
+                mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+            },
+        ));
+        self.wait_for(timeout, |m| match m {
+            MavMessage::MISSION_COUNT(c) => Some(c.count),
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no MISSION_COUNT within {timeout:?}"))
+    }
+
     /// Sends COMMAND_LONG `command` with `params` and returns its COMMAND_ACK result.
     pub fn command(
         &mut self,

@@ -15,9 +15,9 @@
 use std::time::Duration;
 
 use mavlink::dialects::common::{
-    COMMAND_LONG_DATA, MISSION_CLEAR_ALL_DATA, MISSION_REQUEST_INT_DATA, MISSION_REQUEST_LIST_DATA,
-    MavCmd, MavMissionResult, MavMissionType, MavModeFlag, MavParamType, MavResult,
-    PARAM_REQUEST_LIST_DATA, PARAM_SET_DATA, SET_MODE_DATA,
+    COMMAND_LONG_DATA, MISSION_CLEAR_ALL_DATA, MISSION_REQUEST_INT_DATA, MavCmd, MavMissionResult,
+    MavMissionType, MavModeFlag, MavParamType, MavResult, PARAM_REQUEST_LIST_DATA, PARAM_SET_DATA,
+    SET_MODE_DATA,
 };
 use sitl_link::MavMessage;
 use sitl_tests::*;
@@ -226,19 +226,7 @@ fn qgroundcontrol_connects_starts_pauses_and_resumes_a_mission() {
         MavMissionResult::MAV_MISSION_ACCEPTED
     );
     // ... and the mission download QGroundControl does on connect.
-    gcs.send(&MavMessage::MISSION_REQUEST_LIST(
-        MISSION_REQUEST_LIST_DATA {
-            target_system: 1,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-        },
-    ));
-    let count = gcs
-        .wait_for(WAIT, |m| match m {
-            MavMessage::MISSION_COUNT(c) => Some(c.count),
-            _ => None,
-        })
-        .unwrap();
+    let count = gcs.mission_count(WAIT);
     assert_eq!(count, 4);
     for seq in 0..count {
         gcs.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
@@ -313,18 +301,6 @@ fn a_fence_clear_leaves_the_mission_intact() {
             .unwrap();
         assert_eq!(ack, (MavMissionResult::MAV_MISSION_ACCEPTED, plan));
     }
-    gcs.send(&MavMessage::MISSION_REQUEST_LIST(
-        MISSION_REQUEST_LIST_DATA {
-            target_system: 1,
-            target_component: 1,
-            mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
-        },
-    ));
-    let count = gcs
-        .wait_for(WAIT, |m| match m {
-            MavMessage::MISSION_COUNT(c) => Some(c.count),
-            _ => None,
-        })
-        .unwrap();
+    let count = gcs.mission_count(WAIT);
     assert_eq!(count, 3, "the mission is intact");
 }
