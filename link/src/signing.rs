@@ -181,7 +181,18 @@ mod tests {
             Check::Valid,
             "same tick, later timestamp"
         );
-        assert_eq!(verifier.check(&first), Check::Replayed);
+        assert_eq!(
+            verifier.check(&second),
+            Check::Replayed,
+            "the latest frame again, at once"
+        );
+        assert_eq!(verifier.check(&first), Check::Replayed, "an older frame");
+        // Streams are apart: another link id starts its own timestamps.
+        let mut other_link = Signer::new(key(&"ab".repeat(32)), 4);
+        assert_eq!(
+            verifier.check(&other_link.encode(header(), &message, 500)),
+            Check::Valid
+        );
         let frames = decode_datagram(&first, &mut DecodeStats::default());
         assert!(frames[0].signed, "the decoder reads signed frames too");
         let mut other = Verifier::new(key("another passphrase"));

@@ -57,10 +57,34 @@ pub fn python() -> PathBuf {
     path
 }
 
-/// A UDP port free right now on 127.0.0.1 (the OS picks it).
+/// A UDP port on 127.0.0.1 for a listener that starts later (a GCS the autopilot sends to).
+///
+/// Handing over an OS-chosen port means binding, dropping and letting the listener rebind it,
+/// and in between any `bind(0)` (another test's sim link, a script's socket) may be given the
+/// same port. So the port comes from below the kernel's ephemeral range, which `bind(0)` never
+/// hands out, and no port is handed out twice by this process ([`handed_out_port`]).
 pub fn free_udp_port() -> u16 {
-    let socket = UdpSocket::bind("127.0.0.1:0").expect("bind an ephemeral port");
-    socket.local_addr().expect("local address").port()
+    handed_out_port(|port| UdpSocket::bind(("127.0.0.1", port)).is_ok())
+}
+
+/// The first port below the ephemeral range, from an offset by process id (so concurrent test
+/// processes start apart), that this process never handed out and `free` says is free.
+fn handed_out_port(free: impl Fn(u16) -> bool) -> u16 {
+    use std::sync::Mutex;
+    static HANDED_OUT: Mutex<Vec<u16>> = Mutex::new(Vec::new());
+    let ephemeral_low: u16 = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|range| range.split_whitespace().next()?.parse().ok())
+        .unwrap_or(32768);
+    let low = 10_000u16.min(ephemeral_low / 2);
+    let span = u32::from(ephemeral_low - low);
+    let start = (std::process::id() * 97) % span;
+    let mut handed_out = HANDED_OUT.lock().unwrap_or_else(|e| e.into_inner());
+    (0..span)
+        .map(|i| low + ((start + i) % span) as u16)
+        .find(|port| !handed_out.contains(port) && free(*port))
+        .inspect(|port| handed_out.push(*port))
+        .expect("a free port below the ephemeral range")
 }
 
 /// A fresh directory for one test's files.
@@ -432,6 +456,22 @@ pub fn local_socket(port: u16) -> UdpSocket {
     socket
 }
 
+/// The next datagram on `socket` (one made by [`local_socket`]), waiting up to 10 s however
+/// loaded the machine: its length in `buffer` and its sender.
+pub fn receive_any(socket: &UdpSocket, buffer: &mut [u8]) -> (usize, std::net::SocketAddr) {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        if let Ok(received) = socket.recv_from(buffer) {
+            return received;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "nothing arrived on {:?} within 10 s",
+            socket.local_addr()
+        );
+    }
+}
+
 /// Flies `targets` (a CSV) with upload_mission.py for a window of `sim_secs` of sim time and
 /// returns the script's output (see [`window_hits`]).
 pub fn fly_window(stack: &Stack, targets: &Path, sim_secs: u32) -> Output {
@@ -493,6 +533,29 @@ impl GcsClient {
             sequence: self.sequence,
         };
         sitl_link::encode(mavlink::MavlinkVersion::V2, header, message)
+    }
+
+    /// `message` as the next frame of this GCS, signed by `signer` at the current time.
+    pub fn encode_signed(
+        &mut self,
+        signer: &mut sitl_link::signing::Signer,
+        message: &sitl_link::MavMessage,
+    ) -> Vec<u8> {
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = mavlink::MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: self.sequence,
+        };
+        let unix_secs = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .expect("the clock is after 1970")
+            .as_secs_f64();
+        signer.encode(
+            header,
+            message,
+            sitl_link::signing::timestamp_from_unix_secs(unix_secs),
+        )
     }
 
     pub fn send_raw(&self, bytes: &[u8]) {
@@ -680,10 +743,9 @@ impl GcsClient {
     }
 }
 
-/// A TCP port free right now on 127.0.0.1.
+/// A TCP port on 127.0.0.1 for a server that starts later (see [`free_udp_port`]).
 pub fn free_tcp_port() -> u16 {
-    let listener = std::net::TcpListener::bind("127.0.0.1:0").expect("bind an ephemeral port");
-    listener.local_addr().expect("local address").port()
+    handed_out_port(|port| std::net::TcpListener::bind(("127.0.0.1", port)).is_ok())
 }
 
 /// Waits until something accepts TCP connections on the port (a server that just started).

@@ -1,5 +1,14 @@
-//! Parity: 120 s of a generated target set flown through SITL (lockstep) hits what
-//! `trainer eval` reports for the same policy and set, within 10%.
+//! Parity: 120 s of a generated target set flown through SITL (lockstep) is the flight
+//! `trainer eval` reports for the same policy and set: the same hits, each the same number of
+//! steps after the one before.
+//!
+//! Exact, not within a tolerance, but for one argued step: both ends step the same model with
+//! the same commands (the sim link carries each state as an f32 pair, ~1e-15 from the f64, see
+//! tests/in_process.rs). What differs is the start: `trainer eval` starts at rest at home, SITL
+//! where the hold before the mission left the drone (the heuristic holds home exactly, the
+//! network hovers within millimetres of it). So the first hit may come a step or two apart
+//! (and its time is read from telemetry, which may lag the start); from it on, every interval
+//! between hits is the same to the step.
 
 #![allow(
     clippy::unwrap_used,
@@ -8,29 +17,65 @@
 
 use sitl_tests::*;
 
-fn eval_hits(policy: &str, targets: &std::path::Path) -> u64 {
-    trainer_eval(policy, targets)["hits"].as_u64().unwrap()
+/// Steps between consecutive hits.
+fn intervals(steps: &[u64]) -> Vec<u64> {
+    steps.windows(2).map(|w| w[1] - w[0]).collect()
 }
 
-fn sitl_hits(policy: &str, targets: &std::path::Path) -> u64 {
-    let stack = Stack::start(policy, 1);
-    let out = fly_window(&stack, targets, 120);
-    let text = stdout(&out);
-    assert!(out.status.success(), "{}", describe(&out));
-    window_hits(&text)
+/// The sim step of each `reached seq=N t=SECS` line of upload_mission.py.
+fn reached_steps(text: &str) -> Vec<u64> {
+    text.lines()
+        .filter(|l| l.starts_with("reached"))
+        .map(|l| {
+            let t = l.split_whitespace().nth(2).unwrap();
+            let secs: f64 = t
+                .trim_start_matches("t=")
+                .trim_end_matches('s')
+                .parse()
+                .unwrap();
+            (secs * 100.0).round() as u64
+        })
+        .collect()
 }
 
 fn check(policy: &str, seed: &str) {
     let dir = temp_dir(&format!("parity-{seed}"));
     let targets = target_set(&dir, seed.parse().unwrap(), 200);
-    let offline = eval_hits(policy, &targets);
-    let through_sitl = sitl_hits(policy, &targets);
-    let tolerance = (offline as f64 * 0.1).max(1.0);
-    assert!(
-        (through_sitl as f64 - offline as f64).abs() <= tolerance,
-        "{policy}: trainer eval {offline} hits, SITL {through_sitl}"
+    let offline = trainer_eval(policy, &targets);
+    let offline_steps: Vec<u64> = offline["hit_steps"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_u64().unwrap())
+        .collect();
+
+    let stack = Stack::start(policy, 1);
+    let out = fly_window(&stack, &targets, 120);
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    let sitl_steps = reached_steps(&text);
+    assert_eq!(
+        window_hits(&text),
+        offline_steps.len() as u64,
+        "{policy}: hits\n{text}"
     );
-    eprintln!("{policy} on set {seed}: trainer eval {offline} hits, SITL {through_sitl}");
+    let (sitl, eval) = (intervals(&sitl_steps), intervals(&offline_steps));
+    assert!(
+        !eval.is_empty() && sitl[0].abs_diff(eval[0]) <= 2,
+        "{policy}: the first two hits {} vs {} steps apart",
+        sitl[0],
+        eval[0]
+    );
+    assert_eq!(
+        sitl[1..],
+        eval[1..],
+        "{policy}: steps between hits, SITL vs trainer eval\n{text}"
+    );
+    eprintln!(
+        "{policy} on set {seed}: trainer eval {} hits, SITL {}, the same steps apart",
+        offline_steps.len(),
+        sitl_steps.len()
+    );
 }
 
 #[test]

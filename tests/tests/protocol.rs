@@ -247,9 +247,7 @@ fn garbage_on_the_autopilots_sim_link_changes_nothing() {
     let mut buffer = [0u8; 2048];
     let mut stats = link::DecodeStats::default();
     let mut receive = |wanted: fn(&MavMessage) -> bool| loop {
-        let (n, from) = sim
-            .recv_from(&mut buffer)
-            .expect("the autopilot speaks to its sim");
+        let (n, from) = receive_any(&sim, &mut buffer);
         if link::decode_datagram(&buffer[..n], &mut stats)
             .iter()
             .any(|f| wanted(&f.message))
@@ -284,7 +282,7 @@ fn garbage_on_the_autopilots_sim_link_changes_nothing() {
     // A good state is still answered with the actuator command for exactly that time.
     sim.send_to(&state(30_000), autopilot).unwrap();
     let answered = loop {
-        let (n, _) = sim.recv_from(&mut buffer).unwrap();
+        let (n, _) = receive_any(&sim, &mut buffer);
         let frames = link::decode_datagram(&buffer[..n], &mut stats);
         if let Some((t, thrusts)) = frames
             .iter()
@@ -305,10 +303,29 @@ fn vehicle_sim_clamps_bad_commands_and_answers_stale_ones() {
     let mut sim = SimClient::new(stack.sim_port);
     let mut exchange = |message: &MavMessage| sim.exchange(message);
     // The autopilot of the stack is gone, but the sim may have stepped while it lived.
-    let (t0, _) = exchange(&MavMessage::HEARTBEAT(Default::default()));
+    let (t0, before) = exchange(&MavMessage::HEARTBEAT(Default::default()));
     let (t1, state) = exchange(&SimClient::actuators(t0, Thrusts::new(f64::NAN, 7.0)));
     assert_eq!(t1, t0 + 10_000, "one step of 10 ms");
-    assert!(state.is_finite(), "NaN and 7.0 were clamped");
+    // NaN reads as no thrust and 7 as full: the step flown is exactly that one (to the
+    // link's f32-pair encoding), and not what the half thrust it replaced would have flown.
+    let model = vehicle_sim::ModelParams::default();
+    let clamped = vehicle_sim::step(&model, &before, Thrusts::new(0.0, 1.0));
+    let distance = |a: &vehicle_sim::State, b: &vehicle_sim::State| {
+        a.to_array()
+            .iter()
+            .zip(b.to_array())
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    assert!(
+        distance(&state, &clamped) < 1e-12,
+        "NaN and 7.0 flown as 0 and 1: {state:?} vs {clamped:?}"
+    );
+    let half = vehicle_sim::step(&model, &before, Thrusts::HALF);
+    assert!(
+        distance(&half, &clamped) > 1e-6,
+        "the check can tell them apart"
+    );
     let (t_stale, _) = exchange(&SimClient::actuators(t0, Thrusts::HALF));
     assert_eq!(
         t_stale, t1,

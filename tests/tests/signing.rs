@@ -62,3 +62,94 @@ fn only_the_right_key_gets_anything_done() {
         "the refused uploads changed nothing"
     );
 }
+
+/// The autopilot's own checks, end to end: frames unsigned, signed with another key, the
+/// latest good frame again (an immediate replay) and an older one (a stale replay) are each
+/// refused by the autopilot (not by a client library) and counted by reason in its report.
+#[test]
+fn the_autopilot_refuses_and_counts_wrong_keys_and_replays() {
+    use mavlink::dialects::common::{COMMAND_LONG_DATA, MavCmd};
+    use sitl_link::MavMessage;
+    use sitl_link::signing::{Signer, SigningKey};
+
+    let dir = temp_dir("signing-refusals");
+    let key_file = dir.join("key.txt");
+    std::fs::write(&key_file, "correct horse battery staple\n").unwrap();
+    let log = dir.join("autopilot.log");
+    let mut stack = Stack::builder("heuristic")
+        .autopilot_args(&["--signing-key", key_file.to_str().unwrap()])
+        .log(&log)
+        .start();
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(Duration::from_secs(10), |m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .expect("a heartbeat");
+    let mut ours = Signer::new(
+        SigningKey::from_file_text("correct horse battery staple").unwrap(),
+        0,
+    );
+    let mut theirs = Signer::new(SigningKey::from_file_text("another key").unwrap(), 0);
+    // Each frame asks for a different (unsupported, harmless) command, so an ACK names the
+    // frame that was obeyed.
+    let ask = |command: MavCmd| {
+        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
+            command,
+            target_system: 1,
+            target_component: 1,
+            ..Default::default()
+        })
+    };
+    let acked = |gcs: &mut GcsClient, wanted: MavCmd| {
+        let mut seen = Vec::new();
+        gcs.wait_for(Duration::from_secs(10), |m| match m {
+            MavMessage::COMMAND_ACK(a) => {
+                seen.push(a.command);
+                (a.command == wanted).then_some(())
+            }
+            _ => None,
+        })
+        .unwrap_or_else(|| panic!("no ACK for {wanted:?}; saw {seen:?}"));
+        seen
+    };
+    // Frames are handled in the order they arrive, so a refused frame's ACK would come before
+    // the good frame's that follows it.
+    let unsigned = gcs.encode(&ask(MavCmd::MAV_CMD_USER_1));
+    let wrong_key = gcs.encode_signed(&mut theirs, &ask(MavCmd::MAV_CMD_USER_2));
+    let good = gcs.encode_signed(&mut ours, &ask(MavCmd::MAV_CMD_USER_3));
+    gcs.send_raw(&unsigned);
+    gcs.send_raw(&wrong_key);
+    gcs.send_raw(&good);
+    assert_eq!(
+        acked(&mut gcs, MavCmd::MAV_CMD_USER_3),
+        [MavCmd::MAV_CMD_USER_3]
+    );
+
+    gcs.send_raw(&good);
+    let next = gcs.encode_signed(&mut ours, &ask(MavCmd::MAV_CMD_USER_4));
+    gcs.send_raw(&next);
+    assert_eq!(
+        acked(&mut gcs, MavCmd::MAV_CMD_USER_4),
+        [MavCmd::MAV_CMD_USER_4],
+        "the immediate replay was obeyed"
+    );
+    gcs.send_raw(&good);
+    let last = gcs.encode_signed(&mut ours, &ask(MavCmd::MAV_CMD_USER_5));
+    gcs.send_raw(&last);
+    assert_eq!(
+        acked(&mut gcs, MavCmd::MAV_CMD_USER_5),
+        [MavCmd::MAV_CMD_USER_5],
+        "the stale replay was obeyed"
+    );
+
+    assert!(stack.stop_autopilot().success());
+    let text = std::fs::read_to_string(&log).unwrap();
+    let line = text
+        .lines()
+        .find(|l| l.contains("signing refusals"))
+        .unwrap_or_else(|| panic!("no signing report in the log:\n{text}"));
+    assert!(
+        line.contains("unsigned=1 bad_signature=1 replayed=2"),
+        "{line}"
+    );
+}

@@ -28,12 +28,21 @@ fn sim_time_ms(gcs: &mut GcsClient) -> u32 {
     .unwrap()
 }
 
+/// Waits for a position whose sim time is later than `ms`: a frozen sim fails here.
+fn sim_time_after(gcs: &mut GcsClient, ms: u32) -> u32 {
+    gcs.wait_for(WAIT, |m| match m {
+        MavMessage::LOCAL_POSITION_NED(p) if p.time_boot_ms > ms => Some(p.time_boot_ms),
+        _ => None,
+    })
+    .unwrap_or_else(|| panic!("sim time stays at {ms} ms for {WAIT:?}"))
+}
+
 #[test]
 fn sim_lost_is_reported_and_a_restarted_sim_is_resynced() {
     let mut stack = Stack::start("heuristic", 1);
     let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
     let before = sim_time_ms(&mut gcs);
-    assert!(sim_time_ms(&mut gcs) >= before, "sim time advances");
+    sim_time_after(&mut gcs, before);
 
     let _ = stack.sim.0.kill();
     let _ = stack.sim.0.wait();
@@ -51,11 +60,7 @@ fn sim_lost_is_reported_and_a_restarted_sim_is_resynced() {
     statustext(&mut gcs, "Sim time went back");
     // The same autopilot flies the new sim from its start: sim time runs again from zero.
     let after = sim_time_ms(&mut gcs);
-    let later = sim_time_ms(&mut gcs);
-    assert!(
-        later > after,
-        "sim time advances after the restart ({after} -> {later} ms)"
-    );
+    sim_time_after(&mut gcs, after);
     assert!(
         stack.autopilot.0.try_wait().unwrap().is_none(),
         "the autopilot kept running"

@@ -37,38 +37,56 @@ fn targets_prints_a_seeded_csv() {
     assert_eq!(text.as_bytes(), b.stdout.as_slice(), "same seed, same set");
 }
 
-#[test]
-fn eval_heuristic_scores_like_the_seed_report() {
-    // The report's heuristic hit 8 targets in 120 s and flew off screen.
-    let out_path = temp_file("set.csv", "");
+/// `trainer eval --json` of `policy` on the generated set of `seed` (200 targets).
+fn eval_on_set(policy: &str, seed: u64) -> serde_json::Value {
+    let set = temp_file(&format!("set-{seed}.csv"), "");
     let generated = trainer(&[
         "targets",
         "--seed",
-        "101",
+        &seed.to_string(),
         "--count",
         "200",
         "--out",
-        out_path.to_str().unwrap(),
+        set.to_str().unwrap(),
     ]);
     assert!(generated.status.success(), "{}", stderr(&generated));
     let out = trainer(&[
         "eval",
         "--policy",
-        "heuristic",
+        policy,
         "--targets",
-        out_path.to_str().unwrap(),
+        set.to_str().unwrap(),
         "--json",
     ]);
     assert!(out.status.success(), "{}", stderr(&out));
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-    let hits = report["hits"].as_u64().unwrap();
-    assert!((3..=15).contains(&hits), "heuristic hit {hits}");
-    assert!(
-        report["out_of_bounds_secs"].as_f64().unwrap() > 0.0,
-        "it leaves the screen"
-    );
-    assert_eq!(report["diverged"], serde_json::Value::Bool(false));
-    assert_eq!(report["steps"], 12_000);
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// The README's results table, exactly: hits per set and seconds off screen (to the step,
+/// 0.01 s; the README rounds them to 0.1 s). The flights are deterministic, so any change to the model, the policies or the
+/// benchmark shows here.
+#[test]
+fn shipped_policies_score_the_readme_table() {
+    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
+    let path = |name: &str| policies.join(name).to_str().unwrap().to_owned();
+    let table = [
+        ("heuristic".to_owned(), [(7, 21.93), (6, 68.88), (6, 98.39)]),
+        (path("qtable.json"), [(27, 2.36), (31, 1.25), (26, 4.19)]),
+        (path("neural.json"), [(53, 0.98), (49, 0.0), (53, 0.0)]),
+    ];
+    for (policy, row) in &table {
+        for (seed, (hits, off_screen_secs)) in (101..).zip(row) {
+            let report = eval_on_set(policy, seed);
+            assert_eq!(report["hits"], *hits, "{policy} on set {seed}");
+            let off = report["out_of_bounds_secs"].as_f64().unwrap();
+            assert!(
+                (off - off_screen_secs).abs() < 0.005,
+                "{policy} on set {seed}: {off} s off screen"
+            );
+            assert_eq!(report["diverged"], false, "{policy} on set {seed}");
+            assert_eq!(report["steps"], 12_000);
+        }
+    }
 }
 
 #[test]

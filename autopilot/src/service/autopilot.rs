@@ -300,6 +300,10 @@ impl Autopilot {
         }
         self.commander.mode = FlightMode::Mission;
         self.goto = None;
+        // A mission flies as `trainer eval` flies a benchmark: the policy starts with no
+        // memory of the hold before it (the Q-table decides at once, the network's fed-back
+        // outputs start from hover), so when the start was sent does not change the flight.
+        self.policy.reset();
         self.record_waypoints();
         self.push_position();
         self.status(

@@ -57,6 +57,23 @@ pub struct Datagram {
     pub bytes: Vec<u8>,
 }
 
+/// GCS frames refused by signing (a key is set), by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SigningRefusals {
+    /// Not signed (HEARTBEAT is the one message allowed unsigned).
+    pub unsigned: u64,
+    /// Signed with another key, or damaged.
+    pub bad_signature: u64,
+    /// Our key, but not newer than the last frame of its stream: a replay.
+    pub replayed: u64,
+}
+
+impl SigningRefusals {
+    pub fn total(&self) -> u64 {
+        self.unsigned + self.bad_signature + self.replayed
+    }
+}
+
 /// All GCS links of the autopilot.
 #[derive(Debug)]
 pub struct GcsLinks {
@@ -68,8 +85,8 @@ pub struct GcsLinks {
     statustext_id: u16,
     /// Frames that did not decode, over all GCS links.
     pub decode: DecodeStats,
-    /// Frames refused by signing: unsigned, wrongly signed, replayed.
-    pub signing_refused: u64,
+    /// Frames refused by signing, by reason.
+    pub signing_refused: SigningRefusals,
     last_signing_log: Option<Instant>,
     /// Bad frames already summed up in a log line, and when.
     logged_bad_frames: (u64, Option<Instant>),
@@ -95,7 +112,7 @@ impl GcsLinks {
             verifier: signing.map(Verifier::new),
             statustext_id: 0,
             decode: DecodeStats::default(),
-            signing_refused: 0,
+            signing_refused: SigningRefusals::default(),
             last_signing_log: None,
             logged_bad_frames: (0, None),
         }
@@ -150,7 +167,13 @@ impl GcsLinks {
         if check == Check::Valid {
             return true;
         }
-        self.signing_refused += 1;
+        let refused = &mut self.signing_refused;
+        match check {
+            Check::Unsigned => refused.unsigned += 1,
+            Check::BadSignature => refused.bad_signature += 1,
+            Check::Replayed => refused.replayed += 1,
+            Check::Valid => {}
+        }
         if self
             .last_signing_log
             .is_none_or(|t| now.duration_since(t) >= SIGNING_LOG_EVERY)
@@ -159,7 +182,7 @@ impl GcsLinks {
             tracing::warn!(
                 ?check,
                 message = frame.message.message_name(),
-                refused = self.signing_refused,
+                refused = self.signing_refused.total(),
                 "GCS frame refused by signing"
             );
         }
@@ -293,7 +316,20 @@ mod tests {
             links.receive(0, &good, addr(1), t0).is_empty(),
             "the same frame again is a replay"
         );
-        assert_eq!(links.signing_refused, 3);
+        let later = ours.encode(header(), &command(), 2_000);
+        assert_eq!(links.receive(0, &later, addr(1), t0).len(), 1);
+        assert!(
+            links.receive(0, &good, addr(1), t0).is_empty(),
+            "an older frame again is a replay"
+        );
+        assert_eq!(
+            links.signing_refused,
+            SigningRefusals {
+                unsigned: 1,
+                bad_signature: 1,
+                replayed: 2
+            }
+        );
     }
 
     #[test]

@@ -54,6 +54,7 @@ use vehicle_sim::State;
 use self::autopilot::Autopilot;
 pub use self::commander::{FORCE_DISARM, FlightMode, px4};
 pub use self::config::{AutopilotConfig, Failsafe, GcsLostAction, LinkTimings};
+pub use self::gcs::SigningRefusals;
 pub use self::policy_watch::POLICY_POLL;
 pub use self::recorder::{NoRecorder, Recorder};
 pub use self::state::StateDir;
@@ -91,7 +92,7 @@ pub struct ServiceReport {
     pub waypoints_reached: u64,
     pub send_errors: u64,
     /// GCS frames refused by signing: unsigned, wrongly signed, replayed.
-    pub signing_refused: u64,
+    pub signing_refused: SigningRefusals,
     /// Policy files loaded while flying, and refused.
     pub policy_swaps: u64,
     pub policy_refusals: u64,
@@ -276,6 +277,13 @@ pub async fn run(
     report.sim_decode = autopilot.sim_decode;
     report.gcs_decode = autopilot.gcs.decode;
     report.signing_refused = autopilot.gcs.signing_refused;
+    let refused = report.signing_refused;
+    tracing::info!(
+        unsigned = refused.unsigned,
+        bad_signature = refused.bad_signature,
+        replayed = refused.replayed,
+        "signing refusals"
+    );
     tracing::info!(?report, "autopilot stopped");
     report
 }
