@@ -1,5 +1,7 @@
 //! The GCS-lost failsafe: once a GCS has sent a HEARTBEAT, silence for `gcs_lost_secs` is
-//! reported and either the mission goes on (default) or the vehicle holds.
+//! reported and either the mission goes on (default) or the vehicle holds. The timing itself
+//! is pinned on the commander's explicit clock (autopilot/src/service/commander.rs); here the
+//! wiring: never before a HEARTBEAT, and at the configured 0.5 s, not the default 5 s.
 
 #![allow(
     clippy::unwrap_used,
@@ -45,6 +47,35 @@ fn statustext(gcs: &mut GcsClient, prefix: &str) {
     gcs.statustext_starting(prefix, WAIT);
 }
 
+/// Sends the one GCS HEARTBEAT of the test, having checked that for three times
+/// `gcs_lost_secs` of flight before it no loss was reported; then waits for the report and
+/// checks when it came.
+fn heartbeat_then_lost(gcs: &mut GcsClient, expected: &str) {
+    let quiet = std::time::Instant::now() + Duration::from_millis(1_500);
+    let mut early = Vec::new();
+    // Waiting out a span in which nothing may happen: there is no message to await.
+    gcs.wait_for(Duration::from_millis(1_500), |m| {
+        if let MavMessage::STATUSTEXT(t) = m {
+            early.push(String::from_utf8_lossy(t.text.as_ref()).into_owned());
+        }
+        (std::time::Instant::now() >= quiet).then_some(())
+    });
+    assert!(
+        !early.iter().any(|t| t.contains("GCS lost")),
+        "a loss before any GCS HEARTBEAT: {early:?}"
+    );
+    gcs_heartbeat(gcs);
+    let sent = std::time::Instant::now();
+    statustext(gcs, expected);
+    let secs = sent.elapsed().as_secs_f64();
+    // Not before the configured 0.5 s; well before the default 5 s (so the config was read),
+    // with room for a loaded machine.
+    assert!(
+        (0.5..4.0).contains(&secs),
+        "GCS lost reported {secs:.2} s after the last HEARTBEAT"
+    );
+}
+
 fn mission_state(gcs: &mut GcsClient) -> MissionState {
     gcs.wait_for(WAIT, |m| match m {
         MavMessage::MISSION_CURRENT(c) => Some(c.mission_state),
@@ -73,8 +104,7 @@ fn start(action: &str) -> (Stack, GcsClient) {
 fn gcs_lost_with_hold_pauses_the_mission() {
     let (_stack, mut gcs) = start("hold");
     fly_a_long_mission(&mut gcs);
-    gcs_heartbeat(&mut gcs);
-    statustext(&mut gcs, "GCS lost: holding position");
+    heartbeat_then_lost(&mut gcs, "GCS lost: holding position");
     assert_eq!(mission_state(&mut gcs), MissionState::MISSION_STATE_PAUSED);
     let mode = gcs
         .wait_for(WAIT, |m| match m {
@@ -91,7 +121,6 @@ fn gcs_lost_with_hold_pauses_the_mission() {
 fn gcs_lost_by_default_continues_the_mission() {
     let (_stack, mut gcs) = start("continue");
     fly_a_long_mission(&mut gcs);
-    gcs_heartbeat(&mut gcs);
-    statustext(&mut gcs, "GCS lost: continuing the mission");
+    heartbeat_then_lost(&mut gcs, "GCS lost: continuing the mission");
     assert_eq!(mission_state(&mut gcs), MissionState::MISSION_STATE_ACTIVE);
 }

@@ -181,6 +181,101 @@ mod tests {
     }
 
     #[test]
+    fn the_plane_tolerance_and_the_fence_include_their_edges() {
+        let home = Home::default();
+        let world = World::default();
+        let east = |e4: i32| MISSION_ITEM_INT_DATA {
+            y: e4,
+            ..local_item(0, 0.1, 0.1)
+        };
+        // 0.05 m east is on the plane, a tenth of a millimetre more is not.
+        assert!(interpret(&east(500), &home, &world).is_ok());
+        assert!(interpret(&east(-500), &home, &world).is_ok());
+        assert!(interpret(&east(501), &home, &world).is_err());
+        for (north, up) in [
+            (world.x_max_m, 0.0),
+            (world.x_min_m, 0.0),
+            (0.0, world.y_max_m),
+            (0.0, world.y_min_m),
+        ] {
+            let w = interpret(&local_item(0, north, up), &home, &world);
+            assert!(w.is_ok(), "({north}, {up}) is on the fence: {w:?}");
+        }
+        let narrow = World {
+            x_max_m: 0.2,
+            ..world
+        };
+        assert_eq!(
+            interpret(&local_item(0, 0.3, 0.0), &home, &narrow)
+                .unwrap_err()
+                .result,
+            MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
+            "the fence passed in is the one checked"
+        );
+    }
+
+    #[test]
+    fn radius_and_hold_are_read_when_positive_and_finite() {
+        let home = Home::default();
+        let world = World::default();
+        let with = |hold: f32, radius: f32| {
+            let item = MISSION_ITEM_INT_DATA {
+                param1: hold,
+                param2: radius,
+                ..local_item(0, 0.1, 0.1)
+            };
+            let w = interpret(&item, &home, &world).unwrap().unwrap();
+            (w.hold_secs, w.acceptance_radius_m)
+        };
+        assert_eq!(with(2.5, 0.2), (2.5, Some(f64::from(0.2f32))));
+        assert_eq!(with(0.0, 0.0), (0.0, None));
+        assert_eq!(with(-1.0, -0.3), (0.0, None));
+        assert_eq!(with(f32::NAN, f32::NAN), (0.0, None));
+        assert_eq!(with(f32::INFINITY, f32::INFINITY), (0.0, None));
+    }
+
+    #[test]
+    fn float_items_convert_to_int_and_back() {
+        let local = MISSION_ITEM_DATA {
+            seq: 3,
+            command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+            frame: MavFrame::MAV_FRAME_LOCAL_NED,
+            x: 0.3,
+            y: -0.02,
+            z: -0.25,
+            param1: 1.5,
+            param2: 0.2,
+            param4: f32::NAN,
+            target_system: 1,
+            target_component: 1,
+            autocontinue: 1,
+            ..Default::default()
+        };
+        let int = item_to_int(&local);
+        assert_eq!((int.x, int.y, int.z), (3_000, -200, -0.25));
+        assert_eq!((int.seq, int.command, int.frame), (3, local.command, local.frame));
+        assert_eq!((int.param1, int.param2, int.autocontinue), (1.5, 0.2, 1));
+        assert!(int.param4.is_nan());
+        let back = item_to_float(&int);
+        assert_eq!((back.x, back.y, back.z, back.frame), (0.3, -0.02, -0.25, local.frame));
+
+        let global = MISSION_ITEM_DATA {
+            frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+            x: 47.397_74,
+            y: 8.545_594,
+            ..local
+        };
+        let int = item_to_int(&global);
+        assert_eq!(int.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
+        assert_eq!((int.x, int.y), (int::degrees_e7(47.397_74f32.into()), int::degrees_e7(8.545_594f32.into())));
+        // Within an f32's resolution at these degrees (~4e-6 deg).
+        assert!((int.x - 473_977_400).abs() <= 40 && (int.y - 85_455_940).abs() <= 40);
+        let back = item_to_float(&int);
+        assert_eq!(back.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT);
+        assert!((back.x - 47.397_74).abs() < 1e-5 && (back.y - 8.545_594).abs() < 1e-5);
+    }
+
+    #[test]
     fn off_plane_and_outside_fence_are_refused_specifically() {
         let home = Home::default();
         let world = World::default();

@@ -250,6 +250,67 @@ mod tests {
     }
 
     #[test]
+    fn start_picks_the_item_and_resumes_or_restarts() {
+        let mut run = MissionRun::default();
+        run.replace(mission(&[(0.1, 0.0), (0.2, 0.0), (0.3, 0.0)]));
+        assert!(run.start(Some(2)), "the last item is in range");
+        assert_eq!((run.current, run.state), (2, RunState::Active));
+        assert!(run.start(Some(3)), "one past the end: started where it stands");
+        assert_eq!(run.current, 2);
+        run.pause();
+        assert_eq!(run.state, RunState::Paused);
+        let hold = Target::new(-0.1, 0.05);
+        assert_eq!(run.target(hold), hold, "paused: holds where it paused");
+        assert!(run.start(None));
+        assert_eq!(
+            (run.current, run.state),
+            (2, RunState::Active),
+            "a paused run resumes at its item"
+        );
+        assert!((run.target(hold).x_m - 0.3).abs() < 1e-6);
+        let there = State {
+            x_m: 0.3,
+            ..State::START
+        };
+        run.update(&there, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M);
+        assert_eq!(run.state, RunState::Complete);
+        assert!(run.start(Some(1)), "a complete run started at an item");
+        assert_eq!((run.current, run.state), (1, RunState::Active));
+        run.update(&State { x_m: 0.2, ..there }, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M);
+        run.update(&there, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M);
+        assert_eq!(run.state, RunState::Complete);
+        assert!(run.start(None));
+        assert_eq!(run.current, 0, "a complete run started again begins at the first");
+    }
+
+    #[test]
+    fn pause_only_pauses_a_running_mission_and_set_current_reopens_a_complete_one() {
+        let mut run = MissionRun::default();
+        run.replace(mission(&[(0.0, 0.0), (0.2, 0.0)]));
+        run.pause();
+        assert_eq!(run.state, RunState::NotStarted, "nothing to pause");
+        run.start(None);
+        assert!(run.set_current(1));
+        assert_eq!(
+            (run.current, run.state),
+            (1, RunState::Active),
+            "an active run stays active on its new item"
+        );
+        run.update(
+            &State {
+                x_m: 0.2,
+                ..State::START
+            },
+            0.0,
+            DEFAULT_ACCEPTANCE_RADIUS_M,
+        );
+        assert_eq!(run.state, RunState::Complete);
+        assert!(run.set_current(0));
+        assert_eq!((run.current, run.state), (0, RunState::NotStarted));
+        assert!(!run.set_current(2), "one past the end");
+    }
+
+    #[test]
     fn an_empty_mission_never_panics() {
         let mut run = MissionRun::default();
         run.replace(Mission::default());

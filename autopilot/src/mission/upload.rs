@@ -402,8 +402,12 @@ mod tests {
     #[test]
     fn limits_zero_counts_and_stalls() {
         let mut upload = Upload::default();
-        let out = upload.on_count(peer(), &count(MAX_MISSION_ITEMS + 1), 0);
+        // The documented limit, 1000 items: one more is refused, 1000 is asked for.
+        let out = upload.on_count(peer(), &count(1001), 0);
         assert_eq!(acks(&out), vec![MavMissionResult::MAV_MISSION_NO_SPACE]);
+        let out = upload.on_count(peer(), &count(1000), 0);
+        assert!(acks(&out).is_empty() && upload.in_progress());
+        assert_eq!(MAX_MISSION_ITEMS, 1000);
         let out = upload.on_count(peer(), &count(0), 0);
         assert_eq!(committed(&out), Some(Mission::default()));
         upload.on_count(peer(), &count(2), 0);
@@ -421,7 +425,7 @@ mod tests {
             }
             requests += 1;
         }
-        assert_eq!(requests, UPLOAD_MAX_RETRIES);
+        assert_eq!(requests, 8);
         assert!(!upload.in_progress());
     }
 }

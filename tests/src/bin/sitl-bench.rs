@@ -1,10 +1,14 @@
 //! `sitl-bench`: speed figures of the SITL stack, measured on the real binaries.
 //!
-//! - `sitl-bench lockstep [--secs 5] [--policy P]`: vehicle-sim (lockstep) + autopilot, flown
-//!   flat out; watches LOCAL_POSITION_NED on a GCS link and reports sim seconds per wall second
-//!   (and so the wall time of the benchmark's 120 s flight).
-//! - `sitl-bench realtime [--secs 10]`: vehicle-sim at 100 Hz, this program as its autopilot;
-//!   reports the period of the state messages as received (mean, p50, p99, max deviation).
+//! - `sitl-bench lockstep [--secs 5] [--policy P] [--speed F]`: vehicle-sim (lockstep) +
+//!   autopilot, flown flat out (`--speed 0`, the default here) or paced at F times real time;
+//!   watches LOCAL_POSITION_NED on a GCS link and reports sim seconds per wall second (and so
+//!   the wall time of the benchmark's 120 s flight).
+//! - `sitl-bench realtime [--secs 10] [--speed F]`: vehicle-sim stepping on the wall clock (100
+//!   Hz at F = 1), this program as its autopilot; reports sim seconds per wall second and the
+//!   period of the state messages as received (mean, p50, p99, max deviation).
+//!
+//! The last line of each is `factor F` (sim seconds per wall second), for tests/tests/bench.rs.
 //!
 //! Build first: `cargo build --release --workspace --bins`; run from the same target dir.
 
@@ -60,9 +64,9 @@ fn arg(args: &[String], name: &str, default: &str) -> String {
         .unwrap_or_else(|| default.to_owned())
 }
 
-fn lockstep(secs: f64, policy: &str) -> anyhow::Result<()> {
-    // As fast as possible: the figure is the link's speed, not a pace.
-    let (_sim, port) = start_sim(&["--speed", "0"])?;
+fn lockstep(secs: f64, policy: &str, speed: &str) -> anyhow::Result<()> {
+    // By default as fast as possible: the figure is the link's speed, not a pace.
+    let (_sim, port) = start_sim(&["--speed", speed])?;
     let gcs = UdpSocket::bind("127.0.0.1:0")?;
     let gcs_port = gcs.local_addr()?.port();
     // A state directory of its own, so the benchmark keeps nothing anywhere else.
@@ -116,18 +120,20 @@ fn lockstep(secs: f64, policy: &str) -> anyhow::Result<()> {
     let sim = f64::from(ms1 - ms0) / 1000.0;
     let factor = sim / wall;
     println!(
-        "lockstep, policy {policy}: {sim:.1} sim s in {wall:.2} wall s = {factor:.0}x real time"
+        "lockstep at --speed {speed}, policy {policy}: {sim:.1} sim s in {wall:.2} wall s = {factor:.2}x real time"
     );
     println!(
         "  a 120 s benchmark flight: {:.2} s wall, {:.0} steps/s",
         120.0 / factor,
         factor * 100.0
     );
+    println!("factor {factor:.4}");
     Ok(())
 }
 
-fn realtime(secs: f64) -> anyhow::Result<()> {
-    let (_sim, port) = start_sim(&["--realtime"])?;
+fn realtime(secs: f64, speed: &str) -> anyhow::Result<()> {
+    let (_sim, port) = start_sim(&["--realtime", "--speed", speed])?;
+    let period_ms = 10.0 / speed.parse::<f64>().context("--speed")?;
     let socket = UdpSocket::bind("127.0.0.1:0")?;
     let sim = format!("127.0.0.1:{port}");
     let header = MavHeader {
@@ -145,6 +151,7 @@ fn realtime(secs: f64) -> anyhow::Result<()> {
     let mut buffer = [0u8; 2048];
     let mut stats = DecodeStats::default();
     let mut arrivals = Vec::new();
+    let mut sim_usec = Vec::new();
     let end = Instant::now() + Duration::from_secs_f64(secs);
     while Instant::now() < end {
         let Ok((n, _)) = socket.recv_from(&mut buffer) else {
@@ -155,6 +162,7 @@ fn realtime(secs: f64) -> anyhow::Result<()> {
         for frame in link::decode_datagram(&buffer[..n], &mut stats) {
             if let Some((time_usec, _)) = link::parse_state(&frame.message) {
                 arrivals.push(now);
+                sim_usec.push(time_usec);
                 // Answer like an autopilot would (the sim holds the last command).
                 let reply = link::encode(
                     MavlinkVersion::V2,
@@ -172,7 +180,7 @@ fn realtime(secs: f64) -> anyhow::Result<()> {
     );
     let mut deviations_ms: Vec<f64> = arrivals
         .windows(2)
-        .map(|w| (w[1].duration_since(w[0]).as_secs_f64() * 1000.0 - 10.0).abs())
+        .map(|w| (w[1].duration_since(w[0]).as_secs_f64() * 1000.0 - period_ms).abs())
         .collect();
     let periods = deviations_ms.len();
     let mean_period_ms = arrivals[arrivals.len() - 1]
@@ -182,13 +190,20 @@ fn realtime(secs: f64) -> anyhow::Result<()> {
         / periods as f64;
     deviations_ms.sort_by(f64::total_cmp);
     let pick = |q: f64| deviations_ms[((periods as f64 - 1.0) * q).round() as usize];
-    println!("real time at 100 Hz: {periods} periods, mean {mean_period_ms:.3} ms");
+    let wall_secs = arrivals[arrivals.len() - 1]
+        .duration_since(arrivals[0])
+        .as_secs_f64();
+    let factor = (sim_usec[sim_usec.len() - 1] - sim_usec[0]) as f64 / 1e6 / wall_secs;
     println!(
-        "  |period - 10 ms|: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        "real time at --speed {speed} ({period_ms} ms steps): {periods} periods, mean {mean_period_ms:.3} ms, {factor:.3}x real time"
+    );
+    println!(
+        "  |period - {period_ms} ms|: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
         pick(0.5),
         pick(0.99),
         pick(1.0)
     );
+    println!("factor {factor:.4}");
     Ok(())
 }
 
@@ -196,8 +211,14 @@ fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
     let secs: f64 = arg(&args, "--secs", "5").parse().context("--secs")?;
     match args.get(1).map(String::as_str) {
-        Some("lockstep") => lockstep(secs, &arg(&args, "--policy", "heuristic")),
-        Some("realtime") => realtime(secs),
-        _ => anyhow::bail!("usage: sitl-bench lockstep|realtime [--secs S] [--policy P]"),
+        Some("lockstep") => lockstep(
+            secs,
+            &arg(&args, "--policy", "heuristic"),
+            &arg(&args, "--speed", "0"),
+        ),
+        Some("realtime") => realtime(secs, &arg(&args, "--speed", "1")),
+        _ => anyhow::bail!(
+            "usage: sitl-bench lockstep|realtime [--secs S] [--speed F] [--policy P]"
+        ),
     }
 }

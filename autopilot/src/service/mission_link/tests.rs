@@ -75,28 +75,33 @@ fn the_link_that_starts_an_upload_owns_it() {
     assert_eq!(sent_to(&f.handle(0, count(1), 4)), vec![Dest::Link(0)]);
 }
 
+/// The README's schedule in its own numbers (not the constants): re-requested 8 times at 1 s
+/// of silence, then cancelled.
 #[test]
 fn a_stalled_upload_is_re_requested_then_cancelled_on_the_clock() {
     let mut f = Fixture::new();
     f.handle(0, count(2), 0);
-    assert!(f.link.on_tick(UPLOAD_RETRY_MS - 1).is_empty(), "not yet");
-    let mut now = 0;
-    for _ in 0..UPLOAD_MAX_RETRIES {
-        now += UPLOAD_RETRY_MS;
+    assert!(f.link.on_tick(999).is_empty(), "not yet");
+    for retry in 1..=8u64 {
+        let now = retry * 1_000;
+        assert!(f.link.on_tick(now - 1).is_empty(), "retry {retry} early");
         let out = f.link.on_tick(now);
-        assert!(matches!(
-            out.as_slice(),
-            [MissionOutput::Send(Dest::Link(0), MavMessage::MISSION_REQUEST_INT(r))] if r.seq == 0
-        ));
+        assert!(
+            matches!(
+                out.as_slice(),
+                [MissionOutput::Send(Dest::Link(0), MavMessage::MISSION_REQUEST_INT(r))] if r.seq == 0
+            ),
+            "retry {retry}: {out:?}"
+        );
     }
-    now += UPLOAD_RETRY_MS;
-    let out = f.link.on_tick(now);
+    let out = f.link.on_tick(9_000);
     assert!(out.iter().any(|o| matches!(
         o,
         MissionOutput::Send(_, MavMessage::MISSION_ACK(a))
             if a.mavtype == MavMissionResult::MAV_MISSION_OPERATION_CANCELLED
     )));
-    assert!(f.link.on_tick(now + 10 * UPLOAD_RETRY_MS).is_empty());
+    assert!(f.link.on_tick(20_000).is_empty());
+    assert_eq!((UPLOAD_RETRY_MS, UPLOAD_MAX_RETRIES), (1_000, 8));
 }
 
 #[test]
