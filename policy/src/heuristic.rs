@@ -128,13 +128,45 @@ mod tests {
             err.to_string().contains("heuristic.abs_pitch_delta"),
             "{err}"
         );
-        assert!(
-            Heuristic::new(HeuristicGains {
-                kx: f64::NAN,
-                ..gains
-            })
-            .is_err()
-        );
+        // Each field on its own, from otherwise good gains: the refusal names that field.
+        let good = HeuristicGains::default();
+        for (name, bad) in [
+            (
+                "kx",
+                HeuristicGains {
+                    kx: f64::NAN,
+                    ..good
+                },
+            ),
+            (
+                "ky",
+                HeuristicGains {
+                    ky: f64::INFINITY,
+                    ..good
+                },
+            ),
+            (
+                "abs_pitch_delta",
+                HeuristicGains {
+                    abs_pitch_delta: f64::NAN,
+                    ..good
+                },
+            ),
+            (
+                "abs_thrust_delta",
+                HeuristicGains {
+                    abs_thrust_delta: -0.3,
+                    ..good
+                },
+            ),
+        ] {
+            let err = Heuristic::new(bad).unwrap_err();
+            assert!(
+                err.to_string().contains(&format!("heuristic.{name}")),
+                "{name}: {err}"
+            );
+        }
+        assert!(Heuristic::new(good).is_ok());
     }
 
     #[test]

@@ -392,8 +392,28 @@ mod tests {
                 "cut at {cut}"
             );
         }
+        // 1e999 is not a JSON number serde_json reads (a syntax error, not a finiteness one).
         let nan = text.replacen("\"parameters\": [\n", "\"parameters\": [\n    1e999,\n", 1);
-        assert!(PolicyFile::from_json_str(&nan).is_err(), "overflow to inf");
+        assert!(matches!(
+            PolicyFile::from_json_str(&nan),
+            Err(PolicyFileError::Json(_))
+        ));
+    }
+
+    /// The one route to a non-finite number in a valid JSON file: 1e39 is a fine f64 but
+    /// overflows the network's f32 parameters to inf. The finiteness check must catch it.
+    #[test]
+    fn a_parameter_overflowing_f32_is_refused_by_the_finiteness_check() {
+        let text = neural_file().to_json_string();
+        let first = text.find("\"parameters\": [\n").unwrap();
+        let start = text[first..].find('\n').unwrap() + first + 1;
+        let end = text[start..].find(',').unwrap() + start;
+        let overflow = format!("{}    1e39{}", &text[..start], &text[end..]);
+        let error = PolicyFile::from_json_str(&overflow).unwrap_err();
+        assert!(
+            error.to_string().contains("parameter 0 is not finite"),
+            "{error}"
+        );
     }
 
     #[test]

@@ -719,15 +719,33 @@ impl GcsClient {
     }
 
     /// The text of the first STATUSTEXT starting with `prefix`, within `timeout`.
+    /// A text sent in MAVLink 2 chunks (a shared non-zero id, 50 bytes each but the last) is
+    /// returned whole.
     pub fn statustext_starting(&mut self, prefix: &str, timeout: Duration) -> String {
-        self.wait_for(timeout, |m| match m {
-            sitl_link::MavMessage::STATUSTEXT(s) => {
-                let text = s.text.to_str().unwrap_or("").to_owned();
-                text.starts_with(prefix).then_some(text)
-            }
-            _ => None,
-        })
-        .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?} within {timeout:?}"))
+        const CHUNK_BYTES: usize = 50;
+        let (mut text, id) = self
+            .wait_for(timeout, |m| match m {
+                sitl_link::MavMessage::STATUSTEXT(s) => {
+                    let text = s.text.to_str().unwrap_or("").to_owned();
+                    text.starts_with(prefix).then_some((text, s.id))
+                }
+                _ => None,
+            })
+            .unwrap_or_else(|| panic!("no STATUSTEXT starting {prefix:?} within {timeout:?}"));
+        let mut last_len = text.len();
+        while id != 0 && last_len == CHUNK_BYTES {
+            let chunk = self
+                .wait_for(timeout, |m| match m {
+                    sitl_link::MavMessage::STATUSTEXT(s) if s.id == id => {
+                        Some(s.text.to_str().unwrap_or("").to_owned())
+                    }
+                    _ => None,
+                })
+                .unwrap_or_else(|| panic!("the rest of {text:?} within {timeout:?}"));
+            last_len = chunk.len();
+            text.push_str(&chunk);
+        }
+        text
     }
 
     /// The first message for which `pick` returns Some, within `timeout` (from the selected

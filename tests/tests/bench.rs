@@ -21,7 +21,11 @@ fn factor(args: &[&str]) -> f64 {
         .spawn()
         .unwrap();
     let out = wait_with_timeout(child, Duration::from_secs(60));
-    assert!(out.status.success(), "sitl-bench {args:?}: {}", describe(&out));
+    assert!(
+        out.status.success(),
+        "sitl-bench {args:?}: {}",
+        describe(&out)
+    );
     let text = stdout(&out);
     eprint!("{text}");
     text.lines()

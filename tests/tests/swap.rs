@@ -97,15 +97,29 @@ fn broken_policy_files_are_refused_and_the_running_policy_stays() {
         })
         .unwrap();
 
+    // The first parameter replaced by 1e39: valid JSON, but inf as an f32.
+    let first = good.find("\"parameters\": [").unwrap();
+    let start = good[first..].find('[').unwrap() + first + 1;
+    let end = good[start..].find(',').unwrap() + start;
+    let overflow = format!("{}\n    1e39{}", &good[..start], &good[end..]);
+    // Each refused for its own reason, which the STATUSTEXT names.
     let broken = [
-        good[..good.len() / 2].to_owned(),                    // truncated
-        good.replacen("\"neural\"", "\"lookup\"", 1),         // wrong kind
-        good.replacen("\"hidden\": 64", "\"hidden\": 63", 1), // wrong shape
-        good.replacen("\"parameters\": [", "\"parameters\": [\n    NaN,", 1), // not JSON numbers
+        (good[..good.len() / 2].to_owned(), "EOF"),
+        (good.replacen("\"neural\"", "\"lookup\"", 1), "lookup"),
+        (
+            good.replacen("\"hidden\": 64", "\"hidden\": 63", 1),
+            "parameters",
+        ),
+        (
+            good.replacen("\"parameters\": [", "\"parameters\": [\n    NaN,", 1),
+            "expected value",
+        ),
+        (overflow, "parameter 0 is not finite"),
     ];
-    for text in broken {
+    for (text, reason) in broken {
         std::fs::write(&watched, text).unwrap();
-        statustext_starting(&mut observer, "Policy file policy.json refused");
+        let said = statustext_starting(&mut observer, "Policy file policy.json refused");
+        assert!(said.contains(reason), "{reason:?} not in {said:?}");
     }
 
     // Nothing changed: the network still flies a mission to the end.

@@ -134,6 +134,17 @@ impl Sim {
         self.index += 1;
     }
 
+    /// Real time: one step on the wall clock's schedule with the last command held (the
+    /// initial half thrust until a command arrives; the last one for good if the link is
+    /// lost). `late`: the schedule slipped by more than a period.
+    fn realtime_step(&mut self, late: bool) {
+        if late {
+            self.report.late_steps += 1;
+        }
+        let held = self.held;
+        self.advance(held);
+    }
+
     async fn send(&mut self, socket: &UdpSocket, message: &MavMessage) {
         let Some(peer) = self.peer else { return };
         // The sim link is local and unsigned: no clock needed.
@@ -255,11 +266,7 @@ pub async fn run(
                 Err(error) => tracing::debug!(%error, "receive failed"),
             },
             scheduled = stepper.tick(), if matches!(mode, Mode::Realtime { .. }) => {
-                if scheduled.elapsed() > step_period {
-                    sim.report.late_steps += 1;
-                }
-                let held = sim.held;
-                sim.advance(held);
+                sim.realtime_step(scheduled.elapsed() > step_period);
                 sim.publish(&socket).await;
             }
             () = sleep_until(paced_at.unwrap_or_else(Instant::now)), if paced_at.is_some() => {
@@ -295,6 +302,92 @@ mod tests {
 
     fn peer() -> SocketAddr {
         "127.0.0.1:9".parse().expect("an address")
+    }
+
+    fn datagram(message: &MavMessage) -> Vec<u8> {
+        let header = mavlink::MavHeader {
+            system_id: 1,
+            component_id: 1,
+            sequence: 0,
+        };
+        sitl_link::encode(mavlink::MavlinkVersion::V2, header, message)
+    }
+
+    fn command(time_usec: u64, left: f64, right: f64) -> Vec<u8> {
+        datagram(&sitl_link::actuator_message(time_usec, [left, right]))
+    }
+
+    #[test]
+    fn real_time_steps_on_the_clock_with_the_last_command_held() {
+        let config = ServiceConfig::new(SimConfig::default(), Mode::Realtime { speed: 1.0 });
+        let model = config.sim.model;
+        let mut sim = Sim::new(config);
+        // Before any command: half thrust (hover), the seed's start.
+        sim.realtime_step(false);
+        let mut expected = step(&model, &State::START, Thrusts::HALF);
+        assert_eq!(sim.state, expected);
+        // Commands and heartbeats never step in real time, nor ask for a state. (Thrusts that
+        // are exact in f32, as the link carries them.)
+        let heartbeat = datagram(&MavMessage::HEARTBEAT(Default::default()));
+        assert_eq!(sim.receive(&heartbeat, peer()), Publish::No);
+        assert_eq!(sim.receive(&command(0, 0.75, 0.625), peer()), Publish::No);
+        assert_eq!((sim.index, sim.state), (1, expected));
+        assert_eq!(
+            sim.report.max_command_lag_steps, 1,
+            "answered state 0 at step 1"
+        );
+        // Then the link is lost: every later step flies the last command.
+        for _ in 0..50 {
+            sim.realtime_step(false);
+            expected = step(&model, &expected, Thrusts::new(0.75, 0.625));
+        }
+        assert_eq!((sim.index, sim.state), (51, expected));
+        assert_eq!(sim.report.late_steps, 0);
+        sim.realtime_step(true);
+        assert_eq!(sim.report.late_steps, 1, "a late step is counted");
+        // A bad command is clamped when flown, and counted once per step.
+        sim.receive(&command(52 * 10_000, f64::NAN, 3.0), peer());
+        sim.realtime_step(false);
+        expected = step(
+            &model,
+            &step(&model, &expected, Thrusts::new(0.75, 0.625)),
+            Thrusts::new(0.0, 1.0),
+        );
+        assert_eq!(sim.state, expected);
+        assert_eq!(sim.report.clamped_commands, 1);
+    }
+
+    #[test]
+    fn lockstep_steps_once_per_command_for_now_and_resends_otherwise() {
+        let config = ServiceConfig::new(SimConfig::default(), Mode::Lockstep);
+        let model = config.sim.model;
+        let mut sim = Sim::new(config);
+        let heartbeat = datagram(&MavMessage::HEARTBEAT(Default::default()));
+        assert_eq!(sim.receive(&heartbeat, peer()), Publish::Resend);
+        assert_eq!(sim.peer, Some(peer()));
+        assert_eq!(
+            sim.receive(&command(0, 0.625, 0.625), peer()),
+            Publish::Stepped
+        );
+        assert_eq!(
+            sim.state,
+            step(&model, &State::START, Thrusts::new(0.625, 0.625))
+        );
+        assert_eq!(sim.now_usec(), 10_000);
+        assert_eq!(
+            sim.receive(&command(0, 0.625, 0.625), peer()),
+            Publish::Resend
+        );
+        assert_eq!(sim.report.stale_commands, 1);
+        assert_eq!(
+            sim.receive(&command(20_000, 0.625, 0.625), peer()),
+            Publish::No
+        );
+        assert_eq!(sim.report.future_commands, 1);
+        assert_eq!(sim.index, 1);
+        assert_eq!(sim.receive(&[0xFF; 40], peer()), Publish::No, "garbage");
+        assert_eq!(sim.report.datagrams_in, 5);
+        assert_eq!(time_usec(3, 0.01), 30_000);
     }
 
     proptest! {

@@ -253,11 +253,17 @@ mod tests {
         };
         let int = item_to_int(&local);
         assert_eq!((int.x, int.y, int.z), (3_000, -200, -0.25));
-        assert_eq!((int.seq, int.command, int.frame), (3, local.command, local.frame));
+        assert_eq!(
+            (int.seq, int.command, int.frame),
+            (3, local.command, local.frame)
+        );
         assert_eq!((int.param1, int.param2, int.autocontinue), (1.5, 0.2, 1));
         assert!(int.param4.is_nan());
         let back = item_to_float(&int);
-        assert_eq!((back.x, back.y, back.z, back.frame), (0.3, -0.02, -0.25, local.frame));
+        assert_eq!(
+            (back.x, back.y, back.z, back.frame),
+            (0.3, -0.02, -0.25, local.frame)
+        );
 
         let global = MISSION_ITEM_DATA {
             frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
@@ -267,7 +273,13 @@ mod tests {
         };
         let int = item_to_int(&global);
         assert_eq!(int.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
-        assert_eq!((int.x, int.y), (int::degrees_e7(47.397_74f32.into()), int::degrees_e7(8.545_594f32.into())));
+        assert_eq!(
+            (int.x, int.y),
+            (
+                int::degrees_e7(47.397_74f32.into()),
+                int::degrees_e7(8.545_594f32.into())
+            )
+        );
         // Within an f32's resolution at these degrees (~4e-6 deg).
         assert!((int.x - 473_977_400).abs() <= 40 && (int.y - 85_455_940).abs() <= 40);
         let back = item_to_float(&int);

@@ -255,7 +255,10 @@ mod tests {
         run.replace(mission(&[(0.1, 0.0), (0.2, 0.0), (0.3, 0.0)]));
         assert!(run.start(Some(2)), "the last item is in range");
         assert_eq!((run.current, run.state), (2, RunState::Active));
-        assert!(run.start(Some(3)), "one past the end: started where it stands");
+        assert!(
+            run.start(Some(3)),
+            "one past the end: started where it stands"
+        );
         assert_eq!(run.current, 2);
         run.pause();
         assert_eq!(run.state, RunState::Paused);
@@ -276,11 +279,18 @@ mod tests {
         assert_eq!(run.state, RunState::Complete);
         assert!(run.start(Some(1)), "a complete run started at an item");
         assert_eq!((run.current, run.state), (1, RunState::Active));
-        run.update(&State { x_m: 0.2, ..there }, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M);
+        run.update(
+            &State { x_m: 0.2, ..there },
+            0.0,
+            DEFAULT_ACCEPTANCE_RADIUS_M,
+        );
         run.update(&there, 0.0, DEFAULT_ACCEPTANCE_RADIUS_M);
         assert_eq!(run.state, RunState::Complete);
         assert!(run.start(None));
-        assert_eq!(run.current, 0, "a complete run started again begins at the first");
+        assert_eq!(
+            run.current, 0,
+            "a complete run started again begins at the first"
+        );
     }
 
     #[test]

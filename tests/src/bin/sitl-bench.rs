@@ -217,8 +217,8 @@ fn main() -> anyhow::Result<()> {
             &arg(&args, "--speed", "0"),
         ),
         Some("realtime") => realtime(secs, &arg(&args, "--speed", "1")),
-        _ => anyhow::bail!(
-            "usage: sitl-bench lockstep|realtime [--secs S] [--speed F] [--policy P]"
-        ),
+        _ => {
+            anyhow::bail!("usage: sitl-bench lockstep|realtime [--secs S] [--speed F] [--policy P]")
+        }
     }
 }

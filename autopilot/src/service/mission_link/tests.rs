@@ -210,3 +210,43 @@ fn fence_and_rally_plans_never_touch_the_mission() {
         assert!(out.iter().any(|o| matches!(o, MissionOutput::Cleared)));
     }
 }
+
+/// Older clients upload float MISSION_ITEMs and download with MISSION_REQUEST: the items are
+/// stored in the INT form and sent back as floats.
+#[test]
+fn float_items_upload_and_download_as_floats() {
+    use mavlink::dialects::common::{MISSION_ITEM_DATA, MISSION_REQUEST_DATA, MavCmd, MavFrame};
+    let mut f = Fixture::new();
+    f.handle(0, count(2), 0);
+    for (seq, north) in [(0u16, 0.25f32), (1, -0.5)] {
+        let out = f.handle(
+            0,
+            MavMessage::MISSION_ITEM(MISSION_ITEM_DATA {
+                seq,
+                command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+                frame: MavFrame::MAV_FRAME_LOCAL_NED,
+                x: north,
+                z: -0.125,
+                ..Default::default()
+            }),
+            1 + u64::from(seq),
+        );
+        assert!(!out.is_empty(), "item {seq} answered");
+    }
+    assert_eq!(f.run.mission.len(), 2, "committed");
+    assert_eq!(f.run.mission.items[1].item.x, -5_000, "stored as INT");
+    let out = f.handle(
+        0,
+        MavMessage::MISSION_REQUEST(MISSION_REQUEST_DATA {
+            seq: 1,
+            ..Default::default()
+        }),
+        5,
+    );
+    let [MissionOutput::Send(Dest::Link(0), MavMessage::MISSION_ITEM(item))] = out.as_slice()
+    else {
+        panic!("a float item: {out:?}")
+    };
+    assert_eq!((item.seq, item.x, item.z), (1, -0.5, -0.125));
+    assert_eq!(item.frame, MavFrame::MAV_FRAME_LOCAL_NED);
+}
