@@ -630,13 +630,26 @@ impl GcsClient {
         points: &[(f64, f64)],
         timeout: Duration,
     ) -> mavlink::dialects::common::MavMissionResult {
-        use mavlink::dialects::common::{
-            MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame,
-        };
+        let items: Vec<_> = points
+            .iter()
+            .map(|&(north_m, up_m)| waypoint_item(north_m, up_m))
+            .collect();
+        self.upload_items(&items, items.len() as u16, timeout)
+    }
+
+    /// Announces `count` items, answers each request with that item of `items` (its `seq` and
+    /// target set here) until the MISSION_ACK, and returns its result.
+    pub fn upload_items(
+        &mut self,
+        items: &[mavlink::dialects::common::MISSION_ITEM_INT_DATA],
+        count: u16,
+        timeout: Duration,
+    ) -> mavlink::dialects::common::MavMissionResult {
+        use mavlink::dialects::common::{MISSION_COUNT_DATA, MISSION_ITEM_INT_DATA};
         use sitl_link::MavMessage;
         let target_system = self.target_system;
         self.send(&MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-            count: points.len() as u16,
+            count,
             target_system,
             target_component: 1,
             ..Default::default()
@@ -650,23 +663,40 @@ impl GcsClient {
                 })
                 .expect("the upload is answered");
             match next {
-                Ok(seq) => {
-                    let (north_m, up_m) = points[usize::from(seq)];
-                    self.send(&MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
-                        seq,
-                        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
-                        frame: MavFrame::MAV_FRAME_LOCAL_NED,
-                        x: sitl_link::frames::int::local_e4(north_m),
-                        z: -up_m as f32,
-                        target_system,
-                        target_component: 1,
-                        autocontinue: 1,
-                        ..Default::default()
-                    }));
-                }
+                Ok(seq) => self.send(&MavMessage::MISSION_ITEM_INT(MISSION_ITEM_INT_DATA {
+                    seq,
+                    target_system,
+                    target_component: 1,
+                    ..items[usize::from(seq)].clone()
+                })),
                 Err(result) => return result,
             }
         }
+    }
+
+    /// Downloads the mission (MISSION_REQUEST_LIST, then MISSION_REQUEST_INT per item).
+    pub fn download_mission(
+        &mut self,
+        timeout: Duration,
+    ) -> Vec<mavlink::dialects::common::MISSION_ITEM_INT_DATA> {
+        use mavlink::dialects::common::{MISSION_REQUEST_INT_DATA, MavMissionType};
+        use sitl_link::MavMessage;
+        let count = self.mission_count(timeout);
+        (0..count)
+            .map(|seq| {
+                self.send(&MavMessage::MISSION_REQUEST_INT(MISSION_REQUEST_INT_DATA {
+                    seq,
+                    target_system: self.target_system,
+                    target_component: 1,
+                    mission_type: MavMissionType::MAV_MISSION_TYPE_MISSION,
+                }));
+                self.wait_for(timeout, |m| match m {
+                    MavMessage::MISSION_ITEM_INT(i) if i.seq == seq => Some(i.clone()),
+                    _ => None,
+                })
+                .unwrap_or_else(|| panic!("item {seq} not sent within {timeout:?}"))
+            })
+            .collect()
     }
 
     /// MISSION_REQUEST_LIST of the mission: the MISSION_COUNT answered.
@@ -758,6 +788,19 @@ impl GcsClient {
         let only = self.only_system;
         self.wait_matching(timeout, only, pick)
             .map(|(_, found)| found)
+    }
+}
+
+/// A NAV_WAYPOINT at (north, up) in LOCAL_NED, autocontinue on.
+pub fn waypoint_item(north_m: f64, up_m: f64) -> mavlink::dialects::common::MISSION_ITEM_INT_DATA {
+    use mavlink::dialects::common::{MISSION_ITEM_INT_DATA, MavCmd, MavFrame};
+    MISSION_ITEM_INT_DATA {
+        command: MavCmd::MAV_CMD_NAV_WAYPOINT,
+        frame: MavFrame::MAV_FRAME_LOCAL_NED,
+        x: sitl_link::frames::int::local_e4(north_m),
+        z: -up_m as f32,
+        autocontinue: 1,
+        ..Default::default()
     }
 }
 

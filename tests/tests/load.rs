@@ -22,7 +22,11 @@ fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
     let offline = trainer_eval(&shipped_policy("qtable"), &targets);
     let offline_hits = offline["hits"].as_u64().unwrap();
 
-    let stack = Stack::start(&shipped_policy("qtable"), 5);
+    let log = dir.join("autopilot.log");
+    let mut stack = Stack::builder(&shipped_policy("qtable"))
+        .links(5)
+        .log(&log)
+        .start();
     let stop = Arc::new(AtomicBool::new(false));
     // Links 1 and 2: quiet listeners counting telemetry. Link 3: flooded. Link 4: idle.
     let counters: Vec<Arc<AtomicU64>> = (0..2).map(|_| Arc::new(AtomicU64::new(0))).collect();
@@ -91,5 +95,27 @@ fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
             i + 1
         );
     }
-    eprintln!("load: {sent} flood datagrams in {wall:.1} s; {hits} hits as offline");
+    // The flood flooded: at least half its 1,000 datagrams/s went out, and the autopilot read
+    // at least half of the garbage ones (each one garbage run in its decode counters).
+    assert!(
+        sent as f64 >= wall * 500.0,
+        "{sent} flood datagrams in {wall:.1} s"
+    );
+    assert!(stack.stop_autopilot().success());
+    let text = std::fs::read_to_string(&log).unwrap();
+    let garbage_runs: u64 = text
+        .lines()
+        .rfind(|l| l.contains("autopilot stopped"))
+        .and_then(|l| l.split("gcs_decode: ").nth(1))
+        .and_then(|d| d.split("garbage_runs: ").nth(1))
+        .and_then(|n| n.split(|c: char| !c.is_ascii_digit()).next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no GCS decode counters in the log:\n{text}"));
+    assert!(
+        garbage_runs * 2 >= sent / 2,
+        "the autopilot read {garbage_runs} of {} garbage datagrams",
+        sent / 2
+    );
+    eprintln!(
+        "load: {sent} flood datagrams in {wall:.1} s ({garbage_runs} garbage read); {hits} hits as offline"
+    );
 }

@@ -332,3 +332,104 @@ fn vehicle_sim_clamps_bad_commands_and_answers_stale_ones() {
         "a stale command gets the current state, no step"
     );
 }
+
+/// At the real binaries: an item the vehicle cannot fly (DO_CHANGE_SPEED) is stored and
+/// skipped in flight, and a mission over the 1000-item limit is refused with NO_SPACE without
+/// touching the stored one.
+#[test]
+fn non_waypoint_items_are_skipped_and_too_long_missions_refused() {
+    use mavlink::dialects::common::{MISSION_ITEM_INT_DATA, MavMissionResult};
+    let stack = Stack::start("heuristic", 1);
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(WAIT, |m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    let speed = MISSION_ITEM_INT_DATA {
+        command: MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+        param2: 2.0,
+        ..Default::default()
+    };
+    let items = [waypoint_item(0.2, 0.1), speed, waypoint_item(-0.1, 0.1)];
+    assert_eq!(
+        gcs.upload_items(&items, 3, WAIT),
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    );
+    assert_eq!(
+        gcs.upload_items(&items, 1001, WAIT),
+        MavMissionResult::MAV_MISSION_NO_SPACE
+    );
+    let stored = gcs.download_mission(WAIT);
+    assert_eq!(stored.len(), 3, "the refused upload changed nothing");
+    assert_eq!(stored[1].command, MavCmd::MAV_CMD_DO_CHANGE_SPEED);
+
+    assert_eq!(
+        gcs.command(MavCmd::MAV_CMD_MISSION_START, [0.0; 7], WAIT),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let mut reached = Vec::new();
+    let mut currents = Vec::new();
+    gcs.wait_for(Duration::from_secs(60), |m| {
+        match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => reached.push(r.seq),
+            MavMessage::MISSION_CURRENT(c) if currents.last() != Some(&c.seq) => {
+                currents.push(c.seq)
+            }
+            _ => {}
+        }
+        (reached.len() == 2).then_some(())
+    })
+    .unwrap_or_else(|| panic!("reached {reached:?}, current {currents:?}"));
+    assert_eq!(reached, [0, 2], "item 1 is skipped, not reached");
+    assert!(currents.contains(&2), "{currents:?}");
+}
+
+/// How many messages `kind` picks out arrive in `window` of wall time.
+fn count_for(gcs: &mut GcsClient, window: Duration, kind: fn(&MavMessage) -> bool) -> u32 {
+    let end = std::time::Instant::now() + window;
+    let mut count = 0;
+    // Counting what arrives in a span of wall time: the span is the measurement.
+    gcs.wait_for(window, |m| {
+        if kind(m) {
+            count += 1;
+        }
+        (std::time::Instant::now() >= end).then_some(())
+    });
+    count
+}
+
+/// The telemetry rates at the real binaries (wall clock, as PX4 streams): LOCAL_POSITION_NED
+/// at 10 Hz and HEARTBEAT at 1 Hz by default, LOCAL_POSITION_NED at 50 Hz once asked for with
+/// SET_MESSAGE_INTERVAL. A loaded machine may deliver fewer, never more.
+#[test]
+fn telemetry_streams_at_its_rates_and_set_message_interval_changes_them() {
+    let stack = Stack::start("heuristic", 1);
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(WAIT, |m| {
+        matches!(m, MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    let position = |m: &MavMessage| matches!(m, MavMessage::LOCAL_POSITION_NED(_));
+    let heartbeat = |m: &MavMessage| matches!(m, MavMessage::HEARTBEAT(_));
+    let positions = count_for(&mut gcs, Duration::from_secs(2), position);
+    assert!(
+        (12..=21).contains(&positions),
+        "{positions} positions in 2 s"
+    );
+    let beats = count_for(&mut gcs, Duration::from_secs(2), heartbeat);
+    assert!((1..=3).contains(&beats), "{beats} heartbeats in 2 s");
+
+    gcs.send(&command(
+        MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        [32.0, 20_000.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    ));
+    assert_eq!(
+        ack_for(&mut gcs, MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL),
+        MavResult::MAV_RESULT_ACCEPTED
+    );
+    let fast = count_for(&mut gcs, Duration::from_secs(1), position);
+    assert!(
+        (35..=52).contains(&fast),
+        "{fast} positions in 1 s at 50 Hz"
+    );
+}

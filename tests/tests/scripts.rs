@@ -1,0 +1,99 @@
+//! The gcs-scripts' options and CSV forms, against the real binaries: a `lat,lon,alt` CSV,
+//! `--radius` and `--download` of upload_mission.py, and what download_mission.py prints.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+#![allow(
+    deprecated,
+    reason = "frame 6 (GLOBAL_RELATIVE_ALT_INT) is deprecated but what pymavlink scripts send"
+)]
+
+use std::time::Duration;
+
+use mavlink::dialects::common::MavFrame;
+use sitl_link::frames::{Home, NedVector, int};
+use sitl_tests::*;
+
+const SCRIPT_TIMEOUT: Duration = Duration::from_secs(90);
+
+#[test]
+fn a_lat_lon_csv_uploads_global_items_with_the_radius_asked_for() {
+    let dir = temp_dir("scripts-global");
+    let home = Home::default();
+    // 0.3 m north and 0.2 m south of home, 0.1 m and 0.25 m up.
+    let points = [(0.3, 0.1), (-0.2, 0.25)];
+    let mut csv = String::from("lat,lon,alt\n");
+    for (north, up) in points {
+        let at = home.global_from_ned(NedVector::new(north, 0.0, 0.0));
+        csv.push_str(&format!(
+            "{:.9},{:.9},{up}\n",
+            at.latitude_deg, home.longitude_deg
+        ));
+    }
+    let path = dir.join("global.csv");
+    std::fs::write(&path, csv).unwrap();
+
+    let stack = Stack::start("heuristic", 1);
+    let out = stack.upload(
+        0,
+        &path,
+        &[
+            "--radius",
+            "0.25",
+            "--download",
+            "--no-start",
+            "--timeout",
+            "30",
+        ],
+        SCRIPT_TIMEOUT,
+    );
+    assert!(out.status.success(), "{}", describe(&out));
+    let text = stdout(&out);
+    let items: Vec<&str> = text.lines().filter(|l| l.starts_with("item ")).collect();
+    assert_eq!(items.len(), 2, "--download prints each item:\n{text}");
+    assert!(items[0].starts_with("item seq=0 frame=6 "), "{text}");
+    assert!(items[1].ends_with("z=0.2500"), "{text}");
+
+    // What the autopilot stored: frame 6, the radius in param2, the points where the CSV put
+    // them (to the e7 rounding of degrees, ~1 cm).
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(Duration::from_secs(10), |m| {
+        matches!(m, sitl_link::MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    let stored = gcs.download_mission(Duration::from_secs(10));
+    assert_eq!(stored.len(), 2);
+    for (item, (north, up)) in stored.iter().zip(points) {
+        assert_eq!(item.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
+        assert_eq!(item.param2, 0.25, "--radius");
+        assert_eq!(item.z, up as f32);
+        let ned = home.ned_from_global_relative(
+            int::degrees_from_e7(item.x),
+            int::degrees_from_e7(item.y),
+            f64::from(item.z),
+        );
+        assert!(
+            (ned.x - north).abs() < 0.012 && ned.y.abs() < 0.012,
+            "{ned:?}"
+        );
+    }
+
+    // download_mission.py prints global items as lat,lon,alt (on the port this client held).
+    drop(gcs);
+    let down = script(
+        "download_mission.py",
+        &["--connect", &stack.connect(0)],
+        SCRIPT_TIMEOUT,
+    );
+    assert!(down.status.success(), "{}", describe(&down));
+    let lines: Vec<String> = stdout(&down).lines().map(str::to_owned).collect();
+    assert_eq!(lines[0], "count 2");
+    let fields: Vec<&str> = lines[2].split(',').collect();
+    assert_eq!(
+        (fields[0], fields[1], fields[4]),
+        ("1", "6", "0.2500"),
+        "{lines:?}"
+    );
+}
