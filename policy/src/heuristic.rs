@@ -169,6 +169,30 @@ mod tests {
         assert!(Heuristic::new(good).is_ok());
     }
 
+    /// The formula with gains that tell `*` from `/` and signs apart: dx = 0.1, dy = 0.1,
+    /// pitch 0.02: thrust 2.0 x 0.1 = 0.2, target pitch 0.5 x 0.1 = 0.05, delta 0.03.
+    #[test]
+    fn the_seed_formula_term_by_term() {
+        let gains = HeuristicGains {
+            ky: 2.0,
+            kx: 0.5,
+            abs_pitch_delta: 0.1,
+            abs_thrust_delta: 0.3,
+        };
+        let obs = Observation {
+            state: State {
+                x_m: 0.1,
+                y_m: -0.1,
+                pitch_rad: 0.02,
+                ..State::START
+            },
+            target: Target::new(0.2, 0.0),
+        };
+        let t = Heuristic::thrusts(&gains, &obs);
+        assert!((t.left - 0.73).abs() < 1e-12, "{t:?}");
+        assert!((t.right - 0.67).abs() < 1e-12, "{t:?}");
+    }
+
     #[test]
     fn far_targets_saturate_the_commands() {
         let mut h = Heuristic::default();

@@ -409,15 +409,32 @@ mod tests {
         let mut p = vec![0.0; topology.parameter_count()];
         p[3] = f32::NAN;
         assert!(Network::new(topology, p).is_err());
+        // Each part of the shape on its own: 7 inputs, no hidden units, 3 outputs.
+        for wrong in [
+            Topology {
+                inputs: 7,
+                ..topology
+            },
+            Topology {
+                hidden: 0,
+                ..topology
+            },
+            Topology {
+                outputs: 3,
+                ..topology
+            },
+        ] {
+            let err = wrong.validate().unwrap_err();
+            assert!(err.to_string().contains("topology"), "{wrong:?}: {err}");
+            assert!(Network::new(wrong, vec![0.0; wrong.parameter_count()]).is_err());
+        }
         assert!(
-            Network::new(
-                Topology {
-                    inputs: 6,
-                    ..topology
-                },
-                vec![]
-            )
-            .is_err()
+            Topology {
+                hidden: 12,
+                ..topology
+            }
+            .validate()
+            .is_ok()
         );
     }
 

@@ -44,3 +44,56 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
         (**self).act(observation)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_offset_points_from_the_drone_to_the_target() {
+        let o = Observation {
+            state: State {
+                x_m: 0.25,
+                y_m: -0.5,
+                ..State::START
+            },
+            target: Target::new(-0.25, 0.25),
+        };
+        assert_eq!(o.offset_to_target_m(), (-0.5, 0.75));
+    }
+
+    /// A policy that counts what is asked of it.
+    struct Counter {
+        resets: u32,
+        acts: u32,
+    }
+
+    impl Policy for Counter {
+        fn name(&self) -> &str {
+            "counter"
+        }
+        fn reset(&mut self) {
+            self.resets += 1;
+        }
+        fn act(&mut self, _: &Observation) -> Thrusts {
+            self.acts += 1;
+            Thrusts::HALF
+        }
+    }
+
+    fn drive<P: Policy>(policy: &mut P) -> &str {
+        policy.reset();
+        policy.act(&Observation {
+            state: State::START,
+            target: Target::ORIGIN,
+        });
+        policy.name()
+    }
+
+    #[test]
+    fn a_boxed_policy_passes_every_call_through() {
+        let mut boxed = Box::new(Counter { resets: 0, acts: 0 });
+        assert_eq!(drive(&mut boxed), "counter");
+        assert_eq!((boxed.resets, boxed.acts), (1, 1));
+    }
+}

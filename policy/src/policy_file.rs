@@ -417,6 +417,36 @@ mod tests {
     }
 
     #[test]
+    fn observation_and_action_names_must_be_the_kinds_own() {
+        let neural = neural_file().to_json_string();
+        let renamed = neural.replacen("\"dx_m\"", "\"x_m\"", 1);
+        assert_ne!(renamed, neural);
+        let err = PolicyFile::from_json_str(&renamed).unwrap_err();
+        assert!(err.to_string().contains("observation"), "{err}");
+        let qtable = qtable_file().to_json_string();
+        let reordered = qtable.replacen("\"up\"", "\"upp\"", 1);
+        assert_ne!(reordered, qtable);
+        let err = PolicyFile::from_json_str(&reordered).unwrap_err();
+        assert!(err.to_string().contains("action"), "{err}");
+    }
+
+    #[test]
+    fn provenance_is_there_for_trained_kinds_only() {
+        let mut file = neural_file();
+        assert_eq!(file.provenance().map(|p| p.seed), Some(7));
+        file.provenance_mut().unwrap().seed = 8;
+        assert_eq!(file.provenance().map(|p| p.seed), Some(8));
+        let mut table = qtable_file();
+        assert_eq!(
+            table.provenance().map(|p| p.algorithm.as_str()),
+            Some("test")
+        );
+        assert!(table.provenance_mut().is_some());
+        let mut heuristic = heuristic_file();
+        assert!(heuristic.provenance().is_none() && heuristic.provenance_mut().is_none());
+    }
+
+    #[test]
     fn wrong_kind_version_and_shape_are_named() {
         let text = qtable_file().to_json_string();
         let err =

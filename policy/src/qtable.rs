@@ -333,6 +333,107 @@ mod tests {
         assert_eq!(drift, Thrusts::HALF, "at rest, drift hovers");
     }
 
+    /// At rest each action pushes its own way: up adds thrust on both, right puts more on the
+    /// left (pitching to +x), the diagonals do both, drift neither.
+    #[test]
+    fn every_action_pushes_in_its_direction() {
+        let controller = ActionController::default();
+        let o = obs(0.0, 0.0);
+        let sign = |v: f64| {
+            if v.abs() < 1e-12 {
+                0
+            } else if v > 0.0 {
+                1
+            } else {
+                -1
+            }
+        };
+        // (vertical: sum - 1, horizontal: left - right) per action, in ACTION_NAMES order.
+        let expected = [
+            (1, 0),
+            (1, 1),
+            (0, 1),
+            (-1, 1),
+            (-1, 0),
+            (-1, -1),
+            (0, -1),
+            (1, -1),
+            (0, 0),
+        ];
+        for (action, want) in expected.into_iter().enumerate() {
+            let t = controller.thrusts(action, &o);
+            let got = (sign(t.left + t.right - 1.0), sign(t.left - t.right));
+            assert_eq!(got, want, "{}: {t:?}", ACTION_NAMES[action]);
+        }
+    }
+
+    /// The controller term by term, off rest: action up_right at velocity (0.1, 0.1), pitch
+    /// 0.05, pitch rate 0.1, speed 0.6 (0.4243 per axis), gains 1.5 / 0.5, damping 0.6.
+    #[test]
+    fn the_action_controller_term_by_term() {
+        let controller = ActionController {
+            speed_mps: 0.6,
+            velocity_gain_y: 1.5,
+            velocity_gain_x: 0.5,
+            abs_pitch_limit_rad: 0.2,
+            abs_thrust_delta: 0.3,
+            pitch_rate_damping: 0.6,
+        };
+        let o = Observation {
+            state: State {
+                velocity_x_mps: 0.1,
+                velocity_y_mps: 0.1,
+                pitch_rad: 0.05,
+                pitch_velocity_radps: 0.1,
+                ..State::START
+            },
+            target: Target::ORIGIN,
+        };
+        let d = std::f64::consts::FRAC_1_SQRT_2;
+        let thrust_adj = ((d * 0.6 - 0.1) * 1.5_f64).min(0.3);
+        let target_pitch = (d * 0.6 - 0.1) * 0.5;
+        let delta_pitch = target_pitch - 0.05 - 0.6 * 0.1;
+        let t = controller.thrusts(1, &o);
+        assert!(
+            (t.left - (0.5 + thrust_adj + delta_pitch)).abs() < 1e-12,
+            "{t:?}"
+        );
+        assert!(
+            (t.right - (0.5 + thrust_adj - delta_pitch)).abs() < 1e-12,
+            "{t:?}"
+        );
+        // Down-left at the same state: both errors change sign and size.
+        let thrust_adj = ((-d * 0.6 - 0.1) * 1.5_f64).max(-0.3);
+        let target_pitch = ((-d * 0.6 - 0.1) * 0.5_f64).max(-0.2);
+        let delta_pitch = target_pitch - 0.05 - 0.6 * 0.1;
+        let t = controller.thrusts(5, &o);
+        assert_eq!(t.left, 0.0, "saturated low");
+        assert!(0.5 + thrust_adj + delta_pitch < 0.0);
+        assert!(
+            (t.right - (0.5 + thrust_adj - delta_pitch)).abs() < 1e-12,
+            "{t:?}"
+        );
+    }
+
+    #[test]
+    fn controller_gains_are_checked_by_name() {
+        assert!(ActionController::default().validate().is_ok());
+        let bad = ActionController {
+            pitch_rate_damping: -0.1,
+            ..ActionController::default()
+        };
+        let err = bad.validate().unwrap_err();
+        assert!(
+            err.to_string().contains("actions.pitch_rate_damping"),
+            "{err}"
+        );
+        let nan = ActionController {
+            speed_mps: f64::NAN,
+            ..ActionController::default()
+        };
+        assert!(nan.validate().is_err());
+    }
+
     #[test]
     fn decisions_are_held_for_the_decision_period() {
         let spec = QTableSpec::default();

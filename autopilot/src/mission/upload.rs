@@ -255,6 +255,7 @@ fn same_item(a: &MISSION_ITEM_INT_DATA, b: &MISSION_ITEM_INT_DATA) -> bool {
 mod tests {
     use super::*;
     use crate::mission::test_support::local_item;
+    use mavlink::dialects::common::{MavCmd, MavFrame};
 
     fn peer() -> Peer {
         Peer {
@@ -313,6 +314,64 @@ mod tests {
         let again = upload.on_item(peer(), &local_item(2, 0.3, 0.1), &mission, &home, &world, 5);
         assert_eq!(acks(&again), vec![MavMissionResult::MAV_MISSION_ACCEPTED]);
         assert!(committed(&again).is_none());
+    }
+
+    /// After the upload, only the very item stored last is re-acknowledged: the same seq with
+    /// any field changed is another item (a stale client), answered with nothing.
+    #[test]
+    fn only_the_stored_last_item_itself_is_acknowledged_again() {
+        let (home, world) = (Home::default(), World::default());
+        let mut upload = Upload::default();
+        upload.on_count(peer(), &count(1), 0);
+        let last = MISSION_ITEM_INT_DATA {
+            param1: 1.0,
+            param2: 0.2,
+            y: 10,
+            ..local_item(0, 0.3, 0.1)
+        };
+        let out = upload.on_item(peer(), &last, &Mission::default(), &home, &world, 1);
+        let mission = committed(&out).unwrap();
+        let again = |item: &MISSION_ITEM_INT_DATA| {
+            acks(&Upload::default().on_item(peer(), item, &mission, &home, &world, 2))
+        };
+        assert_eq!(again(&last), vec![MavMissionResult::MAV_MISSION_ACCEPTED]);
+        let changed = [
+            MISSION_ITEM_INT_DATA {
+                seq: 1,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                command: MavCmd::MAV_CMD_NAV_LOITER_UNLIM,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                frame: MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                x: last.x + 1,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                y: last.y + 1,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                z: last.z + 0.01,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                param1: 2.0,
+                ..last.clone()
+            },
+            MISSION_ITEM_INT_DATA {
+                param2: 0.3,
+                ..last.clone()
+            },
+        ];
+        for (i, item) in changed.iter().enumerate() {
+            assert!(again(item).is_empty(), "change {i} re-acknowledged");
+        }
     }
 
     #[test]
