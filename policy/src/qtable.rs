@@ -432,6 +432,55 @@ mod tests {
             ..ActionController::default()
         };
         assert!(nan.validate().is_err());
+        let infinite = ActionController {
+            velocity_gain_x: f64::INFINITY,
+            ..ActionController::default()
+        };
+        assert!(infinite.validate().is_err());
+        let zero = ActionController {
+            pitch_rate_damping: 0.0,
+            ..ActionController::default()
+        };
+        assert!(zero.validate().is_ok(), "zero is a gain (off)");
+    }
+
+    #[test]
+    fn greedy_reads_the_states_row_and_breaks_ties_low() {
+        let mut q = vec![0.0; 5 * ACTION_COUNT];
+        // Row 3: best is action 4; rows 1 and 4 (where a wrong index would read) say otherwise.
+        q[3 * ACTION_COUNT + 4] = 2.0;
+        q[3 * ACTION_COUNT + 6] = 1.0;
+        q[ACTION_COUNT + 7] = 5.0;
+        q[4 * ACTION_COUNT] = 5.0;
+        assert_eq!(QTablePolicy::greedy(&q, 3), 4);
+        q[3 * ACTION_COUNT + 6] = 2.0;
+        assert_eq!(
+            QTablePolicy::greedy(&q, 3),
+            4,
+            "a tie goes to the lowest action"
+        );
+        assert_eq!(QTablePolicy::greedy(&q, 2), 0, "all equal: the first");
+    }
+
+    #[test]
+    fn reset_makes_the_next_step_decide_and_the_parts_read_back() {
+        let spec = QTableSpec::default();
+        let mut q = vec![0.0; spec.state_count() * ACTION_COUNT];
+        let here = spec.state_index(&obs(0.5, 0.5));
+        let there = spec.state_index(&obs(-0.5, -0.5));
+        q[here * ACTION_COUNT + 2] = 1.0; // right
+        q[there * ACTION_COUNT + 6] = 1.0; // left
+        let mut policy = QTablePolicy::new(spec.clone(), q.clone()).unwrap();
+        assert_eq!(policy.spec(), &spec);
+        assert_eq!(policy.q_values(), q.as_slice());
+        let right = policy.act(&obs(0.5, 0.5));
+        assert_eq!(policy.act(&obs(-0.5, -0.5)), right, "held");
+        policy.reset();
+        let left = policy.act(&obs(-0.5, -0.5));
+        assert!(
+            left.right > left.left,
+            "decided anew after the reset: {left:?}"
+        );
     }
 
     #[test]
@@ -458,8 +507,13 @@ mod tests {
         assert!(QTablePolicy::new(spec.clone(), q).is_err());
         let bad = QTableSpec {
             dx_edges_m: vec![0.1, 0.0],
-            ..spec
+            ..spec.clone()
         };
         assert!(bad.validate().is_err());
+        let repeated = QTableSpec {
+            dx_edges_m: vec![0.1, 0.1],
+            ..spec
+        };
+        assert!(repeated.validate().is_err(), "edges strictly increase");
     }
 }

@@ -437,3 +437,47 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
     assert_ne!(after, before, "the two policies differ on this state");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A policy counting its resets, flying half thrust.
+struct CountingResets(std::sync::Arc<std::sync::atomic::AtomicU32>);
+
+impl policy::Policy for CountingResets {
+    fn name(&self) -> &str {
+        "counting"
+    }
+    fn reset(&mut self) {
+        self.0.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+    fn act(&mut self, _: &policy::Observation) -> vehicle_sim::Thrusts {
+        vehicle_sim::Thrusts::HALF
+    }
+}
+
+/// Decided and documented (ARCHITECTURE.md): a mission (re)start resets the policy, as
+/// `trainer eval` does at a flight's start; pausing does not.
+#[test]
+fn the_policy_is_reset_when_a_mission_starts_or_resumes_and_only_then() {
+    let resets = std::sync::Arc::new(std::sync::atomic::AtomicU32::new(0));
+    let count = || resets.load(std::sync::atomic::Ordering::Relaxed);
+    let mut a = Autopilot::new(
+        AutopilotConfig::default(),
+        Options::default(),
+        Box::new(CountingResets(resets.clone())),
+        vec![None],
+        Instant::now(),
+    );
+    assert_eq!(count(), 0);
+    assert_eq!(
+        command(&mut a, long(MavCmd::MAV_CMD_MISSION_START, [0.0; 7])),
+        MavResult::MAV_RESULT_DENIED,
+        "no mission"
+    );
+    assert_eq!(count(), 0, "a refused start changes nothing");
+    upload(&mut a, &[(0.3, 0.1)]);
+    command(&mut a, long(MavCmd::MAV_CMD_MISSION_START, [0.0; 7]));
+    assert_eq!(count(), 1);
+    send(&mut a, set_mode(FlightMode::Hold));
+    assert_eq!(count(), 1, "pausing keeps the memory");
+    send(&mut a, set_mode(FlightMode::Mission));
+    assert_eq!(count(), 2, "resuming starts afresh");
+}
