@@ -202,10 +202,77 @@ mod tests {
     }
 
     #[test]
+    fn timestamps_count_10_us_since_2015() {
+        let epoch = EPOCH_2015_UNIX_SECS as f64;
+        assert_eq!(timestamp_from_unix_secs(epoch), 0);
+        assert_eq!(timestamp_from_unix_secs(epoch + 1.5), 150_000);
+        assert_eq!(timestamp_from_unix_secs(epoch + 86_400.0), 8_640_000_000);
+        assert_eq!(timestamp_from_unix_secs(epoch - 10.0), 0, "before 2015: 0");
+    }
+
+    /// What is not a signed MAVLink 2 frame is `Unsigned`; a signed-looking frame that is too
+    /// short or too long to check is `BadSignature`, never a panic.
+    #[test]
+    fn frames_the_verifier_cannot_check() {
+        let mut verifier = Verifier::new(key("k"));
+        assert_eq!(verifier.check(&[]), Check::Unsigned);
+        assert_eq!(
+            verifier.check(&[0xFD, 0, 0x01]),
+            Check::Unsigned,
+            "too short"
+        );
+        let mut v1 = vec![0u8; 20];
+        v1[0] = 0xFE;
+        v1[2] = 0x01;
+        assert_eq!(
+            verifier.check(&v1),
+            Check::Unsigned,
+            "MAVLink 1 has no signature"
+        );
+        let mut unsigned_v2 = vec![0u8; 20];
+        unsigned_v2[0] = 0xFD;
+        assert_eq!(verifier.check(&unsigned_v2), Check::Unsigned, "flag clear");
+        let mut ten = vec![0u8; 10];
+        ten[0] = 0xFD;
+        ten[2] = 0x01;
+        assert_eq!(verifier.check(&ten), Check::BadSignature);
+        let mut long = vec![0u8; mavlink::consts::MAX_FRAME_SIZE + 1];
+        long[0] = 0xFD;
+        long[2] = 0x01;
+        assert_eq!(verifier.check(&long), Check::BadSignature);
+        // A good frame with one signature byte changed.
+        let mut signer = Signer::new(key("k"), 0);
+        let mut frame = signer.encode(
+            header(),
+            &MavMessage::HEARTBEAT(HEARTBEAT_DATA::default()),
+            5,
+        );
+        let last = frame.len() - 1;
+        frame[last] ^= 1;
+        assert_eq!(verifier.check(&frame), Check::BadSignature);
+    }
+
+    #[test]
+    fn the_key_never_prints() {
+        assert_eq!(format!("{:?}", key("secret")), "SigningKey(..)");
+    }
+
+    #[test]
     fn key_files() {
         assert_eq!(key(&"00".repeat(32)).bytes(), &[0u8; 32]);
         assert_ne!(key("secret"), key("secret2"));
         assert_eq!(key(" secret\n"), key("secret"));
         assert!(SigningKey::from_file_text("  \n").is_err());
+        // Only 64 hexadecimal digits are read as bytes; anything else is a passphrase.
+        let passphrase = |text: &str| Sha256::digest(text.as_bytes()).to_vec();
+        assert_eq!(
+            key(&"z".repeat(64)).bytes().to_vec(),
+            passphrase(&"z".repeat(64))
+        );
+        assert_eq!(
+            key(&"a".repeat(63)).bytes().to_vec(),
+            passphrase(&"a".repeat(63))
+        );
+        assert_eq!(key(&"a1".repeat(32)).bytes(), &[0xA1; 32]);
     }
 }

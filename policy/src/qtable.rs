@@ -492,10 +492,15 @@ mod tests {
         let mut policy = QTablePolicy::new(spec.clone(), q).unwrap();
         let first = policy.act(&obs(0.5, 0.5));
         assert!(first.left > first.right);
-        // For the rest of the 25 steps the held action ignores the (now different) row.
+        // For the rest of the 25 steps the held action ignores the (now different) row...
+        let elsewhere = obs(-0.5, -0.5);
         for _ in 1..25 {
-            assert_eq!(policy.act(&obs(0.5, 0.5)), first);
+            assert_eq!(policy.act(&elsewhere), first);
         }
+        // ...and the 26th decides again, from the row it sees (all zeros: action 0, up).
+        let next = policy.act(&elsewhere);
+        assert_ne!(next, first);
+        assert_eq!(next, spec.actions.thrusts(0, &elsewhere));
     }
 
     #[test]
