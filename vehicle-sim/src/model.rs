@@ -253,5 +253,36 @@ mod tests {
         assert!(changed);
         assert_eq!(clamped, Thrusts::new(0.0, 1.0));
         assert!(!Thrusts::HALF.clamped().1);
+        // One side out of range is a change too.
+        assert_eq!(
+            Thrusts::new(0.5, 1.5).clamped(),
+            (Thrusts::new(0.5, 1.0), true)
+        );
+        assert_eq!(
+            Thrusts::new(-0.5, 0.5).clamped(),
+            (Thrusts::new(0.0, 0.5), true)
+        );
+    }
+
+    #[test]
+    fn the_state_as_six_numbers_in_its_documented_order() {
+        let state = State {
+            x_m: 1.0,
+            y_m: 2.0,
+            velocity_x_mps: 3.0,
+            velocity_y_mps: 4.0,
+            pitch_rad: 5.0,
+            pitch_velocity_radps: 6.0,
+        };
+        assert_eq!(state.to_array(), [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(State::from_array(state.to_array()), state);
+        assert!(state.is_finite());
+        for i in 0..6 {
+            let mut values = state.to_array();
+            values[i] = f64::NAN;
+            assert!(!State::from_array(values).is_finite(), "NaN at {i}");
+            values[i] = f64::NEG_INFINITY;
+            assert!(!State::from_array(values).is_finite(), "-inf at {i}");
+        }
     }
 }

@@ -136,9 +136,16 @@ mod tests {
         assert_eq!(a, generate(7, 500, area));
         assert_ne!(a, generate(8, 500, area));
         assert!(a.iter().all(|t| t.x_m.abs() <= 0.65 && t.y_m.abs() <= 0.4));
-        // Uniform: the sample spreads over most of the area.
-        let max_x = a.iter().map(|t| t.x_m).fold(f64::MIN, f64::max);
-        assert!(max_x > 0.6);
+        // Uniform: the sample spreads over most of the area, on both sides of each axis.
+        let extremes = |value: fn(&Target) -> f64| {
+            let min = a.iter().map(value).fold(f64::MAX, f64::min);
+            let max = a.iter().map(value).fold(f64::MIN, f64::max);
+            (min, max)
+        };
+        let (min_x, max_x) = extremes(|t| t.x_m);
+        let (min_y, max_y) = extremes(|t| t.y_m);
+        assert!(min_x < -0.6 && max_x > 0.6, "x in [{min_x}, {max_x}]");
+        assert!(min_y < -0.35 && max_y > 0.35, "y in [{min_y}, {max_y}]");
     }
 
     #[test]
