@@ -107,6 +107,30 @@ mod tests {
         }
     }
 
+    /// Where each path is taken: the kernels alone within pi/4, our reduction below
+    /// REDUCTION_LIMIT (the same bits on every platform, not the platform's libm), std beyond.
+    #[test]
+    fn each_range_takes_its_path() {
+        let bits = |(s, c): (f64, f64)| (s.to_bits(), c.to_bits());
+        let x = 0.5;
+        assert_eq!(bits(sin_cos(x)), bits((kernel_sin(x), kernel_cos(x))));
+        for x in [10.0, -2.0, 99_999.0] {
+            let n = (x * FRAC_2_PI + ROUNDING_SHIFT) - ROUNDING_SHIFT;
+            let r = (x - n * PIO2_HI) - n * PIO2_LO;
+            let (s, c) = (kernel_sin(r), kernel_cos(r));
+            let reduced = match (n as i64) & 3 {
+                0 => (s, c),
+                1 => (c, -s),
+                2 => (-s, -c),
+                _ => (-c, s),
+            };
+            assert_eq!(bits(sin_cos(x)), bits(reduced), "{x}: our reduction");
+        }
+        for x in [REDUCTION_LIMIT, -3e12, 1e300] {
+            assert_eq!(bits(sin_cos(x)), bits(x.sin_cos()), "{x}: std");
+        }
+    }
+
     #[test]
     fn huge_and_non_finite_angles_fall_back() {
         check(1e6);

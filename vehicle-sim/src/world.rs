@@ -118,6 +118,20 @@ mod tests {
         let target = Target::new(0.0, 0.0);
         assert!(world.is_hit(&at(0.099), target));
         assert!(!world.is_hit(&at(0.1), target));
+        // Both axes count, squared: (0.08, 0.08) is 0.113 m away, (0, 0.09) 0.09 m.
+        let off = |x_m, y_m| State {
+            x_m,
+            y_m,
+            ..State::START
+        };
+        assert!(!world.is_hit(&off(0.08, 0.08), target));
+        assert!(world.is_hit(&off(0.0, 0.09), target));
+        assert!(world.is_hit(&off(-0.06, -0.07), target));
+        assert!(
+            !World::is_within(&off(0.3, 0.4), Target::ORIGIN, 0.5),
+            "0.5 m exactly"
+        );
+        assert!(World::is_within(&off(0.3, 0.4), Target::ORIGIN, 0.5001));
     }
 
     #[test]
@@ -125,7 +139,9 @@ mod tests {
         let world = World::default();
         let targets = [Target::new(0.05, 0.0), Target::new(0.5, 0.3)];
         let mut queue = TargetQueue::new(&targets);
+        assert!(!queue.is_exhausted());
         assert!(queue.update(&world, &State::START));
+        assert!(!queue.is_exhausted(), "one left");
         assert_eq!(queue.current(), Some(targets[1]));
         assert!(
             !queue.update(&world, &State::START),
@@ -153,5 +169,12 @@ mod tests {
         assert!(!world.contains(0.7501, 0.0));
         assert!(!world.contains(0.0, 0.5001));
         assert!(!world.contains(f64::NAN, 0.0));
+        let at = |x_m, y_m| State {
+            x_m,
+            y_m,
+            ..State::START
+        };
+        assert!(world.in_bounds(&at(-0.75, 0.5)));
+        assert!(!world.in_bounds(&at(0.2, -0.6)));
     }
 }
