@@ -252,6 +252,21 @@ mod tests {
         assert_eq!(verifier.check(&frame), Check::BadSignature);
     }
 
+    /// The longest frame there is (255 payload bytes, signed: 280 bytes) is checked, not
+    /// refused for its length.
+    #[test]
+    fn a_frame_of_the_largest_size_verifies() {
+        use mavlink::dialects::common::ENCAPSULATED_DATA_DATA;
+        let mut signer = Signer::new(key("k"), 0);
+        let message = MavMessage::ENCAPSULATED_DATA(ENCAPSULATED_DATA_DATA {
+            seqnr: 1,
+            data: [0xA5; 253],
+        });
+        let frame = signer.encode(header(), &message, 7);
+        assert_eq!(frame.len(), 10 + 255 + 2 + 13);
+        assert_eq!(Verifier::new(key("k")).check(&frame), Check::Valid);
+    }
+
     #[test]
     fn the_key_never_prints() {
         assert_eq!(format!("{:?}", key("secret")), "SigningKey(..)");

@@ -368,12 +368,13 @@ mod tests {
     }
 
     /// The controller term by term, off rest: action up_right at velocity (0.1, 0.1), pitch
-    /// 0.05, pitch rate 0.1, speed 0.6 (0.4243 per axis), gains 1.5 / 0.5, damping 0.6.
+    /// 0.05, pitch rate 0.1, speed 0.6 (0.4243 per axis), gains 0.5 / 0.5 (nothing saturates
+    /// but the last left thrust), damping 0.6.
     #[test]
     fn the_action_controller_term_by_term() {
         let controller = ActionController {
             speed_mps: 0.6,
-            velocity_gain_y: 1.5,
+            velocity_gain_y: 0.5,
             velocity_gain_x: 0.5,
             abs_pitch_limit_rad: 0.2,
             abs_thrust_delta: 0.3,
@@ -390,7 +391,7 @@ mod tests {
             target: Target::ORIGIN,
         };
         let d = std::f64::consts::FRAC_1_SQRT_2;
-        let thrust_adj = ((d * 0.6 - 0.1) * 1.5_f64).min(0.3);
+        let thrust_adj = (d * 0.6 - 0.1) * 0.5;
         let target_pitch = (d * 0.6 - 0.1) * 0.5;
         let delta_pitch = target_pitch - 0.05 - 0.6 * 0.1;
         let t = controller.thrusts(1, &o);
@@ -403,7 +404,7 @@ mod tests {
             "{t:?}"
         );
         // Down-left at the same state: both errors change sign and size.
-        let thrust_adj = ((-d * 0.6 - 0.1) * 1.5_f64).max(-0.3);
+        let thrust_adj = (-d * 0.6 - 0.1) * 0.5;
         let target_pitch = ((-d * 0.6 - 0.1) * 0.5_f64).max(-0.2);
         let delta_pitch = target_pitch - 0.05 - 0.6 * 0.1;
         let t = controller.thrusts(5, &o);
@@ -464,7 +465,10 @@ mod tests {
 
     #[test]
     fn reset_makes_the_next_step_decide_and_the_parts_read_back() {
-        let spec = QTableSpec::default();
+        let spec = QTableSpec {
+            decision_steps: 10,
+            ..QTableSpec::default()
+        };
         let mut q = vec![0.0; spec.state_count() * ACTION_COUNT];
         let here = spec.state_index(&obs(0.5, 0.5));
         let there = spec.state_index(&obs(-0.5, -0.5));

@@ -216,6 +216,29 @@ mod tests {
         assert_eq!(state, State::START);
     }
 
+    /// Thrust scales with `max_thrust_n` and acceleration with 1 / `mass_kg` (the seed's 1 and 1
+    /// cannot tell `*` from `/`): 2 kg with 2 N propellers hovers at half thrust, and with 1 N
+    /// ones falls at (1 N - 2 N) / 2 kg = -0.5 m/s^2 from rest (no drag yet).
+    #[test]
+    fn thrust_and_mass_scale_the_acceleration() {
+        let heavy = ModelParams {
+            mass_kg: 2.0,
+            max_thrust_n: 2.0,
+            gravity_mps2: 1.0,
+            ..ModelParams::default()
+        };
+        assert_eq!(step(&heavy, &State::START, Thrusts::HALF), State::START);
+        let weak = ModelParams {
+            max_thrust_n: 1.0,
+            ..heavy
+        };
+        let after = step(&weak, &State::START, Thrusts::HALF);
+        assert!(
+            (after.velocity_y_mps + 0.5 * weak.dt_secs).abs() < 1e-15,
+            "{after:?}"
+        );
+    }
+
     #[test]
     fn no_thrust_falls_towards_terminal_velocity() {
         let params = ModelParams::default();

@@ -316,6 +316,39 @@ mod tests {
         assert!(committed(&again).is_none());
     }
 
+    /// During a transfer, items from another GCS or of another mission type are not ours:
+    /// ignored, and the transfer goes on.
+    #[test]
+    fn items_from_another_peer_or_plan_are_ignored_mid_transfer() {
+        let (home, world) = (Home::default(), World::default());
+        let stored = Mission::default();
+        let mut upload = Upload::default();
+        upload.on_count(peer(), &count(2), 0);
+        let other = Peer {
+            system_id: 254,
+            component_id: 190,
+        };
+        let fence_item = MISSION_ITEM_INT_DATA {
+            mission_type: MavMissionType::MAV_MISSION_TYPE_FENCE,
+            ..local_item(0, 0.1, 0.1)
+        };
+        assert!(
+            upload
+                .on_item(other, &local_item(0, 0.1, 0.1), &stored, &home, &world, 1)
+                .is_empty()
+        );
+        assert!(
+            upload
+                .on_item(peer(), &fence_item, &stored, &home, &world, 2)
+                .is_empty()
+        );
+        let out = upload.on_item(peer(), &local_item(0, 0.1, 0.1), &stored, &home, &world, 3);
+        assert!(
+            matches!(&out[..], [UploadOutput::Send(MavMessage::MISSION_REQUEST_INT(r))] if r.seq == 1),
+            "item 0 was still expected: {out:?}"
+        );
+    }
+
     /// After the upload, only the very item stored last is re-acknowledged: the same seq with
     /// any field changed is another item (a stale client), answered with nothing.
     #[test]
@@ -472,7 +505,8 @@ mod tests {
         upload.on_count(peer(), &count(2), 0);
         let mut now = 0;
         let mut requests = 0;
-        loop {
+        // Bounded, so a retry loop that never gives up fails here instead of hanging.
+        for _ in 0..20 {
             now += UPLOAD_RETRY_MS;
             let out = upload.on_tick(now);
             if !acks(&out).is_empty() {
@@ -482,6 +516,10 @@ mod tests {
                 );
                 break;
             }
+            assert!(
+                matches!(&out[..], [UploadOutput::Send(MavMessage::MISSION_REQUEST_INT(r))] if r.seq == 0),
+                "{out:?}"
+            );
             requests += 1;
         }
         assert_eq!(requests, 8);
