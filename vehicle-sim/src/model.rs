@@ -216,9 +216,10 @@ mod tests {
         assert_eq!(state, State::START);
     }
 
-    /// Thrust scales with `max_thrust_n` and acceleration with 1 / `mass_kg` (the seed's 1 and 1
-    /// cannot tell `*` from `/`): 2 kg with 2 N propellers hovers at half thrust, and with 1 N
-    /// ones falls at (1 N - 2 N) / 2 kg = -0.5 m/s^2 from rest (no drag yet).
+    /// Thrust scales with `max_thrust_n`, torque with `turning_constant_m`, and accelerations
+    /// with 1 / `mass_kg` (the seed's 1, 1 and 1 cannot tell `*` from `/`): 2 kg with 2 N
+    /// propellers hovers at half thrust, and with 1 N ones falls at (1 N - 2 N) / 2 kg =
+    /// -0.5 m/s^2 from rest (no drag yet).
     #[test]
     fn thrust_and_mass_scale_the_acceleration() {
         let heavy = ModelParams {
@@ -236,6 +237,16 @@ mod tests {
         assert!(
             (after.velocity_y_mps + 0.5 * weak.dt_secs).abs() < 1e-15,
             "{after:?}"
+        );
+        // Torque: (0.75 - 0.25) x 1 N x 0.5 m = 0.25, over 2 kg: 0.125 rad/s^2 from rest.
+        let lever = ModelParams {
+            turning_constant_m: 0.5,
+            ..weak
+        };
+        let turned = step(&lever, &State::START, Thrusts::new(0.75, 0.25));
+        assert!(
+            (turned.pitch_velocity_radps - 0.125 * lever.dt_secs).abs() < 1e-15,
+            "{turned:?}"
         );
     }
 
