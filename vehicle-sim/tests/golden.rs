@@ -104,3 +104,29 @@ fn same_episode_twice_is_bit_identical() {
     };
     assert_eq!(run(), run());
 }
+
+/// The model's arithmetic is frozen to the bit: the shipped policies retrain bit for bit and
+/// the benchmark table is pinned exactly on top of it, so even a last-place change (a
+/// reordered sum, a lost compensation term in the trig kernels) must show. The final state of
+/// the free-running random-thrust flight, as bits.
+#[test]
+fn the_model_is_bit_for_bit_what_it_was() {
+    let rows = load("seed_random_thrust.csv");
+    let sim = SimConfig::default();
+    let mut state = State::START;
+    for row in &rows {
+        state = step(&sim.model, &state, row.thrusts);
+    }
+    assert_eq!(state.to_array().map(f64::to_bits), FINAL_STATE_BITS);
+}
+
+/// x, y, velocity x, velocity y, pitch, pitch velocity (the flight tumbles: pitch ~ -8538 rad,
+/// so the trig reduction is on the path too).
+const FINAL_STATE_BITS: [u64; 6] = [
+    0xbff3_f0d0_d4d4_4f26,
+    0xc03c_0fed_70f6_3807,
+    0x3fba_f687_9b92_a4eb,
+    0xbff0_0c0b_3324_19a5,
+    0xc0c0_ad04_6e68_41a0,
+    0xc0a3_f9cb_6015_6278,
+];
