@@ -47,6 +47,13 @@ pub struct FlightReport {
     pub targets_exhausted: bool,
     /// Step index (0-based) of each hit, in order.
     pub hit_steps: Vec<u64>,
+    /// How much the commands move: the mean |change| of each propeller's command from one
+    /// step to the next, as a fraction of full thrust (0: constant thrust; 1: full on/off
+    /// every step).
+    pub thrust_change_per_step: f64,
+    /// Share of propeller-steps commanded at a limit: within [`SATURATION_MARGIN`] of 0 or of
+    /// full thrust (a sigmoid output never reaches either exactly).
+    pub saturated_share: f64,
     /// The state after the last step.
     pub final_state: State,
 }
@@ -97,8 +104,10 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let mut out_of_bounds_steps = 0u64;
     let mut diverged = false;
     let mut hit_steps = Vec::new();
+    let mut activity = ThrustActivity::default();
     for index in 0..steps {
         let step = flight.step(|observation| policy.act(observation));
+        activity.add(step.thrusts);
         if step.hit {
             hit_steps.push(index);
         }
@@ -133,7 +142,56 @@ pub fn fly_observed<P: Policy + ?Sized>(
         diverged,
         targets_exhausted: flight.is_exhausted(),
         hit_steps,
+        thrust_change_per_step: activity.change_per_step(),
+        saturated_share: activity.saturated_share(),
         final_state: flight.state(),
+    }
+}
+
+/// How close to 0 or to full thrust a command counts as saturated, fraction of full thrust.
+pub const SATURATION_MARGIN: f64 = 0.01;
+
+/// Running sums for [`FlightReport::thrust_change_per_step`] and
+/// [`FlightReport::saturated_share`], over the commands as flown (clamped to [0, 1]).
+#[derive(Debug, Default)]
+struct ThrustActivity {
+    last: Option<[f64; 2]>,
+    change_sum: f64,
+    changes: u64,
+    saturated: u64,
+    commands: u64,
+}
+
+impl ThrustActivity {
+    fn add(&mut self, thrusts: vehicle_sim::Thrusts) {
+        let (flown, _) = thrusts.clamped();
+        let now = [flown.left, flown.right];
+        if let Some(last) = self.last {
+            self.change_sum += (now[0] - last[0]).abs() + (now[1] - last[1]).abs();
+            self.changes += 2;
+        }
+        self.saturated += now
+            .iter()
+            .filter(|&&u| u <= SATURATION_MARGIN || u >= 1.0 - SATURATION_MARGIN)
+            .count() as u64;
+        self.commands += 2;
+        self.last = Some(now);
+    }
+
+    fn change_per_step(&self) -> f64 {
+        if self.changes == 0 {
+            0.0
+        } else {
+            self.change_sum / self.changes as f64
+        }
+    }
+
+    fn saturated_share(&self) -> f64 {
+        if self.commands == 0 {
+            0.0
+        } else {
+            self.saturated as f64 / self.commands as f64
+        }
     }
 }
 
@@ -175,5 +233,35 @@ mod tests {
         assert!(report.targets_exhausted);
         assert_eq!(report.out_of_bounds_secs, 0.0);
         assert!(!report.diverged);
+    }
+
+    #[test]
+    fn thrust_activity_counts_changes_and_limits() {
+        use vehicle_sim::Thrusts;
+        let mut activity = ThrustActivity::default();
+        assert_eq!(
+            (activity.change_per_step(), activity.saturated_share()),
+            (0.0, 0.0)
+        );
+        // Full on/off every step on the left, constant half on the right.
+        for step in 0..4 {
+            let left = if step % 2 == 0 { 1.0 } else { 0.0 };
+            activity.add(Thrusts::new(left, 0.5));
+        }
+        // 3 changes of 1 on the left, 3 of 0 on the right: 3 / 6.
+        assert_eq!(activity.change_per_step(), 0.5);
+        assert_eq!(activity.saturated_share(), 0.5);
+        // Commands are counted as flown: 7 is full thrust, NaN none; 0.995 is at the limit,
+        // 0.98 is not.
+        let mut clamped = ThrustActivity::default();
+        clamped.add(Thrusts::new(7.0, f64::NAN));
+        clamped.add(Thrusts::new(1.0, 0.0));
+        assert_eq!(
+            (clamped.change_per_step(), clamped.saturated_share()),
+            (0.0, 1.0)
+        );
+        let mut near = ThrustActivity::default();
+        near.add(Thrusts::new(0.995, 0.98));
+        assert_eq!(near.saturated_share(), 0.5);
     }
 }

@@ -162,6 +162,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "duration_secs": report.duration_secs,
                     "steps": report.steps,
                     "hit_steps": report.hit_steps,
+                    "thrust_change_per_step": report.thrust_change_per_step,
+                    "saturated_share": report.saturated_share,
                 });
                 println!("{out}");
             } else {
@@ -184,6 +186,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!(
                     "diverged:           {}",
                     if report.diverged { "yes" } else { "no" }
+                );
+                println!(
+                    "thrust activity:    {:.4} mean |change| per step, {:.1}% of commands at 0 or 1",
+                    report.thrust_change_per_step,
+                    report.saturated_share * 100.0
                 );
                 if report.targets_exhausted {
                     println!("note: every target of the set was hit; use a longer set");

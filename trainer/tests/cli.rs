@@ -62,26 +62,54 @@ fn eval_on_set(policy: &str, seed: u64) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// The README's results table, exactly: hits per set and seconds off screen (to the step,
-/// 0.01 s; the README rounds them to 0.1 s). The flights are deterministic, so any change to the model, the policies or the
+/// The README's results table, exactly: hits per set, seconds off screen (to the step,
+/// 0.01 s), and the thrust activity (to the README's four decimals). The flights are deterministic, so any change to the model, the policies or the
 /// benchmark shows here.
 #[test]
 fn shipped_policies_score_the_readme_table() {
     let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
     let path = |name: &str| policies.join(name).to_str().unwrap().to_owned();
+    // Per set: hits, seconds off screen, thrust change per step, share of saturated commands.
     let table = [
-        ("heuristic".to_owned(), [(7, 21.93), (6, 68.88), (6, 98.39)]),
-        (path("qtable.json"), [(27, 2.36), (31, 1.25), (26, 4.19)]),
-        (path("neural.json"), [(53, 0.98), (49, 0.0), (53, 0.0)]),
+        (
+            "heuristic".to_owned(),
+            [
+                (7, 21.93, 0.0039, 0.2755),
+                (6, 68.88, 0.0036, 0.2947),
+                (6, 98.39, 0.0038, 0.3858),
+            ],
+        ),
+        (
+            path("qtable.json"),
+            [
+                (27, 2.36, 0.0095, 0.0876),
+                (31, 1.25, 0.0091, 0.0975),
+                (26, 4.19, 0.0092, 0.0899),
+            ],
+        ),
+        (
+            path("neural.json"),
+            [
+                (53, 0.98, 0.0082, 0.0703),
+                (49, 0.0, 0.0081, 0.0813),
+                (53, 0.0, 0.0083, 0.0694),
+            ],
+        ),
     ];
     for (policy, row) in &table {
-        for (seed, (hits, off_screen_secs)) in (101..).zip(row) {
+        for (seed, (hits, off_screen_secs, change, saturated)) in (101..).zip(row) {
             let report = eval_on_set(policy, seed);
             assert_eq!(report["hits"], *hits, "{policy} on set {seed}");
             let off = report["out_of_bounds_secs"].as_f64().unwrap();
             assert!(
                 (off - off_screen_secs).abs() < 0.005,
                 "{policy} on set {seed}: {off} s off screen"
+            );
+            let figure = |key: &str| report[key].as_f64().unwrap();
+            assert!(
+                (figure("thrust_change_per_step") - change).abs() < 5e-5
+                    && (figure("saturated_share") - saturated).abs() < 5e-5,
+                "{policy} on set {seed}: thrust activity {report}"
             );
             assert_eq!(report["diverged"], false, "{policy} on set {seed}");
             assert_eq!(report["steps"], 12_000);
