@@ -51,14 +51,13 @@ fn statustext(gcs: &mut GcsClient, prefix: &str) {
 /// `gcs_lost_secs` of flight before it no loss was reported; then waits for the report and
 /// checks when it came.
 fn heartbeat_then_lost(gcs: &mut GcsClient, expected: &str) {
-    let quiet = std::time::Instant::now() + Duration::from_millis(1_500);
     let mut early = Vec::new();
     // Waiting out a span in which nothing may happen: there is no message to await.
     gcs.wait_for(Duration::from_millis(1_500), |m| {
         if let MavMessage::STATUSTEXT(t) = m {
             early.push(String::from_utf8_lossy(t.text.as_ref()).into_owned());
         }
-        (std::time::Instant::now() >= quiet).then_some(())
+        None::<()>
     });
     assert!(
         !early.iter().any(|t| t.contains("GCS lost")),

@@ -386,14 +386,13 @@ fn non_waypoint_items_are_skipped_and_too_long_missions_refused() {
 
 /// How many messages `kind` picks out arrive in `window` of wall time.
 fn count_for(gcs: &mut GcsClient, window: Duration, kind: fn(&MavMessage) -> bool) -> u32 {
-    let end = std::time::Instant::now() + window;
     let mut count = 0;
     // Counting what arrives in a span of wall time: the span is the measurement.
     gcs.wait_for(window, |m| {
         if kind(m) {
             count += 1;
         }
-        (std::time::Instant::now() >= end).then_some(())
+        None::<()>
     });
     count
 }
