@@ -399,7 +399,7 @@ fn count_for(gcs: &mut GcsClient, window: Duration, kind: fn(&MavMessage) -> boo
 
 /// The telemetry rates at the real binaries (wall clock, as PX4 streams): LOCAL_POSITION_NED
 /// at 10 Hz and HEARTBEAT at 1 Hz by default, LOCAL_POSITION_NED at 50 Hz once asked for with
-/// SET_MESSAGE_INTERVAL. A loaded machine may deliver fewer, never more.
+/// SET_MESSAGE_INTERVAL. A loaded machine may deliver fewer (down to 60% here), never more.
 #[test]
 fn telemetry_streams_at_its_rates_and_set_message_interval_changes_them() {
     let stack = Stack::start("heuristic", 1);
