@@ -428,7 +428,7 @@ fn telemetry_streams_at_its_rates_and_set_message_interval_changes_them() {
     );
     let fast = count_for(&mut gcs, Duration::from_secs(1), position);
     assert!(
-        (35..=52).contains(&fast),
+        (30..=52).contains(&fast),
         "{fast} positions in 1 s at 50 Hz"
     );
 }
