@@ -97,12 +97,12 @@ pub fn load(source: &PolicySource, gains: HeuristicGains) -> Result<Box<dyn Poli
 mod tests {
     use super::*;
 
-    fn temp_file(name: &str, text: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("policy-load-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join(name);
+    /// A file in a folder that is removed when the returned guard drops.
+    fn temp_file(name: &str, text: &str) -> (tempfile::TempDir, PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(name);
         std::fs::write(&path, text).unwrap();
-        path
+        (dir, path)
     }
 
     #[test]
@@ -116,7 +116,7 @@ mod tests {
 
     #[test]
     fn a_heuristic_file_loads() {
-        let path = temp_file(
+        let (_dir, path) = temp_file(
             "heuristic.json",
             r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
         );
@@ -132,7 +132,7 @@ mod tests {
         };
         assert_eq!(error.to_string(), "reading policy file /nonexistent/p.json");
         assert!(!error.reason().contains("p.json"), "{}", error.reason());
-        let broken = temp_file("broken.json", "{\"kind\": \"neural\"");
+        let (_dir, broken) = temp_file("broken.json", "{\"kind\": \"neural\"");
         let error = load_file(&broken).unwrap_err();
         assert!(matches!(error, LoadError::File { .. }));
         assert!(

@@ -87,24 +87,40 @@ fn handed_out_port(free: impl Fn(u16) -> bool) -> u16 {
         .expect("a free port below the ephemeral range")
 }
 
-/// A fresh directory for one test's files.
-pub fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sitl-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).expect("create temp dir");
-    dir
+/// A fresh folder for one test's files, removed (with everything in it) when dropped; it
+/// derefs to its path. Declare it before the processes that use it, so they stop first.
+#[derive(Debug)]
+pub struct TestDir(tempfile::TempDir);
+
+impl std::ops::Deref for TestDir {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        self.0.path()
+    }
 }
 
-/// `--state-dir` and a new temporary folder for one autopilot: every autopilot a test starts
-/// keeps its state there, never in the clone or the user's state directory.
-pub fn state_dir_args() -> [String; 2] {
-    static COUNT: std::sync::atomic::AtomicU32 = std::sync::atomic::AtomicU32::new(0);
-    let n = COUNT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    let dir = std::env::temp_dir().join(format!("sitl-state-{}-{n}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
+impl AsRef<Path> for TestDir {
+    fn as_ref(&self) -> &Path {
+        self.0.path()
+    }
+}
+
+/// A fresh [`TestDir`] named after the test (`sitl-NAME-XXXXXX` in the temp folder).
+pub fn temp_dir(name: &str) -> TestDir {
+    TestDir(
+        tempfile::Builder::new()
+            .prefix(&format!("sitl-{name}-"))
+            .tempdir()
+            .expect("create a temp dir"),
+    )
+}
+
+/// `--state-dir` in `dir` for one autopilot: every autopilot a test starts keeps its state
+/// in a test folder, never in the clone or the user's state directory.
+pub fn state_dir_args(dir: &Path) -> [String; 2] {
     [
         "--state-dir".to_owned(),
-        dir.to_str().expect("a UTF-8 path").to_owned(),
+        dir.join("state").to_str().expect("a UTF-8 path").to_owned(),
     ]
 }
 
@@ -156,6 +172,8 @@ pub struct Stack {
     pub gcs_ports: Vec<u16>,
     pub autopilot: Guard,
     pub sim: Guard,
+    /// The autopilot's state directory's folder; dropped after the processes (field order).
+    _state: TestDir,
 }
 
 /// How to start a [`Stack`]: `Stack::builder(policy)`, then what differs from the defaults
@@ -208,8 +226,9 @@ impl StackBuilder {
         for port in &gcs_ports {
             autopilot.args(["--gcs", &format!("udpout:127.0.0.1:{port}")]);
         }
+        let state = temp_dir("state");
         if !self.autopilot_args.iter().any(|a| a == "--state-dir") {
-            autopilot.args(state_dir_args());
+            autopilot.args(state_dir_args(&state));
         }
         autopilot.args(&self.autopilot_args);
         let stderr = match &self.log {
@@ -228,6 +247,7 @@ impl StackBuilder {
             gcs_ports,
             autopilot,
             sim,
+            _state: state,
         }
     }
 }

@@ -83,7 +83,8 @@ fn mission_state(gcs: &mut GcsClient) -> MissionState {
     .unwrap()
 }
 
-fn start(action: &str) -> (Stack, GcsClient) {
+/// The folder holding the config comes first: it must outlive the stack that reads it.
+fn start(action: &str) -> (TestDir, Stack, GcsClient) {
     let dir = temp_dir(&format!("failsafe-{action}"));
     let config = dir.join("autopilot.toml");
     std::fs::write(
@@ -96,12 +97,12 @@ fn start(action: &str) -> (Stack, GcsClient) {
         .autopilot_args(&["--config", config.to_str().unwrap()])
         .start();
     let gcs = GcsClient::listen(stack.gcs_ports[0]);
-    (stack, gcs)
+    (dir, stack, gcs)
 }
 
 #[test]
 fn gcs_lost_with_hold_pauses_the_mission() {
-    let (_stack, mut gcs) = start("hold");
+    let (_dir, _stack, mut gcs) = start("hold");
     fly_a_long_mission(&mut gcs);
     heartbeat_then_lost(&mut gcs, "GCS lost: holding position");
     assert_eq!(mission_state(&mut gcs), MissionState::MISSION_STATE_PAUSED);
@@ -118,7 +119,7 @@ fn gcs_lost_with_hold_pauses_the_mission() {
 
 #[test]
 fn gcs_lost_by_default_continues_the_mission() {
-    let (_stack, mut gcs) = start("continue");
+    let (_dir, _stack, mut gcs) = start("continue");
     fly_a_long_mission(&mut gcs);
     heartbeat_then_lost(&mut gcs, "GCS lost: continuing the mission");
     assert_eq!(mission_state(&mut gcs), MissionState::MISSION_STATE_ACTIVE);

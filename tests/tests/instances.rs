@@ -26,12 +26,14 @@ fn three_instances_with_three_policies_fly_their_missions_through_one_gcs_socket
         shipped_policy("qtable"),
         shipped_policy("neural"),
     ];
+    // Declared before the processes: removed after they stop.
+    let state = temp_dir("instances-state");
     let mut processes = Vec::new();
     for (instance, policy) in policies.iter().enumerate() {
         // Free ports instead of 4560+N (tests never use fixed ports); the instance sets the ids.
         let (sim, sim_port) = start_sim(&["--instance", &instance.to_string(), "--speed", "1"]);
         let autopilot = Command::new(bin("autopilot"))
-            .args(state_dir_args())
+            .args(state_dir_args(&state.join(instance.to_string())))
             .args(["--instance", &instance.to_string(), "--policy", policy])
             .args(["--sim", &format!("udpout:127.0.0.1:{sim_port}")])
             .args(["--gcs", &format!("udpout:127.0.0.1:{gcs_port}")])

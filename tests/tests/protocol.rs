@@ -188,7 +188,8 @@ fn clear_and_set_current_answer_as_documented() {
 
 #[test]
 fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
-    let log = temp_dir("garbage-log").join("autopilot.log");
+    let dir = temp_dir("garbage-log");
+    let log = dir.join("autopilot.log");
     let stack = Stack::builder("heuristic").log(&log).start();
     let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
     gcs.wait_for(WAIT, |m| {
@@ -234,9 +235,10 @@ fn garbage_on_the_gcs_link_is_counted_and_the_link_keeps_working() {
 fn garbage_on_the_autopilots_sim_link_changes_nothing() {
     // This test is the simulator: it learns the autopilot's sim-link port from its heartbeat.
     let sim = local_socket(0);
+    let state = temp_dir("garbage-state");
     let _autopilot = Guard(
         std::process::Command::new(bin("autopilot"))
-            .args(state_dir_args())
+            .args(state_dir_args(&state))
             .args(["--sim", &format!("udpout:{}", sim.local_addr().unwrap())])
             .args(["--gcs", &format!("udpout:127.0.0.1:{}", free_udp_port())])
             .stdout(std::process::Stdio::null())

@@ -101,9 +101,10 @@ fn receive_until(socket: &UdpSocket, until: Instant) -> Vec<(Instant, MavMessage
 fn after_a_stall_the_autopilot_answers_the_newest_state_only() {
     // The test is the sim: it queues states while the autopilot is stopped.
     let (sim, port) = fake_peer();
+    let state = temp_dir("stall-state");
     let autopilot = Guard(
         Command::new(bin("autopilot"))
-            .args(state_dir_args())
+            .args(state_dir_args(&state))
             .args([
                 "--sim",
                 &format!("udpout:127.0.0.1:{port}"),

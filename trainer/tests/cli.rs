@@ -14,12 +14,30 @@ fn trainer(args: &[&str]) -> Output {
         .expect("trainer runs")
 }
 
-fn temp_file(name: &str, contents: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("trainer-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join(name);
-    std::fs::write(&path, contents).unwrap();
-    path
+/// A file in a folder of its own, removed when the guard drops; derefs to its path.
+struct TempFile {
+    _dir: tempfile::TempDir,
+    path: PathBuf,
+}
+
+impl std::ops::Deref for TempFile {
+    type Target = std::path::Path;
+    fn deref(&self) -> &std::path::Path {
+        &self.path
+    }
+}
+
+/// A path in a fresh folder where nothing is written.
+fn missing_file(name: &str) -> TempFile {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join(name);
+    TempFile { _dir: dir, path }
+}
+
+fn temp_file(name: &str, contents: &str) -> TempFile {
+    let file = missing_file(name);
+    std::fs::write(&file.path, contents).unwrap();
+    file
 }
 
 fn stderr(out: &Output) -> String {
@@ -148,7 +166,7 @@ fn bad_target_sets_fail_with_file_and_line() {
     for (name, contents, expected) in cases {
         let path = match contents {
             Some(text) => temp_file(name, text),
-            None => std::env::temp_dir().join("trainer-cli-none").join(name),
+            None => missing_file(name),
         };
         let out = trainer(&[
             "eval",
@@ -229,12 +247,11 @@ fn training_twice_with_the_same_seed_gives_the_same_policy_and_eval_flies_it() {
         "[qlearn]\nepisodes = 300\nepisode_steps = 2000\n[neuro]\ncandidates = 6\ngenerations = 4\nrestarts = 2\nepisode_steps = 600\nselection_flights = 1\n",
     );
     let set = temp_file("eval.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.1,-0.3\n");
+    let work = tempfile::tempdir().unwrap();
     for algorithm in ["qlearn", "neuro"] {
         let outs: Vec<PathBuf> = (0..2)
             .map(|run| {
-                let out = std::env::temp_dir()
-                    .join(format!("trainer-cli-{}", std::process::id()))
-                    .join(format!("{algorithm}-{run}.json"));
+                let out = work.path().join(format!("{algorithm}-{run}.json"));
                 let result = trainer(&[
                     "--config",
                     config.to_str().unwrap(),

@@ -111,11 +111,12 @@ mod tests {
 
     const HEURISTIC: &str = r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#;
 
-    fn temp_dir(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("policy-watch-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A fresh folder, removed when the guard drops.
+    fn temp_dir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("policy-watch-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     /// Polls at every period from `t` until something changes, up to `polls` looks.
@@ -132,7 +133,7 @@ mod tests {
     #[test]
     fn a_new_version_is_read_after_one_unchanged_look() {
         let dir = temp_dir("new");
-        let path = dir.join("policy.json");
+        let path = dir.path().join("policy.json");
         std::fs::write(&path, HEURISTIC).unwrap();
         let t0 = Instant::now();
         let mut watch = PolicyWatch::new(path.clone(), t0);
@@ -157,7 +158,7 @@ mod tests {
     #[test]
     fn a_file_still_changing_is_not_read() {
         let dir = temp_dir("changing");
-        let path = dir.join("policy.json");
+        let path = dir.path().join("policy.json");
         std::fs::write(&path, HEURISTIC).unwrap();
         let mut t = Instant::now();
         let mut watch = PolicyWatch::new(path.clone(), t);
@@ -174,7 +175,7 @@ mod tests {
     #[test]
     fn damaged_and_deleted_files_are_reported() {
         let dir = temp_dir("damaged");
-        let path = dir.join("policy.json");
+        let path = dir.path().join("policy.json");
         std::fs::write(&path, HEURISTIC).unwrap();
         let mut t = Instant::now();
         let mut watch = PolicyWatch::new(path.clone(), t);

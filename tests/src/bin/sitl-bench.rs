@@ -69,8 +69,11 @@ fn lockstep(secs: f64, policy: &str, speed: &str) -> anyhow::Result<()> {
     let (_sim, port) = start_sim(&["--speed", speed])?;
     let gcs = UdpSocket::bind("127.0.0.1:0")?;
     let gcs_port = gcs.local_addr()?.port();
-    // A state directory of its own, so the benchmark keeps nothing anywhere else.
-    let state = std::env::temp_dir().join(format!("sitl-bench-state-{}", std::process::id()));
+    // A state directory of its own, removed at the end, so the benchmark keeps nothing.
+    let state_parent = tempfile::Builder::new()
+        .prefix("sitl-bench-state-")
+        .tempdir()?;
+    let state = state_parent.path().join("state");
     let _autopilot = Kill(
         Command::new(sibling("autopilot")?)
             .arg("--state-dir")

@@ -383,9 +383,8 @@ fn the_configured_geofence_is_the_one_uploads_are_checked_against() {
 #[test]
 fn a_swapped_policy_file_flies_from_the_next_state() {
     use policy::{HeuristicGains, Observation, Policy};
-    let dir = std::env::temp_dir().join(format!("autopilot-swap-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("policy.json");
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("policy.json");
     let file =
         |gains: &str| format!(r#"{{"kind": "heuristic", "format_version": 1, "gains": {gains}}}"#);
     std::fs::write(
@@ -435,7 +434,6 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
         [expected.left as f32 as f64, expected.right as f32 as f64]
     );
     assert_ne!(after, before, "the two policies differ on this state");
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// A policy counting its resets, flying half thrust.

@@ -1,10 +1,15 @@
 use super::*;
 use crate::mission::test_support::local_item;
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("autopilot-state-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+/// A folder for a state directory that does not exist yet (`StateDir::open` makes it), inside
+/// one removed when the guard drops.
+fn temp_dir(name: &str) -> (tempfile::TempDir, PathBuf) {
+    let parent = tempfile::Builder::new()
+        .prefix(&format!("autopilot-state-{name}-"))
+        .tempdir()
+        .unwrap();
+    let dir = parent.path().join("state");
+    (parent, dir)
 }
 
 fn mission(config: &AutopilotConfig, points: &[(f64, f64)]) -> Mission {
@@ -22,7 +27,7 @@ fn mission(config: &AutopilotConfig, points: &[(f64, f64)]) -> Mission {
 
 #[test]
 fn parameters_and_the_mission_come_back_after_a_restart() {
-    let dir = temp_dir("round-trip");
+    let (_parent, dir) = temp_dir("round-trip");
     let state = StateDir::open(&dir).unwrap();
     let mut config = AutopilotConfig::default();
     config.mission.default_acceptance_radius_m = 0.3;
@@ -53,7 +58,7 @@ fn parameters_and_the_mission_come_back_after_a_restart() {
 
 #[test]
 fn damaged_files_are_refused_moved_aside_and_defaults_kept() {
-    let dir = temp_dir("damaged");
+    let (_parent, dir) = temp_dir("damaged");
     let state = StateDir::open(&dir).unwrap();
     std::fs::write(dir.join("params.toml"), "NAV_ACC_RAD = \"wide\"\n").unwrap();
     std::fs::write(
@@ -94,7 +99,7 @@ fn damaged_files_are_refused_moved_aside_and_defaults_kept() {
 
 #[test]
 fn a_mission_outside_the_geofence_of_now_is_refused() {
-    let dir = temp_dir("fence");
+    let (_parent, dir) = temp_dir("fence");
     let state = StateDir::open(&dir).unwrap();
     let wide = AutopilotConfig {
         geofence: vehicle_sim::World {
