@@ -94,16 +94,11 @@ fn reposition_without_a_position_holds_here_and_with_one_goes_there() {
     let mut a = autopilot();
     a.state.x_m = -0.2;
     a.state.y_m = 0.1;
-    let pause = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_DO_REPOSITION,
-        param1: -1.0,
-        param5: f32::NAN,
-        param6: f32::NAN,
-        param7: f32::NAN,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    });
+    let nan = f32::NAN;
+    let pause = long(
+        MavCmd::MAV_CMD_DO_REPOSITION,
+        [-1.0, 0.0, 0.0, 0.0, nan, nan, nan],
+    );
     assert_eq!(command(&mut a, pause), MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(a.target(), Target::new(-0.2, 0.1));
     assert_eq!(a.commander.mode, FlightMode::Hold);
@@ -132,12 +127,7 @@ fn reposition_without_a_position_holds_here_and_with_one_goes_there() {
 #[test]
 fn land_and_takeoff_modes_are_refused_with_the_reason() {
     let mut a = autopilot();
-    let land = MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-        command: MavCmd::MAV_CMD_NAV_LAND,
-        target_system: 1,
-        target_component: 1,
-        ..Default::default()
-    });
+    let land = long(MavCmd::MAV_CMD_NAV_LAND, [0.0; 7]);
     assert_eq!(command(&mut a, land), MavResult::MAV_RESULT_DENIED);
     let land_mode = MavMessage::SET_MODE(SET_MODE_DATA {
         custom_mode: px_land(),
@@ -167,13 +157,10 @@ fn takeoff_climbs_on_the_spot_to_its_altitude_or_the_parameter_and_holds() {
     let mut a = autopilot();
     a.state.x_m = 0.1;
     let takeoff = |altitude_amsl_m: f32| {
-        MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
-            command: MavCmd::MAV_CMD_NAV_TAKEOFF,
-            param7: altitude_amsl_m,
-            target_system: 1,
-            target_component: 1,
-            ..Default::default()
-        })
+        long(
+            MavCmd::MAV_CMD_NAV_TAKEOFF,
+            [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, altitude_amsl_m],
+        )
     };
     assert_eq!(
         command(&mut a, takeoff(f32::NAN)),
@@ -197,6 +184,7 @@ fn takeoff_climbs_on_the_spot_to_its_altitude_or_the_parameter_and_holds() {
     assert!(statustexts(&a).concat().contains("outside the geofence"));
 }
 
+/// COMMAND_LONG `command` with `params` to system 1, component 1.
 fn long(command: MavCmd, params: [f32; 7]) -> MavMessage {
     let [param1, param2, param3, param4, param5, param6, param7] = params;
     MavMessage::COMMAND_LONG(COMMAND_LONG_DATA {
