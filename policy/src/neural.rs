@@ -27,15 +27,27 @@ pub const INPUT_NAMES: [&str; INPUT_COUNT] = [
     "last_thrust_right",
 ];
 
-/// The activation of the hidden layer (the outputs are always sigmoid: thrusts in (0, 1)).
+/// The activation of the hidden layers (those of Stable-Baselines3's `activation_fn` choices
+/// that are elementwise and cheap). In the report's one-hidden-layer form the outputs are
+/// always sigmoid; [`Mlp`] takes an [`OutputActivation`].
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "snake_case")]
 pub enum Activation {
     /// The report's choice.
     #[default]
     Sigmoid,
-    /// `tanh`, zero-centred.
+    /// `tanh`, zero-centred (SB3's default for PPO and A2C).
     Tanh,
+    /// `max(0, x)` (SB3's default for SAC, TD3, DQN).
+    Relu,
+    /// `x` for x >= 0, `0.01 x` below (PyTorch's default slope).
+    LeakyRelu,
+    /// `x` for x > 0, `e^x - 1` below (alpha 1, PyTorch's default).
+    Elu,
+    /// `x * sigmoid(x)` (SiLU / swish).
+    Silu,
+    /// No activation.
+    Identity,
 }
 
 /// The network's topology.
@@ -116,11 +128,20 @@ pub fn tanh(x: f32) -> f32 {
     2.0 / (1.0 + exp_f32(-2.0 * x)) - 1.0
 }
 
-fn activate(values: &mut [f32], activation: Activation) {
+pub(crate) fn activate(values: &mut [f32], activation: Activation) {
     // One loop per activation, so each stays a straight vectorisable loop.
     match activation {
         Activation::Sigmoid => values.iter_mut().for_each(|v| *v = sigmoid(*v)),
         Activation::Tanh => values.iter_mut().for_each(|v| *v = tanh(*v)),
+        Activation::Relu => values.iter_mut().for_each(|v| *v = v.max(0.0)),
+        Activation::LeakyRelu => values
+            .iter_mut()
+            .for_each(|v| *v = if *v >= 0.0 { *v } else { 0.01 * *v }),
+        Activation::Elu => values
+            .iter_mut()
+            .for_each(|v| *v = if *v > 0.0 { *v } else { exp_f32(*v) - 1.0 }),
+        Activation::Silu => values.iter_mut().for_each(|v| *v *= sigmoid(*v)),
+        Activation::Identity => {}
     }
 }
 
@@ -228,7 +249,7 @@ impl Network {
 
 /// Dot product with eight partial sums: vectorisable, and one fixed order of additions.
 #[inline(always)]
-fn dot(a: &[f32], b: &[f32]) -> f32 {
+pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
     let mut partial = [0.0f32; 8];
     let chunks = a.chunks_exact(8).zip(b.chunks_exact(8));
     for (x, y) in chunks {
@@ -333,6 +354,31 @@ mod tests {
         assert_eq!(sigmoid(0.0), 0.5);
     }
 
+    fn reference_activation(activation: Activation, v: f64) -> f64 {
+        let sigmoid = |v: f64| 1.0 / (1.0 + (-v).exp());
+        match activation {
+            Activation::Sigmoid => sigmoid(v),
+            Activation::Tanh => v.tanh(),
+            Activation::Relu => v.max(0.0),
+            Activation::LeakyRelu => {
+                if v >= 0.0 {
+                    v
+                } else {
+                    0.01 * v
+                }
+            }
+            Activation::Elu => {
+                if v > 0.0 {
+                    v
+                } else {
+                    v.exp_m1()
+                }
+            }
+            Activation::Silu => v * sigmoid(v),
+            Activation::Identity => v,
+        }
+    }
+
     /// The network as its definition reads, in f64 with nalgebra: hidden = act(W1 x + b1),
     /// outputs = sigmoid(W2 hidden + b2). The reference the fast f32 kernel is checked against.
     fn reference_forward(network: &Network, inputs: &[f32; INPUT_COUNT]) -> [f64; OUTPUT_COUNT] {
@@ -348,10 +394,8 @@ mod tests {
         let b2 = DVector::from_column_slice(&p[w2_start + OUTPUT_COUNT * h..]);
         let x = DVector::from_iterator(INPUT_COUNT, inputs.iter().map(|&v| f64::from(v)));
         let sigmoid = |v: f64| 1.0 / (1.0 + (-v).exp());
-        let hidden = (w1 * x + b1).map(|v| match network.topology().hidden_activation {
-            Activation::Sigmoid => sigmoid(v),
-            Activation::Tanh => v.tanh(),
-        });
+        let hidden =
+            (w1 * x + b1).map(|v| reference_activation(network.topology().hidden_activation, v));
         let outputs = (w2 * hidden + b2).map(sigmoid);
         [outputs[0], outputs[1]]
     }

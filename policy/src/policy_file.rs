@@ -20,7 +20,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::PolicyError;
+use crate::features::Feature;
 use crate::heuristic::{Heuristic, HeuristicGains};
+use crate::mlp::{Mlp, MlpPolicy, MlpTopology, OutputActivation};
 use crate::neural::{INPUT_NAMES, Network, NeuralPolicy, Topology};
 use crate::observation::Policy;
 use crate::qtable::{ACTION_NAMES, QTablePolicy, QTableSpec};
@@ -84,19 +86,55 @@ pub struct QTableFile {
     pub provenance: Provenance,
 }
 
-/// A neural policy file.
+/// A neural policy file, in one of two forms told apart by `topology`:
+///
+/// - the report's (`{"inputs": 8, "hidden": 64, "outputs": 2, "hidden_activation"}`): the
+///   observation is exactly [`INPUT_NAMES`], `output_activation` is "sigmoid", and the layout
+///   is `Network`'s: w1[input][hidden], b1, w2[output][hidden], b2 (what the trainer writes);
+/// - any MLP (`{"layers": [inputs, hidden..., 2], "hidden_activation"}`): the observation is
+///   any list of [`Feature`] names, `output_activation` one of [`OutputActivation::NAMES`], and
+///   the layout is `Mlp`'s: per layer weight[out][in] (PyTorch's), then bias[out] (what
+///   `learning_to_fly.export_mlp` writes).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NeuralFile {
     pub format_version: u32,
     pub observation: Vec<String>,
     pub action: Vec<String>,
-    pub topology: Topology,
-    /// Output activation; only "sigmoid" (the hidden one is in `topology`).
+    pub topology: NeuralTopology,
+    /// Output activation (the hidden one is in `topology`).
     pub output_activation: String,
-    /// Flat parameters, layout in `Network`: w1[input][hidden], b1, w2[output][hidden], b2.
+    /// Flat parameters, in the layout of the topology's form.
     pub parameters: Vec<f32>,
     pub provenance: Provenance,
+}
+
+/// The `topology` of a neural file: the report's one hidden layer, or any MLP.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum NeuralTopology {
+    Report(Topology),
+    Layers(MlpTopology),
+}
+
+impl<'de> Deserialize<'de> for NeuralTopology {
+    // By the presence of `layers`, so a mistake is reported against the form meant (serde's
+    // untagged enums only say that no form matched).
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let value = serde_json::Value::deserialize(deserializer)?;
+        let named =
+            |error: serde_json::Error| D::Error::custom(format!("field `topology`: {error}"));
+        if value.get("layers").is_some() {
+            serde_json::from_value(value)
+                .map(NeuralTopology::Layers)
+                .map_err(named)
+        } else {
+            serde_json::from_value(value)
+                .map(NeuralTopology::Report)
+                .map_err(named)
+        }
+    }
 }
 
 /// The seed's heuristic as a policy file (so a watched policy file can hold it too).
@@ -138,6 +176,8 @@ pub enum PolicyFileError {
         expected: Vec<String>,
         found: Vec<String>,
     },
+    #[error("field `observation`: unknown name {0:?} (known: {known})", known = Feature::ALL.map(Feature::name).join(", "))]
+    Observation(String),
     #[error("{0}")]
     Shape(#[from] PolicyError),
 }
@@ -192,11 +232,74 @@ impl NeuralFile {
             format_version: FORMAT_VERSION,
             observation: names(&INPUT_NAMES),
             action: names(&NEURAL_ACTION),
-            topology: network.topology(),
+            topology: NeuralTopology::Report(network.topology()),
             output_activation: "sigmoid".into(),
             parameters: network.parameters().to_vec(),
             provenance,
         }
+    }
+
+    /// A file for an MLP reading `features`.
+    pub fn from_mlp(mlp: &Mlp, features: &[Feature], provenance: Provenance) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            observation: features.iter().map(|f| f.name().to_owned()).collect(),
+            action: names(&NEURAL_ACTION),
+            topology: NeuralTopology::Layers(mlp.topology().clone()),
+            output_activation: mlp.output_activation().name().into(),
+            parameters: mlp.parameters().to_vec(),
+            provenance,
+        }
+    }
+
+    /// Checks the names against the form of the topology.
+    fn check_names(&self) -> Result<(), PolicyFileError> {
+        check_names("action", &NEURAL_ACTION, &self.action)?;
+        match &self.topology {
+            NeuralTopology::Report(_) => {
+                check_names("observation", &INPUT_NAMES, &self.observation)?;
+                check_names(
+                    "output_activation",
+                    &["sigmoid"],
+                    std::slice::from_ref(&self.output_activation),
+                )
+            }
+            NeuralTopology::Layers(_) => {
+                Feature::parse_list(&self.observation)
+                    .map_err(|error| PolicyFileError::Observation(error.0))?;
+                match OutputActivation::parse(&self.output_activation) {
+                    Some(_) => Ok(()),
+                    None => Err(PolicyFileError::Spec {
+                        field: "output_activation",
+                        expected: names(&OutputActivation::NAMES),
+                        found: vec![self.output_activation.clone()],
+                    }),
+                }
+            }
+        }
+    }
+
+    /// The policy the file describes (names already checked).
+    fn to_policy(&self) -> Result<Box<dyn Policy>, PolicyFileError> {
+        Ok(match &self.topology {
+            NeuralTopology::Report(topology) => Box::new(NeuralPolicy::new(Network::new(
+                *topology,
+                self.parameters.clone(),
+            )?)),
+            NeuralTopology::Layers(topology) => {
+                let features = Feature::parse_list(&self.observation)
+                    .map_err(|error| PolicyFileError::Observation(error.0))?;
+                let output = OutputActivation::parse(&self.output_activation).ok_or_else(|| {
+                    PolicyFileError::Spec {
+                        field: "output_activation",
+                        expected: names(&OutputActivation::NAMES),
+                        found: vec![self.output_activation.clone()],
+                    }
+                })?;
+                let mlp = Mlp::new(topology.clone(), output, self.parameters.clone())?;
+                Box::new(MlpPolicy::new(mlp, features)?)
+            }
+        })
     }
 }
 
@@ -267,13 +370,7 @@ impl PolicyFile {
                         kind: "neural",
                         error,
                     })?;
-                check_names("observation", &INPUT_NAMES, &file.observation)?;
-                check_names("action", &NEURAL_ACTION, &file.action)?;
-                check_names(
-                    "output_activation",
-                    &["sigmoid"],
-                    std::slice::from_ref(&file.output_activation),
-                )?;
+                file.check_names()?;
                 PolicyFile::Neural(file)
             }
             "heuristic" => {
@@ -319,10 +416,7 @@ impl PolicyFile {
             PolicyFile::QTable(f) => {
                 Box::new(QTablePolicy::new(f.spec.clone(), f.q_values.clone())?)
             }
-            PolicyFile::Neural(f) => Box::new(NeuralPolicy::new(Network::new(
-                f.topology,
-                f.parameters.clone(),
-            )?)),
+            PolicyFile::Neural(f) => f.to_policy()?,
             PolicyFile::Heuristic(f) => Box::new(Heuristic::new(f.gains)?),
         })
     }
@@ -361,6 +455,50 @@ mod tests {
         PolicyFile::Neural(NeuralFile::new(&Network::new(t, p).unwrap(), provenance()))
     }
 
+    fn mlp_file() -> PolicyFile {
+        let topology = MlpTopology {
+            layers: vec![3, 5, 4, 2],
+            hidden_activation: crate::neural::Activation::Relu,
+        };
+        let p: Vec<f32> = (0..topology.parameter_count())
+            .map(|i| (i as f32 * 0.61).sin())
+            .collect();
+        let mlp = Mlp::new(topology, OutputActivation::Clip, p).unwrap();
+        let features = [Feature::DxM, Feature::YM, Feature::LastThrustLeft];
+        PolicyFile::Neural(NeuralFile::from_mlp(&mlp, &features, provenance()))
+    }
+
+    #[test]
+    fn mlp_files_round_trip_and_refuse_damage_by_name() {
+        let text = mlp_file().to_json_string();
+        assert!(text.contains("\"layers\": [\n      3,"), "{text}");
+        assert!(PolicyFile::from_json_str(&text).unwrap() == mlp_file());
+        for (from, to, named) in [
+            ("\"y_m\"", "\"altitude_m\"", "altitude_m"),
+            ("\"clip\"", "\"softmax\"", "output_activation"),
+            ("\"relu\"", "\"gelu\"", "gelu"),
+            ("      4,\n", "      6,\n", "parameters"),
+            ("      2\n    ]", "      3\n    ]", "topology.layers"),
+            (
+                "\"last_thrust_left\"",
+                "\"last_thrust_left\", \"x_m\"",
+                "observation",
+            ),
+            ("\"layers\"", "\"layer\"", "topology"),
+        ] {
+            let damaged = text.replacen(from, to, 1);
+            assert_ne!(damaged, text, "{from} not in the file");
+            let error = PolicyFile::from_json_str(&damaged).unwrap_err();
+            let message = format!("{error}");
+            assert!(message.contains(named), "{from} -> {to}: {message}");
+        }
+        // The report's form keeps its strict names: an MLP's observation list is refused there.
+        let report = neural_file().to_json_string();
+        let err =
+            PolicyFile::from_json_str(&report.replacen("\"dx_m\"", "\"x_m\"", 1)).unwrap_err();
+        assert!(err.to_string().contains("observation"), "{err}");
+    }
+
     fn heuristic_file() -> PolicyFile {
         PolicyFile::Heuristic(HeuristicFile {
             format_version: FORMAT_VERSION,
@@ -370,7 +508,7 @@ mod tests {
 
     #[test]
     fn save_load_save_gives_the_same_bytes() {
-        for file in [qtable_file(), neural_file(), heuristic_file()] {
+        for file in [qtable_file(), neural_file(), mlp_file(), heuristic_file()] {
             let first = file.to_json_string();
             let loaded = PolicyFile::from_json_str(&first).unwrap();
             assert!(
@@ -489,7 +627,7 @@ mod tests {
 
     #[test]
     fn loaded_policies_fly() {
-        for file in [qtable_file(), neural_file(), heuristic_file()] {
+        for file in [qtable_file(), neural_file(), mlp_file(), heuristic_file()] {
             let mut policy = file.to_policy().unwrap();
             assert_eq!(policy.name(), file.kind());
             let t = policy.act(&crate::Observation {
