@@ -10,6 +10,9 @@ use crate::eval::{EvalSettings, fly};
 
 /// Seeds of the evaluation sets in the README table and in policy provenance.
 pub const EVALUATION_SEEDS: [u64; 3] = [101, 102, 103];
+/// Seeds of the validation sets: what a sweep or a person may choose configurations on, so
+/// the evaluation sets stay unseen.
+pub const VALIDATION_SEEDS: [u64; 3] = [201, 202, 203];
 /// Targets per evaluation set: more than any policy hits in 120 s.
 pub const EVALUATION_SET_SIZE: usize = 200;
 
@@ -20,7 +23,18 @@ pub fn evaluate(
     area: TargetArea,
     settings: &EvalSettings,
 ) -> BenchmarkSummary {
-    let sets = EVALUATION_SEEDS
+    evaluate_on(&EVALUATION_SEEDS, policy, sim, area, settings)
+}
+
+/// Flies `policy` on the generated sets of `seeds` (200 targets each).
+pub fn evaluate_on(
+    seeds: &[u64],
+    policy: &mut dyn Policy,
+    sim: &SimConfig,
+    area: TargetArea,
+    settings: &EvalSettings,
+) -> BenchmarkSummary {
+    let sets = seeds
         .iter()
         .map(|&seed| {
             let targets = generate(seed, EVALUATION_SET_SIZE, area);

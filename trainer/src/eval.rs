@@ -58,6 +58,36 @@ pub struct FlightReport {
     pub final_state: State,
 }
 
+impl FlightReport {
+    /// The JSON object `trainer eval --json` prints (and `learning_to_fly.evaluate` returns):
+    /// what was flown (`policy` as given, its kind, the target set's label and size), then the
+    /// report.
+    pub fn to_json(
+        &self,
+        policy: &str,
+        policy_kind: &str,
+        targets: &str,
+        target_count: usize,
+    ) -> serde_json::Value {
+        serde_json::json!({
+            "policy": policy,
+            "policy_kind": policy_kind,
+            "targets": targets,
+            "target_count": target_count,
+            "hits": self.hits,
+            "out_of_bounds_secs": self.out_of_bounds_secs,
+            "mean_secs_per_hit": self.mean_secs_per_hit,
+            "diverged": self.diverged,
+            "targets_exhausted": self.targets_exhausted,
+            "duration_secs": self.duration_secs,
+            "steps": self.steps,
+            "hit_steps": self.hit_steps,
+            "thrust_change_per_step": self.thrust_change_per_step,
+            "saturated_share": self.saturated_share,
+        })
+    }
+}
+
 /// Number of model steps in `duration_secs` (12,000 for 120 s at dt 0.01).
 pub fn step_count(duration_secs: f64, dt_secs: f64) -> u64 {
     (duration_secs / dt_secs).round().max(0.0) as u64

@@ -4,6 +4,7 @@
 //! - [`flight`]: the one flight loop (act, step, hit test, bounds; optionally on late states).
 //! - [`eval`]: the report's test made reproducible: fly a policy for 120 s through a target
 //!   set and count hits, seconds off screen and divergence.
+//! - [`env`]: the reinforcement-learning environment of the Python package (single and vector).
 //! - [`benchmark`]: the evaluation sets trained policies are scored on.
 //! - [`qlearn`]: Q-learning of the report's table policy.
 //! - [`neuro`]: neuroevolution of the report's network (random search or ES, rayon).
@@ -19,6 +20,7 @@ pub mod bench;
 pub mod benchmark;
 pub mod config;
 pub mod curve;
+pub mod env;
 pub mod error;
 pub mod eval;
 pub mod flight;

@@ -149,22 +149,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => eval::fly(flier.as_mut(), &config.sim(), &set, &settings),
             };
             if json {
-                let out = serde_json::json!({
-                    "policy": policy,
-                    "policy_kind": flier.name(),
-                    "targets": targets.display().to_string(),
-                    "target_count": set.len(),
-                    "hits": report.hits,
-                    "out_of_bounds_secs": report.out_of_bounds_secs,
-                    "mean_secs_per_hit": report.mean_secs_per_hit,
-                    "diverged": report.diverged,
-                    "targets_exhausted": report.targets_exhausted,
-                    "duration_secs": report.duration_secs,
-                    "steps": report.steps,
-                    "hit_steps": report.hit_steps,
-                    "thrust_change_per_step": report.thrust_change_per_step,
-                    "saturated_share": report.saturated_share,
-                });
+                let out = report.to_json(
+                    &policy,
+                    flier.name(),
+                    &targets.display().to_string(),
+                    set.len(),
+                );
                 println!("{out}");
             } else {
                 println!("policy:             {policy} ({})", flier.name());

@@ -1,0 +1,57 @@
+"""learning_to_fly: Gymnasium environments on the learning-to-fly drone model.
+
+Every step is the Rust model's (``vehicle_sim::step``); nothing here simulates in Python.
+
+- ``WaypointEnv`` (registered as ``LearningToFly-v0``) and ``WaypointVectorEnv``: the seed's
+  drone chasing targets, observation named by the features policy files use.
+- ``evaluate``: the benchmark of ``trainer eval`` on a policy file or a Python callable.
+- ``export_mlp``: a neural policy file from layer weights, flown by the autopilot.
+- ``train``: the trainer's learners (Q-learning, neuroevolution) from Python, for sweeps.
+"""
+
+import gymnasium
+
+from . import _core
+from ._toml import to_toml
+from .envs import DEFAULT_OBSERVATION, WaypointEnv, WaypointVectorEnv
+from .evaluate import evaluate
+from .export import export_mlp
+from .train import train
+
+__version__ = _core.VERSION
+OBSERVATION_NAMES = tuple(_core.observation_names())
+
+__all__ = [
+    "DEFAULT_OBSERVATION",
+    "OBSERVATION_NAMES",
+    "WaypointEnv",
+    "WaypointVectorEnv",
+    "evaluate",
+    "export_mlp",
+    "model_step",
+    "targets",
+    "to_toml",
+    "train",
+]
+
+
+def model_step(state, thrusts, trainer_config=None):
+    """``vehicle_sim::step`` itself: the six-value state after one step with two thrusts."""
+    from ._config import trainer_toml
+
+    return tuple(_core.model_step(list(state), tuple(thrusts), trainer_toml(trainer_config)))
+
+
+def targets(seed, count=200, trainer_config=None):
+    """The generated target set of ``trainer targets --seed SEED``, as (x, y) pairs."""
+    from ._config import trainer_toml
+
+    return _core.targets(int(seed), int(count), trainer_toml(trainer_config))
+
+
+if "LearningToFly-v0" not in gymnasium.registry:
+    gymnasium.register(
+        id="LearningToFly-v0",
+        entry_point="learning_to_fly.envs:WaypointEnv",
+        vector_entry_point="learning_to_fly.envs:WaypointVectorEnv",
+    )
