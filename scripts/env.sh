@@ -4,11 +4,19 @@ cache="${XDG_CACHE_HOME:-$HOME/.cache}/learning-to-fly"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$cache/target}"
 
 # Makes (once) and updates the venv of gcs-scripts/requirements.txt (and the checks' own
-# tests/requirements.txt); exports SITL_PYTHON.
+# tests/requirements.txt, and the Python package's python/requirements.txt); exports
+# SITL_PYTHON.
 ensure_venv() {
   local venv="${SITL_VENV:-$cache/venv}"
   [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
   "$venv/bin/pip" install --quiet --disable-pip-version-check \
-    -r gcs-scripts/requirements.txt -r tests/requirements.txt
+    -r gcs-scripts/requirements.txt -r tests/requirements.txt -r python/requirements.txt
   export SITL_PYTHON="$venv/bin/python"
+}
+
+# Builds the Python package (python/, PyO3 + maturin, release) and installs it into the venv,
+# with the venv's pinned maturin (no build isolation: nothing unpinned is fetched).
+install_package() {
+  "$(dirname "$SITL_PYTHON")/pip" install --quiet --disable-pip-version-check \
+    --no-build-isolation ./python
 }

@@ -15,7 +15,7 @@ from . import _core
 from ._toml import to_toml
 from .envs import DEFAULT_OBSERVATION, WaypointEnv, WaypointVectorEnv
 from .evaluate import evaluate
-from .export import export_mlp
+from .export import export_mlp, load_mlp_layers
 from .train import train
 
 __version__ = _core.VERSION
@@ -28,6 +28,7 @@ __all__ = [
     "WaypointVectorEnv",
     "evaluate",
     "export_mlp",
+    "load_mlp_layers",
     "model_step",
     "targets",
     "to_toml",

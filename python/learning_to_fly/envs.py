@@ -15,6 +15,7 @@ diverges (farther than ``divergence_radius_m`` = 10 m, or not finite); truncated
 """
 
 import json
+import math
 
 import gymnasium as gym
 import numpy as np
@@ -49,6 +50,11 @@ def _config_json(observation, episode, episode_steps, targets_per_episode, bench
         raise ValueError(f"rewards: unknown term(s) {unknown} (known: {list(_REWARD_KEYS)})")
     if episode not in ("training", "benchmark"):
         raise ValueError(f"episode {episode!r}: expected 'training' or 'benchmark'")
+    for key, value in rewards.items():
+        if not math.isfinite(float(value)):
+            raise ValueError(f"field `rewards.{key}` = {value}: must be finite")
+    if not math.isfinite(float(divergence_radius_m)):
+        raise ValueError(f"divergence_radius_m = {divergence_radius_m}: must be finite")
     config = {
         "observation": observation,
         "episode": episode,
@@ -95,9 +101,9 @@ class WaypointEnv(gym.Env):
         return {"hits": self._core.hits, "steps": self._core.steps, "hit": hit}
 
     def reset(self, *, seed=None, options=None):
-        super().reset(seed=seed)
         if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
             raise ValueError(f"seed {seed!r}: expected a non-negative integer")
+        super().reset(seed=seed)
         self._core.reset(self._obs, None if seed is None else int(seed))
         return self._obs.copy(), self._info()
 

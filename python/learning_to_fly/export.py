@@ -61,7 +61,7 @@ def export_mlp(path, layers, observation=None, hidden_activation="tanh",
         biases[0] = biases[0] - weights[0] @ (mean / std)
         weights[0] = weights[0] / std
     parameters = []
-    for weight, bias in zip(weights, biases):
+    for weight, bias in zip(weights, biases, strict=False):
         parameters.extend(weight.reshape(-1).tolist())
         parameters.extend(bias.tolist())
     widths = [len(names)] + [w.shape[0] for w in weights]
@@ -79,3 +79,37 @@ def export_mlp(path, layers, observation=None, hidden_activation="tanh",
     _core.write_mlp(os.fspath(path), widths, parameters, names, hidden_activation,
                     output_activation, json.dumps(fields))
     return path
+
+
+def load_mlp_layers(path):
+    """The layers of a neural policy file, PyTorch-style: a dict with ``layers``
+    (``[(weight (out, in), bias (out,)), ...]``), ``observation``, ``hidden_activation`` and
+    ``output_activation``: what ``export_mlp`` takes, e.g. to fine-tune the shipped network
+    in PyTorch. Reads both forms (the trainer's one hidden layer, and any MLP)."""
+    with open(path, encoding="utf-8") as f:
+        file = json.load(f)
+    if file.get("kind") != "neural":
+        raise ValueError(f"{os.fspath(path)}: kind {file.get('kind')!r}, expected 'neural'")
+    topology = file["topology"]
+    p = np.asarray(file["parameters"], dtype=np.float32)
+    if "layers" in topology:
+        widths = topology["layers"]
+        layers, at = [], 0
+        for n_in, n_out in zip(widths, widths[1:], strict=False):
+            weight = p[at:at + n_out * n_in].reshape(n_out, n_in)
+            at += n_out * n_in
+            layers.append((weight, p[at:at + n_out]))
+            at += n_out
+    else:
+        n_in, h, n_out = topology["inputs"], topology["hidden"], topology["outputs"]
+        w1 = p[:n_in * h].reshape(n_in, h).T  # stored input-major
+        b1 = p[n_in * h:(n_in + 1) * h]
+        w2 = p[(n_in + 1) * h:(n_in + 1) * h + n_out * h].reshape(n_out, h)
+        b2 = p[(n_in + 1) * h + n_out * h:]
+        layers = [(w1, b1), (w2, b2)]
+    return {
+        "layers": layers,
+        "observation": list(file["observation"]),
+        "hidden_activation": topology.get("hidden_activation", "sigmoid"),
+        "output_activation": file["output_activation"],
+    }

@@ -916,3 +916,69 @@ impl SimClient {
         self.exchange_raw(&bytes)
     }
 }
+
+/// Steps between consecutive hits.
+fn intervals(steps: &[u64]) -> Vec<u64> {
+    steps.windows(2).map(|w| w[1] - w[0]).collect()
+}
+
+/// The sim step of each `reached seq=N t=SECS` line of upload_mission.py.
+fn reached_steps(text: &str) -> Vec<u64> {
+    text.lines()
+        .filter(|l| l.starts_with("reached"))
+        .map(|l| {
+            let t = l.split_whitespace().nth(2).expect("reached seq=N t=SECS");
+            let secs: f64 = t
+                .trim_start_matches("t=")
+                .trim_end_matches('s')
+                .parse()
+                .expect("t=SECS");
+            (secs * 100.0).round() as u64
+        })
+        .collect()
+}
+
+/// Parity of one policy on generated set `seed`: SITL (lockstep) hits what `trainer eval`
+/// reports, every interval between hits the same to the step (the first within 2 steps; see
+/// tests/tests/parity.rs). Returns the hits.
+pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
+    let dir = temp_dir(&format!("parity-{seed}"));
+    let targets = target_set(&dir, seed, 200);
+    let offline = trainer_eval(policy, &targets);
+    let offline_steps: Vec<u64> = offline["hit_steps"]
+        .as_array()
+        .expect("hit_steps")
+        .iter()
+        .map(|s| s.as_u64().expect("a step"))
+        .collect();
+
+    let stack = Stack::start(policy, 1);
+    let out = fly_window(&stack, &targets, 120);
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    let sitl_steps = reached_steps(&text);
+    assert_eq!(
+        window_hits(&text),
+        offline_steps.len() as u64,
+        "{policy}: hits\n{text}"
+    );
+    let (sitl, eval) = (intervals(&sitl_steps), intervals(&offline_steps));
+    assert!(
+        !eval.is_empty() && sitl[0].abs_diff(eval[0]) <= 2,
+        "{policy}: the first two hits {} vs {} steps apart",
+        sitl[0],
+        eval[0]
+    );
+    assert_eq!(
+        sitl[1..],
+        eval[1..],
+        "{policy}: steps between hits, SITL vs trainer eval\n{text}"
+    );
+    eprintln!(
+        "{policy} on set {seed}: trainer eval {} hits, SITL {}, the same steps apart",
+        offline_steps.len(),
+        sitl_steps.len()
+    );
+    sitl_steps.len()
+}
+

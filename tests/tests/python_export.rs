@@ -1,0 +1,74 @@
+//! A policy written in Python (`learning_to_fly.export_mlp`, the MLP form of a neural file)
+//! flies in the autopilot: SITL parity with `trainer eval`, and a hot swap into a running
+//! autopilot. Needs the package installed in the venv (scripts/test does it).
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+use std::path::Path;
+use std::time::Duration;
+
+use sitl_link::MavMessage;
+use sitl_tests::*;
+
+const WAIT: Duration = Duration::from_secs(20);
+
+/// The shipped network re-exported from Python as layers (weight[out][in] per layer).
+fn export_shipped(out: &Path) {
+    let made = test_script(
+        "export_network.py",
+        &[&shipped_policy("neural"), out.to_str().unwrap()],
+        Duration::from_secs(60),
+    );
+    assert!(made.status.success(), "{}", describe(&made));
+    let text = std::fs::read_to_string(out).unwrap();
+    assert!(text.contains("\"layers\""), "the MLP form: {text:.300}");
+}
+
+#[test]
+fn an_exported_mlp_flies_in_sitl_as_trainer_eval_reports() {
+    let dir = temp_dir("exported");
+    let exported = dir.join("exported.json");
+    export_shipped(&exported);
+    let hits = assert_sitl_parity(exported.to_str().unwrap(), 101);
+    assert!(hits >= 40, "the re-exported network hits like the shipped one: {hits}");
+}
+
+#[test]
+fn an_exported_mlp_swaps_into_a_running_autopilot() {
+    let dir = temp_dir("exported-swap");
+    let watched = dir.join("policy.json");
+    std::fs::write(
+        &watched,
+        r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
+    )
+    .unwrap();
+    let stack = Stack::builder(watched.to_str().unwrap())
+        .links(2)
+        .sim_args(&["--realtime", "--speed", "2"])
+        .start();
+    let mut observer = GcsClient::listen(stack.gcs_ports[1]);
+    let points: Vec<(f64, f64)> = (0..8)
+        .map(|i| if i % 2 == 0 { (0.4, 0.2) } else { (-0.4, -0.2) })
+        .collect();
+    let csv = waypoints_csv(&dir, "mission.csv", &points);
+    let flight = spawn_script(
+        "upload_mission.py",
+        &upload_args(&stack.connect(0), &csv, &["--timeout", "100"]),
+    );
+    observer
+        .wait_for(WAIT, |m| match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
+            _ => None,
+        })
+        .expect("a waypoint reached under the heuristic");
+    // export_mlp writes atomically (a temporary file renamed over the watched one).
+    export_shipped(&watched);
+    observer.statustext_starting("Policy now neural from policy.json", WAIT);
+    let out = wait_with_timeout(flight, Duration::from_secs(120));
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    assert_eq!(reached_seqs(&text), (0..8).collect::<Vec<u32>>(), "{text}");
+}
