@@ -17,6 +17,8 @@ ensure_venv() {
 # Builds the Python package (python/, PyO3 + maturin, release) and installs it into the venv,
 # with the venv's pinned maturin (no build isolation: nothing unpinned is fetched).
 install_package() {
-  "$(dirname "$SITL_PYTHON")/pip" install --quiet --disable-pip-version-check \
+  local bin
+  bin="$(dirname "$SITL_PYTHON")"
+  PATH="$bin:$PATH" "$bin/pip" install --quiet --disable-pip-version-check \
     --no-build-isolation ./python
 }

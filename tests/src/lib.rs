@@ -981,4 +981,3 @@ pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
     );
     sitl_steps.len()
 }
-

@@ -33,7 +33,10 @@ fn an_exported_mlp_flies_in_sitl_as_trainer_eval_reports() {
     let exported = dir.join("exported.json");
     export_shipped(&exported);
     let hits = assert_sitl_parity(exported.to_str().unwrap(), 101);
-    assert!(hits >= 40, "the re-exported network hits like the shipped one: {hits}");
+    assert!(
+        hits >= 40,
+        "the re-exported network hits like the shipped one: {hits}"
+    );
 }
 
 #[test]
