@@ -23,6 +23,10 @@ pub enum Feature {
     PitchVelocityRadps,
     /// Distance to the target, m.
     DistanceM,
+    /// The target after the current one minus drone, m (look-ahead: the mission's next item,
+    /// or the hold point after the last; without look-ahead the current target).
+    NextDxM,
+    NextDyM,
     /// The policy's own last command (hover, 0.5, before the first step).
     LastThrustLeft,
     LastThrustRight,
@@ -30,7 +34,7 @@ pub enum Feature {
 
 impl Feature {
     /// Every feature, in the order of [`Feature::name`]'s table.
-    pub const ALL: [Feature; 13] = [
+    pub const ALL: [Feature; 15] = [
         Feature::DxM,
         Feature::DyM,
         Feature::XM,
@@ -42,6 +46,8 @@ impl Feature {
         Feature::PitchRad,
         Feature::PitchVelocityRadps,
         Feature::DistanceM,
+        Feature::NextDxM,
+        Feature::NextDyM,
         Feature::LastThrustLeft,
         Feature::LastThrustRight,
     ];
@@ -60,6 +66,8 @@ impl Feature {
             Feature::PitchRad => "pitch_rad",
             Feature::PitchVelocityRadps => "pitch_velocity_radps",
             Feature::DistanceM => "distance_m",
+            Feature::NextDxM => "next_dx_m",
+            Feature::NextDyM => "next_dy_m",
             Feature::LastThrustLeft => "last_thrust_left",
             Feature::LastThrustRight => "last_thrust_right",
         }
@@ -100,6 +108,8 @@ impl Feature {
                 let (dx, dy) = observation.offset_to_target_m();
                 (dx * dx + dy * dy).sqrt()
             }
+            Feature::NextDxM => observation.next_target().x_m - s.x_m,
+            Feature::NextDyM => observation.next_target().y_m - s.y_m,
             Feature::LastThrustLeft => f64::from(last_thrusts[0]),
             Feature::LastThrustRight => f64::from(last_thrusts[1]),
         }
@@ -156,6 +166,7 @@ mod tests {
                 pitch_velocity_radps: -0.6,
             },
             target: Target::new(0.4, 0.2),
+            upcoming: crate::observation::Upcoming::from_slice(&[Target::new(-0.5, 0.3)]),
         };
         let values = Feature::ALL.map(|f| f.value(&observation, [0.25, 0.75]));
         let expected = [
@@ -170,6 +181,8 @@ mod tests {
             0.05,
             -0.6,
             (0.3f64 * 0.3 + 0.4 * 0.4).sqrt(),
+            -0.5 - 0.1,
+            0.3 - -0.2,
             0.25,
             0.75,
         ];

@@ -113,6 +113,7 @@ mod tests {
         let obs = Observation {
             state: State::START,
             target: Target::ORIGIN,
+            upcoming: crate::observation::Upcoming::NONE,
         };
         assert_eq!(h.act(&obs), Thrusts::HALF);
     }
@@ -187,6 +188,7 @@ mod tests {
                 ..State::START
             },
             target: Target::new(0.2, 0.0),
+            upcoming: crate::observation::Upcoming::NONE,
         };
         let t = Heuristic::thrusts(&gains, &obs);
         assert!((t.left - 0.73).abs() < 1e-12, "{t:?}");
@@ -199,6 +201,7 @@ mod tests {
         let obs = Observation {
             state: State::START,
             target: Target::new(10.0, 10.0),
+            upcoming: crate::observation::Upcoming::NONE,
         };
         // 0.5 + 0.3 (climb) +/- 0.1 (pitch towards +x).
         let t = h.act(&obs);

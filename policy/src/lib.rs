@@ -6,6 +6,7 @@
 //! - [`heuristic`]: the seed's hand-written controller, the baseline of the report.
 //! - [`qtable`]: the report's Q-table policy (binned state, nine controller actions).
 //! - [`neural`]: the report's 8-64-2 network with its outputs fed back.
+//! - [`expert`]: the model-based expert (sampling MPC on the exact model).
 //! - [`mlp`]: networks of any depth and width on named [`features`] (what Python exports).
 //! - [`features`]: the named observation values a network may read.
 //! - [`policy_file`]: the self-describing JSON policy files.
@@ -13,6 +14,7 @@
 //! - [`error`]: why a policy's parameters were refused.
 
 pub mod error;
+pub mod expert;
 pub mod features;
 pub mod heuristic;
 pub mod load;
@@ -23,11 +25,12 @@ pub mod policy_file;
 pub mod qtable;
 
 pub use error::PolicyError;
+pub use expert::{Expert, PlannerConfig};
 pub use features::Feature;
 pub use heuristic::{Heuristic, HeuristicGains};
 pub use load::{LoadError, PolicySource, load, load_file};
 pub use mlp::{Mlp, MlpPolicy, MlpTopology, OutputActivation};
 pub use neural::{Network, NeuralPolicy, Topology};
-pub use observation::{Observation, Policy};
+pub use observation::{MAX_LOOK_AHEAD, Observation, Policy, Upcoming};
 pub use policy_file::{PolicyFile, PolicyFileError, Provenance};
 pub use qtable::{QTablePolicy, QTableSpec};

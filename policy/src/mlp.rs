@@ -398,6 +398,7 @@ mod tests {
         let mut observation = Observation {
             state: vehicle_sim::State::START,
             target: vehicle_sim::Target::new(0.3, -0.1),
+            upcoming: crate::observation::Upcoming::NONE,
         };
         for step in 0..50 {
             let (a, b) = (ours.act(&observation), report.act(&observation));

@@ -495,6 +495,7 @@ mod tests {
         let obs = Observation {
             state: vehicle_sim::State::START,
             target: vehicle_sim::Target::ORIGIN,
+            upcoming: crate::observation::Upcoming::NONE,
         };
         let first = policy.act(&obs);
         let second = policy.act(&obs);

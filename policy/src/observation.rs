@@ -2,15 +2,111 @@
 
 use vehicle_sim::{State, Target, Thrusts};
 
-/// What a policy sees each step: the vehicle state and the target it chases, both in the sim
-/// plane.
+/// What a policy sees each step: the vehicle state, the target it chases, and the targets
+/// after it that it is allowed to see (look-ahead), all in the sim plane.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Observation {
     pub state: State,
     pub target: Target,
+    /// The next targets, in order (none: the policy sees only the current one, the report's
+    /// setting). Whoever feeds the policy ends the list with the hold point when the mission
+    /// ends within it.
+    pub upcoming: Upcoming,
+}
+
+/// How many targets after the current one an observation can carry.
+pub const MAX_LOOK_AHEAD: usize = 8;
+
+/// Up to [`MAX_LOOK_AHEAD`] targets after the current one (fixed capacity, so an observation
+/// stays `Copy` and the hot loops allocate nothing).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Upcoming {
+    targets: [Target; MAX_LOOK_AHEAD],
+    len: usize,
+}
+
+impl Upcoming {
+    /// No look-ahead.
+    pub const NONE: Upcoming = Upcoming {
+        targets: [Target::ORIGIN; MAX_LOOK_AHEAD],
+        len: 0,
+    };
+
+    /// The first [`MAX_LOOK_AHEAD`] of `targets`.
+    pub fn from_slice(targets: &[Target]) -> Self {
+        let mut upcoming = Self::NONE;
+        for target in targets.iter().take(MAX_LOOK_AHEAD) {
+            upcoming.push(*target);
+        }
+        upcoming
+    }
+
+    /// Appends a target; beyond the capacity it is dropped.
+    pub fn push(&mut self, target: Target) {
+        if self.len < MAX_LOOK_AHEAD {
+            self.targets[self.len] = target;
+            self.len += 1;
+        }
+    }
+
+    pub fn as_slice(&self) -> &[Target] {
+        &self.targets[..self.len]
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The first `n` (or fewer).
+    pub fn truncated(&self, n: usize) -> Self {
+        Self {
+            targets: self.targets,
+            len: self.len.min(n),
+        }
+    }
+}
+
+/// The upcoming targets of a target list being flown: the `look_ahead` after `current`, then
+/// `hold_point` if the list ends within them (where the drone goes once it is used up).
+pub fn upcoming_after(
+    targets: &[Target],
+    current: usize,
+    look_ahead: usize,
+    hold_point: Target,
+) -> Upcoming {
+    let look_ahead = look_ahead.min(MAX_LOOK_AHEAD);
+    let after = targets.get(current + 1..).unwrap_or(&[]);
+    let mut upcoming = Upcoming::from_slice(&after[..after.len().min(look_ahead)]);
+    if upcoming.len() < look_ahead && current < targets.len() {
+        upcoming.push(hold_point);
+    }
+    upcoming
 }
 
 impl Observation {
+    /// An observation without look-ahead.
+    pub fn new(state: State, target: Target) -> Self {
+        Self {
+            state,
+            target,
+            upcoming: Upcoming::NONE,
+        }
+    }
+
+    /// The target after the current one: the first upcoming, or (without look-ahead) the
+    /// current one itself.
+    pub fn next_target(&self) -> Target {
+        self.upcoming
+            .as_slice()
+            .first()
+            .copied()
+            .unwrap_or(self.target)
+    }
+
     /// Target minus position, m: the `dx`, `dy` every policy of the report starts from.
     pub fn offset_to_target_m(&self) -> (f64, f64) {
         (
@@ -50,6 +146,34 @@ mod tests {
     use super::*;
 
     #[test]
+    fn upcoming_targets_end_with_the_hold_point() {
+        let t = |x| Target::new(x, 0.0);
+        let list = [t(0.1), t(0.2), t(0.3)];
+        let hold = t(9.0);
+        let xs = |u: Upcoming| u.as_slice().iter().map(|t| t.x_m).collect::<Vec<_>>();
+        assert_eq!(xs(upcoming_after(&list, 0, 1, hold)), [0.2]);
+        assert_eq!(xs(upcoming_after(&list, 0, 5, hold)), [0.2, 0.3, 9.0]);
+        assert_eq!(xs(upcoming_after(&list, 2, 1, hold)), [9.0]);
+        assert_eq!(xs(upcoming_after(&list, 0, 0, hold)), Vec::<f64>::new());
+        assert_eq!(
+            xs(upcoming_after(&list, 3, 2, hold)),
+            Vec::<f64>::new(),
+            "used up"
+        );
+        let many: Vec<Target> = (0..20).map(|i| t(f64::from(i))).collect();
+        let u = upcoming_after(&many, 0, 50, hold);
+        assert_eq!(u.len(), MAX_LOOK_AHEAD);
+        assert_eq!(u.truncated(2).as_slice(), &many[1..3]);
+        let o = Observation::new(State::START, t(0.4));
+        assert_eq!(o.next_target(), t(0.4), "no look-ahead: the current target");
+        let o = Observation {
+            upcoming: Upcoming::from_slice(&[t(0.5)]),
+            ..o
+        };
+        assert_eq!(o.next_target(), t(0.5));
+    }
+
+    #[test]
     fn the_offset_points_from_the_drone_to_the_target() {
         let o = Observation {
             state: State {
@@ -58,6 +182,7 @@ mod tests {
                 ..State::START
             },
             target: Target::new(-0.25, 0.25),
+            upcoming: Upcoming::NONE,
         };
         assert_eq!(o.offset_to_target_m(), (-0.5, 0.75));
     }
@@ -86,6 +211,7 @@ mod tests {
         policy.act(&Observation {
             state: State::START,
             target: Target::ORIGIN,
+            upcoming: Upcoming::NONE,
         });
         policy.name()
     }

@@ -2,7 +2,8 @@
 //!
 //! ```json
 //! {
-//!   "kind": "qtable" | "neural" | "heuristic" (gains only, no provenance),
+//!   "kind": "qtable" | "neural" | "heuristic" (gains only, no provenance)
+//!           | "expert" (planner settings and its model, no provenance),
 //!   "format_version": 1,
 //!   "observation": ["dx_m", ...],      // what the policy reads, in order
 //!   "action": [...],                   // what it chooses between / outputs
@@ -20,6 +21,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::PolicyError;
+use crate::expert::{Expert, PlannerConfig};
 use crate::features::Feature;
 use crate::heuristic::{Heuristic, HeuristicGains};
 use crate::mlp::{Mlp, MlpPolicy, MlpTopology, OutputActivation};
@@ -145,12 +147,82 @@ pub struct HeuristicFile {
     pub gains: HeuristicGains,
 }
 
+/// The model-based expert as a policy file: the planner's settings and the model it plans
+/// on (defaults: the seed's model and world). Hand-set, like the heuristic: no provenance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpertFile {
+    pub format_version: u32,
+    /// What it reads: the whole state, the target, and `planner.look_ahead` upcoming targets
+    /// ([`ExpertFile::observation_names`]).
+    pub observation: Vec<String>,
+    pub action: Vec<String>,
+    #[serde(default)]
+    pub model: vehicle_sim::model::ModelParams,
+    #[serde(default)]
+    pub world: vehicle_sim::World,
+    pub planner: PlannerConfig,
+}
+
+impl ExpertFile {
+    /// A file for `planner` on the seed's model and world.
+    pub fn new(planner: PlannerConfig) -> Self {
+        Self {
+            format_version: FORMAT_VERSION,
+            observation: Self::observation_names(planner.look_ahead),
+            action: names(&NEURAL_ACTION),
+            model: vehicle_sim::model::ModelParams::default(),
+            world: vehicle_sim::World::default(),
+            planner,
+        }
+    }
+
+    /// The observation an expert with `look_ahead` reads.
+    pub fn observation_names(look_ahead: usize) -> Vec<String> {
+        let mut list = names(&[
+            "x_m",
+            "y_m",
+            "velocity_x_mps",
+            "velocity_y_mps",
+            "pitch_rad",
+            "pitch_velocity_radps",
+            "target_x_m",
+            "target_y_m",
+        ]);
+        for i in 1..=look_ahead {
+            list.push(format!("upcoming_{i}_x_m"));
+            list.push(format!("upcoming_{i}_y_m"));
+        }
+        list
+    }
+
+    fn check(&self) -> Result<(), PolicyFileError> {
+        self.planner.validate()?;
+        check_names("action", &NEURAL_ACTION, &self.action)?;
+        let expected = Self::observation_names(self.planner.look_ahead);
+        if self.observation != expected {
+            return Err(PolicyFileError::Spec {
+                field: "observation",
+                expected,
+                found: self.observation.clone(),
+            });
+        }
+        let sim = vehicle_sim::SimConfig {
+            model: self.model,
+            world: self.world,
+        };
+        sim.validate()
+            .map_err(|error| PolicyFileError::Model(error.to_string()))
+    }
+}
+
 /// Any kind of policy file.
 #[derive(Debug, Clone, PartialEq)]
 pub enum PolicyFile {
     QTable(QTableFile),
     Neural(NeuralFile),
     Heuristic(HeuristicFile),
+    Expert(ExpertFile),
 }
 
 /// Why a policy file was refused.
@@ -159,10 +231,16 @@ pub enum PolicyFileError {
     // The parser's message is part of this one (not a `source`), so a printed chain says it once.
     #[error("not valid JSON: {0}")]
     Json(serde_json::Error),
-    #[error("field `kind` is missing or not a string (expected \"qtable\" or \"neural\")")]
+    #[error(
+        "field `kind` is missing or not a string (expected \"qtable\", \"neural\", \"heuristic\" or \"expert\")"
+    )]
     MissingKind,
-    #[error("field `kind` = {0:?}: unknown policy kind (expected \"qtable\" or \"neural\")")]
+    #[error(
+        "field `kind` = {0:?}: unknown policy kind (expected \"qtable\", \"neural\", \"heuristic\" or \"expert\")"
+    )]
     UnknownKind(String),
+    #[error("fields `model`/`world`: {0}")]
+    Model(String),
     #[error("field `format_version` = {found}: this build reads version {FORMAT_VERSION}")]
     Version { found: String },
     #[error("{kind} policy: {error}")]
@@ -316,6 +394,7 @@ impl PolicyFile {
             PolicyFile::QTable(_) => "qtable",
             PolicyFile::Neural(_) => "neural",
             PolicyFile::Heuristic(_) => "heuristic",
+            PolicyFile::Expert(_) => "expert",
         }
     }
 
@@ -324,7 +403,7 @@ impl PolicyFile {
         match self {
             PolicyFile::QTable(f) => Some(&f.provenance),
             PolicyFile::Neural(f) => Some(&f.provenance),
-            PolicyFile::Heuristic(_) => None,
+            PolicyFile::Heuristic(_) | PolicyFile::Expert(_) => None,
         }
     }
 
@@ -332,7 +411,7 @@ impl PolicyFile {
         match self {
             PolicyFile::QTable(f) => Some(&mut f.provenance),
             PolicyFile::Neural(f) => Some(&mut f.provenance),
-            PolicyFile::Heuristic(_) => None,
+            PolicyFile::Heuristic(_) | PolicyFile::Expert(_) => None,
         }
     }
 
@@ -381,6 +460,15 @@ impl PolicyFile {
                     })?;
                 PolicyFile::Heuristic(file)
             }
+            "expert" => {
+                let file: ExpertFile =
+                    serde_json::from_value(value).map_err(|error| PolicyFileError::Fields {
+                        kind: "expert",
+                        error,
+                    })?;
+                file.check()?;
+                PolicyFile::Expert(file)
+            }
             _ => return Err(PolicyFileError::UnknownKind(kind)),
         };
         // Building the policy checks shapes and finiteness; a file that parses always flies.
@@ -403,6 +491,10 @@ impl PolicyFile {
                 kind: "heuristic",
                 file,
             }),
+            PolicyFile::Expert(file) => serde_json::to_string_pretty(&Tagged {
+                kind: "expert",
+                file,
+            }),
         };
         // Serialising plain data structures cannot fail (no maps with non-string keys).
         let mut text = text.unwrap_or_default();
@@ -418,6 +510,7 @@ impl PolicyFile {
             }
             PolicyFile::Neural(f) => f.to_policy()?,
             PolicyFile::Heuristic(f) => Box::new(Heuristic::new(f.gains)?),
+            PolicyFile::Expert(f) => Box::new(Expert::new(f.model, f.world, f.planner)?),
         })
     }
 }
@@ -468,6 +561,37 @@ mod tests {
         PolicyFile::Neural(NeuralFile::from_mlp(&mlp, &features, provenance()))
     }
 
+    fn expert_file() -> PolicyFile {
+        PolicyFile::Expert(ExpertFile::new(PlannerConfig {
+            look_ahead: 2,
+            ..PlannerConfig::default()
+        }))
+    }
+
+    #[test]
+    fn expert_files_round_trip_and_refuse_damage_by_name() {
+        let text = expert_file().to_json_string();
+        assert!(PolicyFile::from_json_str(&text).unwrap() == expert_file());
+        assert!(text.contains("\"upcoming_2_y_m\""), "{text}");
+        for (from, to, named) in [
+            ("\"look_ahead\": 2", "\"look_ahead\": 3", "observation"),
+            (
+                "\"look_ahead\": 2",
+                "\"look_ahead\": 9",
+                "planner.look_ahead",
+            ),
+            ("\"samples\": 256", "\"samples\": 0", "planner.samples"),
+            ("\"mass_kg\": 1.0", "\"mass_kg\": -1.0", "model"),
+            ("\"horizon_knots\"", "\"horizon\"", "horizon"),
+            ("\"thrust_right\"", "\"thrust_r\"", "action"),
+        ] {
+            let damaged = text.replacen(from, to, 1);
+            assert_ne!(damaged, text, "{from} not in the file");
+            let message = PolicyFile::from_json_str(&damaged).unwrap_err().to_string();
+            assert!(message.contains(named), "{from} -> {to}: {message}");
+        }
+    }
+
     #[test]
     fn mlp_files_round_trip_and_refuse_damage_by_name() {
         let text = mlp_file().to_json_string();
@@ -508,7 +632,13 @@ mod tests {
 
     #[test]
     fn save_load_save_gives_the_same_bytes() {
-        for file in [qtable_file(), neural_file(), mlp_file(), heuristic_file()] {
+        for file in [
+            qtable_file(),
+            neural_file(),
+            mlp_file(),
+            heuristic_file(),
+            expert_file(),
+        ] {
             let first = file.to_json_string();
             let loaded = PolicyFile::from_json_str(&first).unwrap();
             assert!(
@@ -627,12 +757,19 @@ mod tests {
 
     #[test]
     fn loaded_policies_fly() {
-        for file in [qtable_file(), neural_file(), mlp_file(), heuristic_file()] {
+        for file in [
+            qtable_file(),
+            neural_file(),
+            mlp_file(),
+            heuristic_file(),
+            expert_file(),
+        ] {
             let mut policy = file.to_policy().unwrap();
             assert_eq!(policy.name(), file.kind());
             let t = policy.act(&crate::Observation {
                 state: vehicle_sim::State::START,
                 target: vehicle_sim::Target::new(0.3, 0.1),
+                upcoming: crate::observation::Upcoming::NONE,
             });
             assert!((0.0..=1.0).contains(&t.left) && (0.0..=1.0).contains(&t.right));
         }

@@ -295,6 +295,7 @@ mod tests {
         Observation {
             state: State::START,
             target: Target::new(dx, dy),
+            upcoming: crate::observation::Upcoming::NONE,
         }
     }
 
@@ -317,6 +318,7 @@ mod tests {
                 ..State::START
             },
             target: Target::new(9.0, 9.0),
+            upcoming: crate::observation::Upcoming::NONE,
         });
         assert_eq!(top, 2400);
     }
@@ -389,6 +391,7 @@ mod tests {
                 ..State::START
             },
             target: Target::ORIGIN,
+            upcoming: crate::observation::Upcoming::NONE,
         };
         let d = std::f64::consts::FRAC_1_SQRT_2;
         let thrust_adj = (d * 0.6 - 0.1) * 0.5;

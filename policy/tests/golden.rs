@@ -22,6 +22,7 @@ fn heuristic_reproduces_the_recorded_thrusts() {
         let thrusts = heuristic.act(&Observation {
             state,
             target: row.target_before,
+            upcoming: policy::observation::Upcoming::NONE,
         });
         assert!(
             (thrusts.left - row.thrusts.left).abs() <= STATE_TOLERANCE
@@ -49,6 +50,7 @@ fn closed_loop_heuristic_flies_the_recorded_flight() {
         let thrusts = heuristic.act(&Observation {
             state,
             target: queue.aim(),
+            upcoming: policy::observation::Upcoming::NONE,
         });
         state = step(&sim.model, &state, thrusts);
         for (ours, theirs) in state.to_array().into_iter().zip(row.state_after.to_array()) {

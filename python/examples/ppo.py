@@ -5,7 +5,8 @@ autopilot flies, and scored on the evaluation sets 101-103 as `trainer eval` sco
     python python/examples/ppo.py --out policies/ppo --timesteps 3000000
 
 Writes OUT.json (the policy file), OUT.curve.png (validation hits on sets 201-203 against
-environment steps) and OUT.results.json (figures, wall time, settings). The network is SB3's
+environment steps) and OUT.results.json (figures, wall time, settings). The policy shipped is
+the checkpoint with the most validation hits (scored every --curve-every steps). The network is SB3's
 default MlpPolicy actor (two tanh layers of 64) on the report's eight inputs; observations
 are normalised by VecNormalize, whose statistics are folded into the exported first layer.
 """
@@ -98,13 +99,17 @@ class Curve(BaseCallback):
         super().__init__()
         self.normaliser, self.every, self.folder = normaliser, every, folder
         self.points, self.next_at = [], every
+        self.best = (-1.0, None, None)  # (mean validation hits, at steps, layers)
 
     def _on_step(self):
         if self.num_timesteps >= self.next_at:
             self.next_at += self.every
             path = export(self.model, self.normaliser, os.path.join(self.folder, "now.json"), None)
             hits = [r["hits"] for r in score(path, VALIDATION_SEEDS)]
-            self.points.append((self.num_timesteps, float(np.mean(hits))))
+            mean = float(np.mean(hits))
+            self.points.append((self.num_timesteps, mean))
+            if mean > self.best[0]:
+                self.best = (mean, self.num_timesteps, ltf.load_mlp_layers(path))
             print(f"{self.num_timesteps:>10} steps: validation hits {hits}", flush=True)
         return True
 
@@ -117,12 +122,13 @@ def main():
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--episode-steps", type=int, default=1000)
     parser.add_argument("--progress-reward", type=float, default=20.0, help="per metre closed")
+    parser.add_argument("--off-screen-penalty", type=float, default=0.0, help="per second off screen")
     parser.add_argument("--log-std-init", type=float, default=-1.5, help="initial exploration (std e^x)")
     parser.add_argument("--curve-every", type=int, default=250_000)
     args = parser.parse_args()
 
     torch.set_num_threads(os.cpu_count() or 1)
-    rewards = {"progress_per_m": args.progress_reward}
+    rewards = {"progress_per_m": args.progress_reward, "out_of_bounds_per_s": args.off_screen_penalty}
     env = Sb3VecEnv(args.envs, seed=args.seed, episode_steps=args.episode_steps, rewards=rewards)
     normaliser = VecNormalize(env, norm_obs=True, norm_reward=True, clip_obs=1e6, gamma=0.995)
     model = PPO("MlpPolicy", normaliser, n_steps=256, batch_size=2048, n_epochs=5, gamma=0.995,
@@ -141,16 +147,25 @@ def main():
                 "rewards": rewards, "n_steps": 256, "batch_size": 2048, "n_epochs": 5, "gamma": 0.995,
                 "gae_lambda": 0.95, "learning_rate": 3e-4, "net_arch": "SB3 default (64, 64) tanh",
                 "log_std_init": args.log_std_init, "action_net_bias_init": 0.5}
-    path = export(model, normaliser, args.out + ".json", {
-        "algorithm": "ppo (stable-baselines3)", "seed": args.seed, "hyperparameters": settings,
-        "training_wall_secs": wall_secs, "training_steps": args.timesteps,
-    })
+    # The checkpoint with the most validation hits (sets 201-203; the evaluation sets choose
+    # nothing), or the last network when no checkpoint was scored.
+    provenance = {"algorithm": "ppo (stable-baselines3)", "seed": args.seed,
+                  "hyperparameters": settings, "training_wall_secs": wall_secs,
+                  "training_steps": args.timesteps}
+    if curve.points:
+        _, chosen_at, net = curve.best
+        settings["chosen_checkpoint_steps"] = chosen_at
+        path = ltf.export_mlp(args.out + ".json", net["layers"], hidden_activation="tanh",
+                              output_activation="clip", provenance=provenance)
+    else:
+        path = export(model, normaliser, args.out + ".json", provenance)
     evaluation = score(path, EVALUATION_SEEDS)
     results = {
         "wall_secs": wall_secs,
         "settings": settings,
         "seed": args.seed,
         "curve": curve.points,
+        "chosen_checkpoint_steps": settings.get("chosen_checkpoint_steps"),
         "evaluation": [{k: r[k] for k in ("targets", "hits", "out_of_bounds_secs", "diverged",
                                           "thrust_change_per_step", "saturated_share")} for r in evaluation],
     }
@@ -161,7 +176,7 @@ def main():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps, hits = zip(*curve.points) if curve.points else ((), ())
+    steps, hits = zip(*curve.points, strict=True) if curve.points else ((), ())
     plt.figure(figsize=(7, 4))
     plt.plot(steps, hits, marker="o")
     plt.xlabel("environment steps")

@@ -8,6 +8,8 @@ Action: ``Box(0, 1, (2,), float32)``, the left and right thrusts.
 Reward per step (``rewards=``, defaults as the trainer's neuroevolution fitness):
 ``hit`` per target hit (10), ``-distance_per_m_s * distance * dt`` (1), ``progress_per_m *``
 distance closed (0), ``-out_of_bounds_per_s * dt`` off screen (0), ``-divergence`` once (100).
+``look_ahead`` (8) upcoming targets are visible to the ``next_dx_m``, ``next_dy_m`` features,
+as ``trainer eval`` and the autopilot feed them (0: the current target only, the report's).
 Episode: ``episode="training"``: ``episode_steps`` (6,000 = 60 s) on fresh targets of the
 training stream of the reset seed (never an evaluation set); ``episode="benchmark"``: the
 120 s flight through evaluation set ``benchmark_seed`` (101). Terminated when the drone
@@ -40,7 +42,7 @@ _REWARD_KEYS = ("hit", "distance_per_m_s", "progress_per_m", "out_of_bounds_per_
 
 
 def _config_json(observation, episode, episode_steps, targets_per_episode, benchmark_seed,
-                 divergence_radius_m, rewards):
+                 divergence_radius_m, rewards, look_ahead=8):
     observation = list(DEFAULT_OBSERVATION if observation is None else observation)
     if not all(isinstance(name, str) for name in observation):
         raise TypeError("observation: expected a list of feature names (str)")
@@ -63,6 +65,7 @@ def _config_json(observation, episode, episode_steps, targets_per_episode, bench
         "benchmark_seed": int(benchmark_seed),
         "divergence_radius_m": float(divergence_radius_m),
         "rewards": {k: float(v) for k, v in rewards.items()},
+        "look_ahead": int(look_ahead),
     }
     return json.dumps(config), len(observation)
 
@@ -84,11 +87,11 @@ class WaypointEnv(gym.Env):
     def __init__(self, render_mode=None, observation=None, episode="training",
                  episode_steps=6000, targets_per_episode=100, benchmark_seed=101,
                  divergence_radius_m=10.0, rewards=None, trainer_config=None,
-                 render_size=(600, 400)):
+                 render_size=(600, 400), look_ahead=8):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: only 'rgb_array' is supported")
         config, n = _config_json(observation, episode, episode_steps, targets_per_episode,
-                                 benchmark_seed, divergence_radius_m, rewards)
+                                 benchmark_seed, divergence_radius_m, rewards, look_ahead)
         self._core = _core.Env(config, trainer_toml(trainer_config))
         self.observation_names = tuple(self._core.observation_names)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
@@ -144,7 +147,7 @@ class WaypointVectorEnv(VectorEnv):
     def __init__(self, num_envs, autoreset_mode=AutoresetMode.NEXT_STEP, copy=True,
                  observation=None, episode="training", episode_steps=6000,
                  targets_per_episode=100, benchmark_seed=101, divergence_radius_m=10.0,
-                 rewards=None, trainer_config=None, render_mode=None):
+                 rewards=None, trainer_config=None, render_mode=None, look_ahead=8):
         if render_mode is not None:
             raise ValueError("WaypointVectorEnv does not render; use WaypointEnv")
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -153,7 +156,7 @@ class WaypointVectorEnv(VectorEnv):
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP):
             raise ValueError(f"autoreset_mode {autoreset_mode}: NEXT_STEP or SAME_STEP")
         config, n = _config_json(observation, episode, episode_steps, targets_per_episode,
-                                 benchmark_seed, divergence_radius_m, rewards)
+                                 benchmark_seed, divergence_radius_m, rewards, look_ahead)
         self._core = _core.VecEnv(int(num_envs), config,
                                   autoreset_mode == AutoresetMode.SAME_STEP,
                                   trainer_toml(trainer_config))

@@ -22,23 +22,26 @@ def _target_set(targets, toml):
     return pairs, "<list>"
 
 
-def evaluate(policy, targets=101, duration_secs=None, observation=None, trainer_config=None):
+def evaluate(policy, targets=101, duration_secs=None, observation=None, trainer_config=None,
+             look_ahead=None):
     """Flies ``policy`` through ``targets`` as ``trainer eval --json`` does; returns its dict.
 
     ``policy``: a policy file path, ``"heuristic"``, or a callable taking the observation
     (float32 array of the ``observation`` features, default ``DEFAULT_OBSERVATION``) and
     returning two thrusts in [0, 1]. ``targets``: an evaluation-set seed (generated as
     ``trainer targets --seed``, 200 targets), a target CSV path, or (x, y) pairs.
+    ``look_ahead``: upcoming targets visible to the policy (``trainer eval --look-ahead``;
+    default 8, as the autopilot feeds; 0 the report's setting).
     """
     toml = trainer_toml(trainer_config)
     pairs, label = _target_set(targets, toml)
     if callable(policy):
         names = list(DEFAULT_OBSERVATION if observation is None else observation)
-        text = _core.evaluate_callable(policy, names, pairs, label, duration_secs, toml)
+        text = _core.evaluate_callable(policy, names, pairs, label, duration_secs, toml, look_ahead)
     elif isinstance(policy, (str, os.PathLike)):
         if observation is not None:
             raise ValueError("observation: a policy file names its own observation")
-        text = _core.evaluate_file(os.fspath(policy), pairs, label, duration_secs, toml)
+        text = _core.evaluate_file(os.fspath(policy), pairs, label, duration_secs, toml, look_ahead)
     else:
         raise TypeError(f"policy: expected a file path, 'heuristic' or a callable, got {type(policy).__name__}")
     return json.loads(text)

@@ -10,8 +10,21 @@ use vehicle_sim::{Target, Thrusts};
 
 use crate::{trainer_config, value_error};
 
-fn settings(config: &trainer::TrainerConfig, duration_secs: Option<f64>) -> PyResult<EvalSettings> {
+fn settings(
+    config: &trainer::TrainerConfig,
+    duration_secs: Option<f64>,
+    look_ahead: Option<usize>,
+) -> PyResult<EvalSettings> {
     let mut settings = config.eval;
+    if let Some(n) = look_ahead {
+        if n > policy::MAX_LOOK_AHEAD {
+            return Err(PyValueError::new_err(format!(
+                "look_ahead = {n}: at most {}",
+                policy::MAX_LOOK_AHEAD
+            )));
+        }
+        settings.look_ahead = n;
+    }
     if let Some(secs) = duration_secs {
         if !(secs.is_finite() && secs > 0.0) {
             return Err(PyValueError::new_err(format!(
@@ -44,7 +57,7 @@ fn target_set(targets: Vec<(f64, f64)>) -> PyResult<Vec<Target>> {
 /// Flies the policy file (or `heuristic`) `policy` through `targets`; `trainer eval --json`'s
 /// object as text.
 #[pyfunction]
-#[pyo3(signature = (policy, targets, targets_label, duration_secs=None, trainer_toml=None))]
+#[pyo3(signature = (policy, targets, targets_label, duration_secs=None, trainer_toml=None, look_ahead=None))]
 pub fn evaluate_file(
     py: Python<'_>,
     policy: &str,
@@ -52,9 +65,10 @@ pub fn evaluate_file(
     targets_label: &str,
     duration_secs: Option<f64>,
     trainer_toml: Option<&str>,
+    look_ahead: Option<usize>,
 ) -> PyResult<String> {
     let config = trainer_config(trainer_toml)?;
-    let settings = settings(&config, duration_secs)?;
+    let settings = settings(&config, duration_secs, look_ahead)?;
     let set = target_set(targets)?;
     let mut flier = policy::load(&PolicySource::parse(policy), config.heuristic)
         .map_err(|e| value_error("policy", &e))?;
@@ -126,7 +140,7 @@ impl Policy for CallablePolicy {
 /// Flies a Python callable through `targets`, fed the features `observation` names (as the
 /// environments feed an agent: `last_thrust_*` are its own last thrusts).
 #[pyfunction]
-#[pyo3(signature = (callable, observation, targets, targets_label, duration_secs=None, trainer_toml=None))]
+#[pyo3(signature = (callable, observation, targets, targets_label, duration_secs=None, trainer_toml=None, look_ahead=None))]
 pub fn evaluate_callable(
     callable: Py<PyAny>,
     observation: Vec<String>,
@@ -134,9 +148,10 @@ pub fn evaluate_callable(
     targets_label: &str,
     duration_secs: Option<f64>,
     trainer_toml: Option<&str>,
+    look_ahead: Option<usize>,
 ) -> PyResult<String> {
     let config = trainer_config(trainer_toml)?;
-    let settings = settings(&config, duration_secs)?;
+    let settings = settings(&config, duration_secs, look_ahead)?;
     let set = target_set(targets)?;
     let features = Feature::parse_list(&observation).map_err(|e| value_error("observation", &e))?;
     let mut policy = CallablePolicy {

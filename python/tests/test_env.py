@@ -112,3 +112,16 @@ def test_make_vec_builds_the_rust_vector_env():
     assert isinstance(env.unwrapped, ltf.WaypointVectorEnv) and env.num_envs == 8
     obs, _ = env.reset(seed=1)
     assert obs.shape == (8, 8) and obs.dtype == np.float32
+
+
+def test_the_next_target_is_visible_with_look_ahead():
+    names = ["dx_m", "dy_m", "next_dx_m", "next_dy_m"]
+    seen = ltf.WaypointEnv(observation=names, episode="benchmark", benchmark_seed=101)
+    blind = ltf.WaypointEnv(observation=names, episode="benchmark", benchmark_seed=101, look_ahead=0)
+    obs, _ = seen.reset()
+    first, second = ltf.targets(101, 2)
+    assert np.allclose(obs, np.array([*first, *second], dtype=np.float32))
+    obs, _ = blind.reset()
+    assert np.array_equal(obs[:2], obs[2:]), "without look-ahead the next target is the current one"
+    report = ltf.evaluate("heuristic", targets=101, look_ahead=0)
+    assert report == ltf.evaluate("heuristic", targets=101), "a policy that does not look ahead"

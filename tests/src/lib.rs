@@ -938,10 +938,10 @@ fn reached_steps(text: &str) -> Vec<u64> {
         .collect()
 }
 
-/// Parity of one policy on generated set `seed`: SITL (lockstep) hits what `trainer eval`
-/// reports, every interval between hits the same to the step (the first within 2 steps; see
-/// tests/tests/parity.rs). Returns the hits.
-pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
+/// Flies `policy` on generated set `seed` for 120 s through SITL (lockstep) and through
+/// `trainer eval`; returns the hit steps of each (SITL's from the `reached` lines) and the
+/// upload script's output.
+pub fn sitl_and_eval_hits(policy: &str, seed: u64) -> (Vec<u64>, Vec<u64>, String) {
     let dir = temp_dir(&format!("parity-{seed}"));
     let targets = target_set(&dir, seed, 200);
     let offline = trainer_eval(policy, &targets);
@@ -951,15 +951,26 @@ pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
         .iter()
         .map(|s| s.as_u64().expect("a step"))
         .collect();
-
     let stack = Stack::start(policy, 1);
     let out = fly_window(&stack, &targets, 120);
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    let sitl_steps = reached_steps(&text);
     assert_eq!(
         window_hits(&text),
-        offline_steps.len() as u64,
+        reached_steps(&text).len() as u64,
+        "{policy}: reached lines\n{text}"
+    );
+    (reached_steps(&text), offline_steps, text)
+}
+
+/// Parity of one policy on generated set `seed`: SITL (lockstep) hits what `trainer eval`
+/// reports, every interval between hits the same to the step (the first within 2 steps; see
+/// tests/tests/parity.rs). Returns the hits.
+pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
+    let (sitl_steps, offline_steps, text) = sitl_and_eval_hits(policy, seed);
+    assert_eq!(
+        sitl_steps.len(),
+        offline_steps.len(),
         "{policy}: hits\n{text}"
     );
     let (sitl, eval) = (intervals(&sitl_steps), intervals(&offline_steps));

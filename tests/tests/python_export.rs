@@ -15,16 +15,53 @@ use sitl_tests::*;
 
 const WAIT: Duration = Duration::from_secs(20);
 
-/// The shipped network re-exported from Python as layers (weight[out][in] per layer).
-fn export_shipped(out: &Path) {
-    let made = test_script(
-        "export_network.py",
-        &[&shipped_policy("neural"), out.to_str().unwrap()],
-        Duration::from_secs(60),
-    );
+/// The shipped network re-exported from Python as layers (weight[out][in] per layer), plus
+/// `extra` arguments of export_network.py.
+fn export_shipped_with(out: &Path, extra: &[&str]) {
+    let shipped = shipped_policy("neural");
+    let mut args = vec![shipped.as_str(), out.to_str().unwrap()];
+    args.extend_from_slice(extra);
+    let made = test_script("export_network.py", &args, Duration::from_secs(60));
     assert!(made.status.success(), "{}", describe(&made));
     let text = std::fs::read_to_string(out).unwrap();
     assert!(text.contains("\"layers\""), "the MLP form: {text:.300}");
+}
+
+fn export_shipped(out: &Path) {
+    export_shipped_with(out, &[]);
+}
+
+/// A continuous policy that reads the next target (the network plus `next_dx_m`, `next_dy_m`
+/// inputs): SITL to the step as `trainer eval`, so the autopilot feeds the mission's next
+/// waypoint exactly as `trainer eval` feeds the next target.
+#[test]
+fn the_look_ahead_is_fed_as_trainer_eval_feeds_it() {
+    let dir = temp_dir("exported-next");
+    let exported = dir.join("with-next.json");
+    export_shipped_with(&exported, &["--with-next", "0.3"]);
+    let text = std::fs::read_to_string(&exported).unwrap();
+    assert!(text.contains("\"next_dx_m\""));
+    let policy = exported.to_str().unwrap();
+    // It does read the next target: without it (`--look-ahead 0`, next = current) it flies
+    // another flight.
+    let targets = target_set(&dir, 103, 200);
+    let with = trainer_eval(policy, &targets);
+    let out = std::process::Command::new(bin("trainer"))
+        .args([
+            "eval",
+            "--policy",
+            policy,
+            "--json",
+            "--look-ahead",
+            "0",
+            "--targets",
+        ])
+        .arg(&targets)
+        .output()
+        .unwrap();
+    let without: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_ne!(with["hit_steps"], without["hit_steps"]);
+    assert_sitl_parity(policy, 103);
 }
 
 #[test]

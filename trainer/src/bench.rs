@@ -74,3 +74,56 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     });
     vec![model_only, with_heuristic, with_neural]
 }
+
+/// How long one policy decision takes, over a benchmark flight: what a real-time autopilot
+/// must fit in its 10 ms step.
+#[derive(Debug, Clone, Serialize)]
+pub struct DecisionTimes {
+    pub decisions: u64,
+    pub hits: usize,
+    pub mean_us: f64,
+    pub p50_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+    /// The step period of the model, us (10,000 at the seed's dt).
+    pub budget_us: f64,
+}
+
+/// Times every `policy.act` of the benchmark flight through `targets` (the model step, hit
+/// test and bounds are outside the timing).
+pub fn time_decisions(
+    policy: &mut dyn Policy,
+    sim: &SimConfig,
+    targets: &[vehicle_sim::Target],
+    settings: &crate::EvalSettings,
+) -> DecisionTimes {
+    let steps = crate::eval::step_count(settings.duration_secs, sim.model.dt_secs);
+    policy.reset();
+    let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
+    let mut times_us = Vec::with_capacity(steps as usize);
+    for _ in 0..steps {
+        flight.step(|observation| {
+            let start = Instant::now();
+            let thrusts = policy.act(observation);
+            times_us.push(start.elapsed().as_secs_f64() * 1e6);
+            thrusts
+        });
+    }
+    let mean_us = times_us.iter().sum::<f64>() / times_us.len().max(1) as f64;
+    times_us.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        times_us
+            .get(((times_us.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    DecisionTimes {
+        decisions: steps,
+        hits: flight.hits(),
+        mean_us,
+        p50_us: at(0.5),
+        p99_us: at(0.99),
+        max_us: at(1.0),
+        budget_us: sim.model.dt_secs * 1e6,
+    }
+}

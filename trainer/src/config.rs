@@ -5,7 +5,7 @@
 //! [model]      # the flight model: see vehicle_sim::ModelParams
 //! [world]      # bounds and hit radius: see vehicle_sim::World
 //! [heuristic]  # ky = 1.0, kx = 0.5, abs_pitch_delta = 0.1, abs_thrust_delta = 0.3
-//! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0
+//! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0, look_ahead = 8
 //! [targets]    # half_width_m = 0.65, half_height_m = 0.4 (generated sets)
 //! [qlearn]     # Q-learning: see trainer::qlearn::QLearnConfig (with [qlearn.rewards],
 //!              # [qlearn.spec], [qlearn.spec.actions])
@@ -60,6 +60,13 @@ impl TrainerConfig {
         config.qlearn.validate()?;
         config.neuro.validate()?;
         ConfigError::positive("eval.duration_secs", config.eval.duration_secs)?;
+        if config.eval.look_ahead > policy::MAX_LOOK_AHEAD {
+            return Err(ConfigError::Invalid(format!(
+                "field `eval.look_ahead` = {}: at most {}",
+                config.eval.look_ahead,
+                policy::MAX_LOOK_AHEAD
+            )));
+        }
         Ok(config)
     }
 

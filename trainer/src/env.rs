@@ -79,6 +79,9 @@ pub struct EnvConfig {
     pub rewards: EnvRewards,
     /// Where training targets are drawn. Default the seed's.
     pub targets: TargetArea,
+    /// Upcoming targets the observation may read (`next_dx_m`, ...), as `trainer eval`'s
+    /// setting: default 8, what the autopilot feeds; 0: the current target only.
+    pub look_ahead: usize,
 }
 
 impl Default for EnvConfig {
@@ -92,6 +95,7 @@ impl Default for EnvConfig {
             divergence_radius_m: 10.0,
             rewards: EnvRewards::default(),
             targets: TargetArea::default(),
+            look_ahead: policy::MAX_LOOK_AHEAD,
         }
     }
 }
@@ -114,6 +118,14 @@ impl EnvConfig {
         ConfigError::at_least_one("episode_steps", self.episode_steps)?;
         ConfigError::at_least_one("targets_per_episode", self.targets_per_episode as u64)?;
         ConfigError::positive("divergence_radius_m", self.divergence_radius_m)?;
+        if self.look_ahead > policy::MAX_LOOK_AHEAD {
+            return Err(ConfigError::Invalid(format!(
+                "field `look_ahead` = {}: at most {}",
+                self.look_ahead,
+                policy::MAX_LOOK_AHEAD
+            ))
+            .into());
+        }
         let r = &self.rewards;
         for (field, value) in [
             ("rewards.hit", r.hit),
@@ -275,6 +287,12 @@ impl WaypointEnv {
         let observation = policy::Observation {
             state: self.state,
             target: self.target(),
+            upcoming: policy::observation::upcoming_after(
+                &self.targets,
+                self.next_target,
+                self.config.look_ahead,
+                Target::ORIGIN,
+            ),
         };
         Feature::fill(&self.features, &observation, self.last_thrusts, out);
     }

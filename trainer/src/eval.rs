@@ -16,6 +16,11 @@ pub struct EvalSettings {
     /// Farther than this from the origin, m, the flight counts as diverged. Default 10 (more
     /// than ten screen widths: nothing comes back from there with thrust in [0, 1]).
     pub divergence_radius_m: f64,
+    /// Upcoming targets each observation carries besides the current one, as the autopilot
+    /// feeds them from the mission (at most 8; a policy reads what its file asks for).
+    /// Default 8, what the autopilot feeds; 0 is the report's setting (the current target only;
+    /// a look-ahead feature then reads the current target).
+    pub look_ahead: usize,
 }
 
 impl Default for EvalSettings {
@@ -23,6 +28,7 @@ impl Default for EvalSettings {
         Self {
             duration_secs: 120.0,
             divergence_radius_m: 10.0,
+            look_ahead: policy::MAX_LOOK_AHEAD,
         }
     }
 }
@@ -130,7 +136,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let dt_secs = sim.model.dt_secs;
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
     policy.reset();
-    let mut flight = Flight::new(sim, targets, 0);
+    let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
     let mut out_of_bounds_steps = 0u64;
     let mut diverged = false;
     let mut hit_steps = Vec::new();

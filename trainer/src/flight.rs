@@ -4,6 +4,7 @@
 //! checked, in the seed's order.
 
 use policy::Observation;
+use policy::observation::{Upcoming, upcoming_after};
 use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
 
 /// The states a controller sees, `delay_steps` old: the start state until the flight is that
@@ -60,6 +61,7 @@ pub struct Flight<'a> {
     queue: TargetQueue<'a>,
     state: State,
     delay: DelayLine,
+    look_ahead: usize,
 }
 
 impl<'a> Flight<'a> {
@@ -70,7 +72,15 @@ impl<'a> Flight<'a> {
             queue: TargetQueue::new(targets),
             state: State::START,
             delay: DelayLine::new(delay_steps, State::START),
+            look_ahead: 0,
         }
+    }
+
+    /// The same flight with `look_ahead` upcoming targets in every observation (at most
+    /// `policy::MAX_LOOK_AHEAD`; 0, the default, is the report's: the current target only).
+    pub fn with_look_ahead(mut self, look_ahead: usize) -> Self {
+        self.look_ahead = look_ahead.min(policy::MAX_LOOK_AHEAD);
+        self
     }
 
     /// One step: `command` gets what the controller sees and returns the thrusts to fly.
@@ -81,6 +91,7 @@ impl<'a> Flight<'a> {
         let thrusts = command(&Observation {
             state: seen,
             target,
+            upcoming: self.upcoming(),
         });
         self.state = step(&self.sim.model, &self.state, thrusts);
         let hit = self.queue.update(&self.sim.world, &self.state);
@@ -102,12 +113,30 @@ impl<'a> Flight<'a> {
         self.queue.aim()
     }
 
-    /// The current state and target, as an undelayed controller would see them.
+    /// The current state and target (and the upcoming ones, as far as the look-ahead
+    /// goes), as an undelayed controller would see them.
     pub fn observation(&self) -> Observation {
         Observation {
             state: self.state,
             target: self.queue.aim(),
+            upcoming: self.upcoming(),
         }
+    }
+
+    /// The targets after the current one, `look_ahead` of them, ending with the origin (where
+    /// the seed's drone goes once the set is used up) if the set ends within them.
+    #[inline]
+    fn upcoming(&self) -> Upcoming {
+        if self.look_ahead == 0 {
+            // Every training flight: nothing to look up.
+            return Upcoming::NONE;
+        }
+        upcoming_after(
+            self.queue.targets(),
+            self.queue.hits(),
+            self.look_ahead,
+            Target::ORIGIN,
+        )
     }
 
     pub fn hits(&self) -> usize {

@@ -53,12 +53,30 @@ enum Command {
         /// Flight length, s (default: [eval] duration_secs, 120).
         #[arg(long)]
         duration_secs: Option<f64>,
+        /// Upcoming targets the policy may see besides the current one, 0-8 (default: [eval]
+        /// look_ahead, 8, what the autopilot feeds; 0 is the report's setting).
+        #[arg(long)]
+        look_ahead: Option<usize>,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
         /// Also record the flight to this rerun file (.rrd).
         #[arg(long)]
         rerun_save: Option<PathBuf>,
+    },
+    /// Time every decision of a policy over a benchmark flight (p50, p99, max per 10 ms step).
+    BenchPolicy {
+        /// `heuristic` or a policy file.
+        #[arg(long)]
+        policy: String,
+        /// Target set CSV (`x,y` header).
+        #[arg(long)]
+        targets: PathBuf,
+        /// Upcoming targets the policy may see, 0-8 (default 8, as the autopilot feeds).
+        #[arg(long)]
+        look_ahead: Option<usize>,
+        #[arg(long)]
+        json: bool,
     },
     /// Measure single-core steps per second of the model and of model + heuristic.
     BenchSim {
@@ -122,6 +140,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             policy,
             targets,
             duration_secs,
+            look_ahead,
             json,
             rerun_save,
         } => {
@@ -133,6 +152,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "--duration-secs {secs}: must be > 0"
                 );
                 settings.duration_secs = secs;
+            }
+            if let Some(n) = look_ahead {
+                anyhow::ensure!(
+                    n <= policy::MAX_LOOK_AHEAD,
+                    "--look-ahead {n}: at most {}",
+                    policy::MAX_LOOK_AHEAD
+                );
+                settings.look_ahead = n;
             }
             let mut flier = load_policy(&policy, &config)?;
             let report = match &rerun_save {
@@ -189,6 +216,38 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Train { algorithm } => train(algorithm, &config),
+        Command::BenchPolicy {
+            policy,
+            targets,
+            look_ahead,
+            json,
+        } => {
+            let set = read_targets(&targets)?;
+            let mut settings = config.eval;
+            if let Some(n) = look_ahead {
+                anyhow::ensure!(n <= policy::MAX_LOOK_AHEAD, "--look-ahead {n}: at most 8");
+                settings.look_ahead = n;
+            }
+            let mut flier = load_policy(&policy, &config)?;
+            let times =
+                trainer::bench::time_decisions(flier.as_mut(), &config.sim(), &set, &settings);
+            if json {
+                println!("{}", serde_json::to_string(&times)?);
+            } else {
+                println!(
+                    "{policy} ({}): {} decisions, {} hits; per decision mean {:.0} us, p50 {:.0} us, p99 {:.0} us, max {:.0} us of a {:.0} us step (one core)",
+                    flier.name(),
+                    times.decisions,
+                    times.hits,
+                    times.mean_us,
+                    times.p50_us,
+                    times.p99_us,
+                    times.max_us,
+                    times.budget_us
+                );
+            }
+            Ok(())
+        }
         Command::BenchSim { steps, json } => {
             let results = trainer::bench::bench_sim(&config.sim(), steps);
             for r in &results {

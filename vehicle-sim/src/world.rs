@@ -71,6 +71,11 @@ impl<'a> TargetQueue<'a> {
         Self { targets, next: 0 }
     }
 
+    /// The whole list, hit or not.
+    pub fn targets(&self) -> &'a [Target] {
+        self.targets
+    }
+
     /// The target being chased, or `None` once every target was hit.
     pub fn current(&self) -> Option<Target> {
         self.targets.get(self.next).copied()

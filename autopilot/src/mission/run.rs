@@ -1,5 +1,6 @@
 //! The run of the stored mission: which item is current, hits, holds, and what to aim at.
 
+use policy::observation::Upcoming;
 use vehicle_sim::{State, Target, World};
 
 use super::{Mission, Waypoint};
@@ -117,6 +118,40 @@ impl MissionRun {
         }
     }
 
+    /// The waypoints after the current one while the run is active (non-waypoint items
+    /// skipped), then the hold point after the last (the last waypoint, where a completed
+    /// mission holds): what a policy with look-ahead sees. Nothing while holding or paused.
+    pub fn upcoming(&self, look_ahead: usize) -> Upcoming {
+        let mut upcoming = Upcoming::NONE;
+        if self.state != RunState::Active {
+            return upcoming;
+        }
+        let look_ahead = look_ahead.min(policy::MAX_LOOK_AHEAD);
+        let mut last = None;
+        for waypoint in self
+            .mission
+            .items
+            .iter()
+            .skip(self.current + 1)
+            .filter_map(|i| i.waypoint)
+        {
+            if upcoming.len() == look_ahead {
+                return upcoming;
+            }
+            upcoming.push(waypoint.target);
+            last = Some(waypoint.target);
+        }
+        if upcoming.len() < look_ahead {
+            // The mission ends within the look-ahead: it holds at its last waypoint.
+            if let Some(hold) =
+                last.or_else(|| self.waypoint_at_or_before(self.current).map(|w| w.target))
+            {
+                upcoming.push(hold);
+            }
+        }
+        upcoming
+    }
+
     /// Advances the run after a model step: skips non-waypoint items, tests the hit (distance
     /// strictly below the acceptance radius, like the seed; items without their own radius use
     /// `default_radius_m`), waits out holds.
@@ -224,6 +259,27 @@ mod tests {
             (run.target(Target::ORIGIN).x_m - 0.5).abs() < 1e-6,
             "holds at the last"
         );
+    }
+
+    #[test]
+    fn upcoming_waypoints_end_with_the_hold_at_the_last() {
+        let mut run = MissionRun::default();
+        run.replace(mission(&[(0.1, 0.0), (0.2, 0.0), (0.3, 0.0)]));
+        assert!(run.upcoming(8).is_empty(), "not started: nothing ahead");
+        assert!(run.start(None));
+        let xs = |u: Upcoming| {
+            u.as_slice()
+                .iter()
+                .map(|t| (t.x_m * 10.0).round() as i32)
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(xs(run.upcoming(1)), [2]);
+        assert_eq!(xs(run.upcoming(8)), [2, 3, 3], "then the hold at the last");
+        assert_eq!(xs(run.upcoming(0)), Vec::<i32>::new());
+        run.set_current(2);
+        assert_eq!(xs(run.upcoming(2)), [3]);
+        run.pause();
+        assert!(run.upcoming(8).is_empty(), "paused: holding");
     }
 
     #[test]

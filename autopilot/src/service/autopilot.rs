@@ -171,6 +171,16 @@ impl Autopilot {
             .unwrap_or_else(|| self.run.target(self.hold_point))
     }
 
+    /// What a policy with look-ahead sees after the target: the mission's next waypoints
+    /// (then the hold point), as many as `trainer eval` feeds by default; nothing while going
+    /// to a commanded point.
+    pub(super) fn upcoming(&self) -> policy::observation::Upcoming {
+        if self.goto.is_some() {
+            return policy::observation::Upcoming::NONE;
+        }
+        self.run.upcoming(policy::MAX_LOOK_AHEAD)
+    }
+
     fn here(&self) -> Target {
         Target::new(self.state.x_m, self.state.y_m)
     }
@@ -278,7 +288,11 @@ impl Autopilot {
             return None;
         }
         let thrusts = if self.commander.armed {
-            self.policy.act(&Observation { state, target })
+            self.policy.act(&Observation {
+                state,
+                target,
+                upcoming: self.upcoming(),
+            })
         } else {
             Thrusts::new(0.0, 0.0)
         };

@@ -415,6 +415,7 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
     let expected = Heuristic::new(gentle).unwrap().act(&Observation {
         state: a.state,
         target,
+        upcoming: policy::observation::Upcoming::NONE,
     });
     // The link carries thrusts as f32.
     assert_eq!(

@@ -1,0 +1,597 @@
+//! A model-based expert: sampling model-predictive control by the cross-entropy method (CEM)
+//! on the exact flight model, the ceiling the learners are measured against and their teacher.
+//!
+//! The plan is a list of thrust pairs held for `knot_steps` model steps each (0.2 s by
+//! default) over `horizon_knots` knots. Every knot the drone switches to a new plan, which was
+//! computed during the knot before, from the state the model predicts at the switch: in
+//! lockstep that prediction is exact, so planning is part of the step and the flight is
+//! deterministic. The work of one plan (`samples x iterations` rollouts of the whole horizon)
+//! is spread evenly over the knot's steps, so every call does about the same work: no call
+//! plans a whole horizon at once.
+//!
+//! Why CEM: the model is cheap (tens of millions of steps per second), the cost (hits, time,
+//! the screen's edge) is not differentiable, and the optimum is bang-bang-like; a sampler
+//! needs no gradient and is simple to make deterministic (ChaCha8 per plan, ties broken by
+//! index).
+//!
+//! A rollout's cost: for each target hit, minus `hit` plus `hit_time_per_s` times its time in
+//! the horizon; the distance to the target being chased, integrated; the distance to the first
+//! target not hit at the end; time off screen; and the end state's speed, pitch and pitch
+//! rate (a plan must not end in a state nothing recovers from). The targets a rollout chases
+//! are the current one and `look_ahead` of the upcoming ones the observation carries; after
+//! the known ones it chases the origin (the middle of where targets appear, so the drone waits
+//! where the next one is nearest on average).
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+use vehicle_sim::model::ModelParams;
+use vehicle_sim::{State, Target, Thrusts, World, step};
+
+use crate::error::PolicyError;
+use crate::observation::{MAX_LOOK_AHEAD, Observation, Policy};
+
+/// The weights of a rollout's cost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CostWeights {
+    /// Per target hit (a reward). Default 100.
+    pub hit: f64,
+    /// Per second into the horizon a hit comes (earlier hits cost less). Default 20.
+    pub hit_time_per_s: f64,
+    /// Per metre from the chased target, per second. Default 10.
+    pub distance_per_m_s: f64,
+    /// Per metre from the first target not hit, at the end of the horizon. Default 20.
+    pub end_distance_per_m: f64,
+    /// Per second off screen. Default 1000.
+    pub off_screen_per_s: f64,
+    /// Per (m/s)^2 of speed at the end. Default 2.
+    pub end_speed: f64,
+    /// Per rad^2 of pitch at the end. Default 10.
+    pub end_pitch: f64,
+    /// Per (rad/s)^2 of pitch rate at the end. Default 2.
+    pub end_pitch_rate: f64,
+}
+
+impl Default for CostWeights {
+    fn default() -> Self {
+        Self {
+            hit: 100.0,
+            hit_time_per_s: 20.0,
+            distance_per_m_s: 10.0,
+            end_distance_per_m: 20.0,
+            off_screen_per_s: 1000.0,
+            end_speed: 2.0,
+            end_pitch: 10.0,
+            end_pitch_rate: 2.0,
+        }
+    }
+}
+
+/// The planner's settings. Defaults: 4 s horizon of 0.2 s knots, 256 samples x 4 iterations.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    /// Model steps a knot's thrusts are held, and the replanning period. Default 20 (0.2 s).
+    pub knot_steps: usize,
+    /// Knots in the horizon. Default 20 (4 s).
+    pub horizon_knots: usize,
+    /// Rollouts per CEM iteration. Default 256.
+    pub samples: usize,
+    /// CEM iterations per plan. Default 4.
+    pub iterations: usize,
+    /// Best rollouts the next iteration's distribution is fitted to. Default 24.
+    pub elites: usize,
+    /// Standard deviation of each knot's thrusts at a plan's first iteration. Default 0.3.
+    pub initial_std: f64,
+    /// Floor of the standard deviation. Default 0.02.
+    pub min_std: f64,
+    /// Upcoming targets the cost uses (0: the current one only). Default 5.
+    pub look_ahead: usize,
+    /// Seed of the samples (plan `k` of a flight draws from stream `k`). Default 1.
+    pub seed: u64,
+    pub weights: CostWeights,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            knot_steps: 20,
+            horizon_knots: 20,
+            samples: 256,
+            iterations: 4,
+            elites: 24,
+            initial_std: 0.3,
+            min_std: 0.02,
+            look_ahead: 5,
+            seed: 1,
+            weights: CostWeights::default(),
+        }
+    }
+}
+
+impl PlannerConfig {
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        let positive = |field: &'static str, value: usize| {
+            if value == 0 {
+                Err(PolicyError::Shape {
+                    field,
+                    reason: "must be >= 1".into(),
+                })
+            } else {
+                Ok(())
+            }
+        };
+        positive("planner.knot_steps", self.knot_steps)?;
+        positive("planner.horizon_knots", self.horizon_knots)?;
+        positive("planner.samples", self.samples)?;
+        positive("planner.iterations", self.iterations)?;
+        positive("planner.elites", self.elites)?;
+        if self.elites > self.samples {
+            return Err(PolicyError::Shape {
+                field: "planner.elites",
+                reason: format!("{} elites of {} samples", self.elites, self.samples),
+            });
+        }
+        if self.look_ahead > MAX_LOOK_AHEAD {
+            return Err(PolicyError::Shape {
+                field: "planner.look_ahead",
+                reason: format!("at most {MAX_LOOK_AHEAD}, found {}", self.look_ahead),
+            });
+        }
+        let w = &self.weights;
+        for (field, value) in [
+            ("planner.initial_std", self.initial_std),
+            ("planner.min_std", self.min_std),
+            ("planner.weights.hit", w.hit),
+            ("planner.weights.hit_time_per_s", w.hit_time_per_s),
+            ("planner.weights.distance_per_m_s", w.distance_per_m_s),
+            ("planner.weights.end_distance_per_m", w.end_distance_per_m),
+            ("planner.weights.off_screen_per_s", w.off_screen_per_s),
+            ("planner.weights.end_speed", w.end_speed),
+            ("planner.weights.end_pitch", w.end_pitch),
+            ("planner.weights.end_pitch_rate", w.end_pitch_rate),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(PolicyError::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be finite and >= 0",
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Rollouts per plan.
+    pub fn rollouts_per_plan(&self) -> usize {
+        // The elites are carried into each later iteration, not rolled out again.
+        self.samples + (self.iterations - 1) * (self.samples - self.elites)
+    }
+
+    /// Model steps simulated per plan (rollouts x horizon, plus the prediction).
+    pub fn model_steps_per_plan(&self) -> usize {
+        self.rollouts_per_plan() * self.horizon_knots * self.knot_steps + self.knot_steps
+    }
+}
+
+type Knot = [f64; 2];
+
+/// The targets a rollout chases, in order, after the current one.
+#[derive(Debug, Clone, Copy)]
+struct Chase {
+    targets: [Target; MAX_LOOK_AHEAD + 1],
+    len: usize,
+}
+
+impl Chase {
+    fn new(observation: &Observation, look_ahead: usize) -> Self {
+        let mut chase = Chase {
+            targets: [Target::ORIGIN; MAX_LOOK_AHEAD + 1],
+            len: 1,
+        };
+        chase.targets[0] = observation.target;
+        for target in observation.upcoming.as_slice().iter().take(look_ahead) {
+            chase.targets[chase.len] = *target;
+            chase.len += 1;
+        }
+        chase
+    }
+
+    /// The chased target after `hits` of them were hit; the origin once all are.
+    fn at(&self, hits: usize) -> Target {
+        if hits < self.len {
+            self.targets[hits]
+        } else {
+            Target::ORIGIN
+        }
+    }
+
+    /// The list after `hits`.
+    fn advanced(&self, hits: usize) -> Self {
+        let mut next = Chase {
+            targets: [Target::ORIGIN; MAX_LOOK_AHEAD + 1],
+            len: 0,
+        };
+        for i in hits..self.len {
+            next.targets[next.len] = self.targets[i];
+            next.len += 1;
+        }
+        next
+    }
+}
+
+fn distance(state: &State, target: Target) -> f64 {
+    let (dx, dy) = (target.x_m - state.x_m, target.y_m - state.y_m);
+    (dx * dx + dy * dy).sqrt()
+}
+
+/// The sampling planner; see the module docs.
+#[derive(Debug, Clone)]
+pub struct Expert {
+    model: ModelParams,
+    world: World,
+    config: PlannerConfig,
+    /// The plan being flown; knot 0 is this knot's command.
+    committed: Vec<Knot>,
+    step_in_knot: usize,
+    /// Plans started since the reset (the RNG stream of the next one).
+    plans: u64,
+    planning: Option<Planning>,
+}
+
+/// One plan in the making.
+#[derive(Debug, Clone)]
+struct Planning {
+    start: State,
+    chase: Chase,
+    mean: Vec<Knot>,
+    std: Vec<Knot>,
+    rng: ChaCha8Rng,
+    iteration: usize,
+    /// This iteration's samples and their costs.
+    samples: Vec<Vec<Knot>>,
+    costs: Vec<f64>,
+    best: (f64, Vec<Knot>),
+}
+
+impl Expert {
+    pub fn new(
+        model: ModelParams,
+        world: World,
+        config: PlannerConfig,
+    ) -> Result<Self, PolicyError> {
+        config.validate()?;
+        Ok(Self {
+            model,
+            world,
+            committed: vec![[0.5, 0.5]; config.horizon_knots],
+            step_in_knot: 0,
+            plans: 0,
+            planning: None,
+            config,
+        })
+    }
+
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+
+    /// The cost of flying `plan` from `start`, chasing `chase`.
+    fn rollout(&self, start: State, chase: &Chase, plan: &[Knot]) -> f64 {
+        let w = &self.config.weights;
+        let dt = self.model.dt_secs;
+        let mut state = start;
+        let mut hits = 0usize;
+        let mut cost = 0.0;
+        let mut step_index = 0usize;
+        for knot in plan {
+            let thrusts = Thrusts::new(knot[0], knot[1]);
+            for _ in 0..self.config.knot_steps {
+                state = step(&self.model, &state, thrusts);
+                step_index += 1;
+                let target = chase.at(hits);
+                if hits < chase.len && self.world.is_hit(&state, target) {
+                    hits += 1;
+                    cost += -w.hit + w.hit_time_per_s * step_index as f64 * dt;
+                }
+                cost += w.distance_per_m_s * distance(&state, chase.at(hits)) * dt;
+                if !self.world.in_bounds(&state) {
+                    cost += w.off_screen_per_s * dt;
+                }
+            }
+        }
+        if !state.is_finite() {
+            return f64::INFINITY;
+        }
+        let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
+        cost + w.end_distance_per_m * distance(&state, chase.at(hits))
+            + w.end_speed * speed_sq
+            + w.end_pitch * state.pitch_rad.powi(2)
+            + w.end_pitch_rate * state.pitch_velocity_radps.powi(2)
+    }
+
+    /// Starts the plan for the next knot: predicts where the committed knot leaves the drone
+    /// (and which targets it hits on the way), and warm-starts from the committed plan.
+    fn start_planning(&mut self, observation: &Observation) {
+        let chase = Chase::new(observation, self.config.look_ahead);
+        let thrusts = Thrusts::new(self.committed[0][0], self.committed[0][1]);
+        let mut state = observation.state;
+        let mut hits = 0;
+        for _ in 0..self.config.knot_steps - self.step_in_knot {
+            state = step(&self.model, &state, thrusts);
+            if hits < chase.len && self.world.is_hit(&state, chase.at(hits)) {
+                hits += 1;
+            }
+        }
+        let mut mean: Vec<Knot> = self.committed[1..].to_vec();
+        mean.push(*self.committed.last().unwrap_or(&[0.5, 0.5]));
+        let std = vec![[self.config.initial_std; 2]; self.config.horizon_knots];
+        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+        rng.set_stream(self.plans);
+        self.plans += 1;
+        self.planning = Some(Planning {
+            start: state,
+            chase: chase.advanced(hits),
+            best: (f64::INFINITY, mean.clone()),
+            mean,
+            std,
+            rng,
+            iteration: 0,
+            samples: Vec::with_capacity(self.config.samples),
+            costs: Vec::with_capacity(self.config.samples),
+        });
+    }
+
+    /// Runs `count` rollouts of the plan in the making (fitting the distribution after each
+    /// full iteration).
+    fn plan_some(&mut self, count: usize) {
+        let Some(mut planning) = self.planning.take() else {
+            return;
+        };
+        for _ in 0..count {
+            if planning.iteration >= self.config.iterations {
+                break;
+            }
+            let sample: Vec<Knot> = if planning.samples.is_empty() && planning.iteration == 0 {
+                // The warm start itself competes as the first sample.
+                planning.mean.clone()
+            } else {
+                planning
+                    .mean
+                    .iter()
+                    .zip(&planning.std)
+                    .map(|(m, s)| {
+                        let mut knot = [0.0; 2];
+                        for k in 0..2 {
+                            let z: f64 = StandardNormal.sample(&mut planning.rng);
+                            knot[k] = (m[k] + s[k] * z).clamp(0.0, 1.0);
+                        }
+                        knot
+                    })
+                    .collect()
+            };
+            let cost = self.rollout(planning.start, &planning.chase, &sample);
+            if cost < planning.best.0 {
+                planning.best = (cost, sample.clone());
+            }
+            planning.samples.push(sample);
+            planning.costs.push(cost);
+            if planning.samples.len() == self.config.samples {
+                self.refit(&mut planning);
+            }
+        }
+        self.planning = Some(planning);
+    }
+
+    /// Fits mean and spread to the elites; ties are broken by sample index.
+    fn refit(&self, planning: &mut Planning) {
+        let mut order: Vec<usize> = (0..planning.costs.len()).collect();
+        order.sort_by(|&a, &b| {
+            planning.costs[a]
+                .total_cmp(&planning.costs[b])
+                .then(a.cmp(&b))
+        });
+        let elites = &order[..self.config.elites];
+        let n = elites.len() as f64;
+        for knot in 0..self.config.horizon_knots {
+            for k in 0..2 {
+                let mean = elites
+                    .iter()
+                    .map(|&e| planning.samples[e][knot][k])
+                    .sum::<f64>()
+                    / n;
+                let var = elites
+                    .iter()
+                    .map(|&e| (planning.samples[e][knot][k] - mean).powi(2))
+                    .sum::<f64>()
+                    / n;
+                planning.mean[knot][k] = mean;
+                planning.std[knot][k] = var.sqrt().max(self.config.min_std);
+            }
+        }
+        // The elites stay in the next iteration's population (as in iCEM): a good plan found
+        // early is not lost to an unlucky draw.
+        let kept_samples: Vec<Vec<Knot>> = elites
+            .iter()
+            .map(|&e| planning.samples[e].clone())
+            .collect();
+        let kept_costs: Vec<f64> = elites.iter().map(|&e| planning.costs[e]).collect();
+        planning.samples = kept_samples;
+        planning.costs = kept_costs;
+        planning.iteration += 1;
+    }
+
+    /// Rollouts each call does: a plan's work spread over a knot's steps.
+    fn rollouts_per_step(&self) -> usize {
+        self.config
+            .rollouts_per_plan()
+            .div_ceil(self.config.knot_steps)
+    }
+}
+
+impl Policy for Expert {
+    fn name(&self) -> &str {
+        "expert"
+    }
+
+    fn reset(&mut self) {
+        self.committed = vec![[0.5, 0.5]; self.config.horizon_knots];
+        self.step_in_knot = 0;
+        self.plans = 0;
+        self.planning = None;
+    }
+
+    fn act(&mut self, observation: &Observation) -> Thrusts {
+        if self.step_in_knot == 0 {
+            if let Some(planning) = self.planning.take() {
+                // Finished by now: its rollouts were spread over the knot that just ended.
+                self.committed = planning.best.1;
+            }
+            self.start_planning(observation);
+        }
+        self.plan_some(self.rollouts_per_step());
+        let knot = self.committed[0];
+        self.step_in_knot += 1;
+        if self.step_in_knot == self.config.knot_steps {
+            self.step_in_knot = 0;
+        }
+        Thrusts::new(knot[0], knot[1])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observation::Upcoming;
+
+    fn small() -> PlannerConfig {
+        PlannerConfig {
+            samples: 32,
+            iterations: 2,
+            elites: 4,
+            horizon_knots: 10,
+            ..PlannerConfig::default()
+        }
+    }
+
+    fn fly(expert: &mut Expert, steps: usize, targets: &[Target]) -> (Vec<Thrusts>, usize) {
+        let model = ModelParams::default();
+        let world = World::default();
+        let mut state = State::START;
+        let mut next = 0;
+        let mut commands = Vec::new();
+        for _ in 0..steps {
+            let observation = Observation {
+                state,
+                target: targets.get(next).copied().unwrap_or(Target::ORIGIN),
+                upcoming: Upcoming::from_slice(targets.get(next + 1..).unwrap_or(&[])),
+            };
+            let thrusts = expert.act(&observation);
+            commands.push(thrusts);
+            state = step(&model, &state, thrusts);
+            if next < targets.len() && world.is_hit(&state, targets[next]) {
+                next += 1;
+            }
+        }
+        (commands, next)
+    }
+
+    #[test]
+    fn the_decision_is_deterministic_and_reset_starts_over() {
+        let targets = [
+            Target::new(0.4, 0.2),
+            Target::new(-0.3, -0.2),
+            Target::new(0.1, 0.3),
+        ];
+        let mut a = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let mut b = a.clone();
+        let (first, hits) = fly(&mut a, 600, &targets);
+        let (second, _) = fly(&mut b, 600, &targets);
+        assert_eq!(first, second);
+        assert!(hits >= 2, "the expert reaches targets: {hits}");
+        a.reset();
+        assert_eq!(
+            fly(&mut a, 600, &targets).0,
+            first,
+            "reset forgets everything"
+        );
+        // Commands change only at knot boundaries.
+        for (i, pair) in first.windows(2).enumerate() {
+            if (i + 1) % 20 != 0 {
+                assert_eq!(pair[0], pair[1], "step {}", i + 1);
+            }
+        }
+    }
+
+    #[test]
+    fn work_is_spread_evenly_over_a_knot() {
+        let config = PlannerConfig::default();
+        let expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        let per_step = expert.rollouts_per_step();
+        assert!(per_step * config.knot_steps >= config.rollouts_per_plan());
+        assert!((per_step - 1) * config.knot_steps < config.rollouts_per_plan());
+        assert_eq!(
+            config.model_steps_per_plan(),
+            (256 + 3 * (256 - 24)) * 400 + 20
+        );
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        for (config, field) in [
+            (
+                PlannerConfig {
+                    samples: 0,
+                    ..small()
+                },
+                "planner.samples",
+            ),
+            (
+                PlannerConfig {
+                    elites: 33,
+                    ..small()
+                },
+                "planner.elites",
+            ),
+            (
+                PlannerConfig {
+                    look_ahead: 9,
+                    ..small()
+                },
+                "planner.look_ahead",
+            ),
+            (
+                PlannerConfig {
+                    initial_std: f64::NAN,
+                    ..small()
+                },
+                "planner.initial_std",
+            ),
+        ] {
+            let error = Expert::new(ModelParams::default(), World::default(), config).unwrap_err();
+            assert!(error.to_string().contains(field), "{error}");
+        }
+    }
+
+    #[test]
+    fn the_cost_rewards_earlier_hits_and_punishes_the_edge() {
+        let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let observation = Observation::new(State::START, Target::new(0.0, 0.3));
+        let chase = Chase::new(&observation, 0);
+        let hover = vec![[0.5, 0.5]; 10];
+        let climb = vec![[0.6, 0.6]; 10];
+        // Climbing hits the target above; hovering under it never does.
+        assert!(
+            expert.rollout(State::START, &chase, &climb)
+                < expert.rollout(State::START, &chase, &hover) - 50.0
+        );
+        // Full thrust leaves the screen: worse than hovering.
+        let away = vec![[1.0, 1.0]; 10];
+        let far = Chase::new(&Observation::new(State::START, Target::new(0.6, -0.3)), 0);
+        assert!(
+            expert.rollout(State::START, &far, &away) > expert.rollout(State::START, &far, &hover)
+        );
+    }
+}

@@ -1,0 +1,125 @@
+//! The shipped model-based experts: the README's rows exactly, and each decision within the
+//! 10 ms step it must fit in. Planning is heavy in a debug build (tens of times slower), so
+//! these are `#[ignore]`d there and `scripts/test` runs them in release, one at a time (the
+//! time budget is measured with nothing else running):
+//! `cargo test --release -p trainer --test experts -- --ignored --test-threads 1`.
+
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+use std::path::PathBuf;
+
+use policy::PolicySource;
+use trainer::{EvalSettings, TrainerConfig};
+use vehicle_sim::targets::{TargetArea, generate};
+
+fn shipped(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../policies")
+        .join(name)
+}
+
+fn load(name: &str) -> Box<dyn policy::Policy> {
+    policy::load(&PolicySource::File(shipped(name)), Default::default()).unwrap()
+}
+
+/// Per set 101-103: hits, thrust change per step, share of saturated commands (never off
+/// screen, never diverged).
+#[test]
+#[ignore = "release only (scripts/test runs it with --release)"]
+fn shipped_experts_score_the_readme_table() {
+    let table = [
+        (
+            "expert-current.json",
+            [
+                (53, 0.0285, 0.276),
+                (50, 0.0290, 0.264),
+                (55, 0.0280, 0.263),
+            ],
+        ),
+        (
+            "expert-next.json",
+            [
+                (72, 0.0085, 0.193),
+                (68, 0.0076, 0.211),
+                (69, 0.0083, 0.181),
+            ],
+        ),
+        (
+            "expert.json",
+            [
+                (78, 0.0081, 0.212),
+                (72, 0.0075, 0.197),
+                (77, 0.0078, 0.193),
+            ],
+        ),
+    ];
+    let config = TrainerConfig::default();
+    std::thread::scope(|scope| {
+        for (name, row) in &table {
+            for (seed, (hits, change, saturated)) in (101..).zip(row) {
+                let config = &config;
+                scope.spawn(move || {
+                    let targets = generate(seed, 200, TargetArea::default());
+                    let report =
+                        trainer::fly(load(name).as_mut(), &config.sim(), &targets, &config.eval);
+                    assert_eq!(report.hits, *hits, "{name} on set {seed}");
+                    assert_eq!(report.out_of_bounds_secs, 0.0, "{name} on set {seed}");
+                    assert!(!report.diverged);
+                    assert!(
+                        (report.thrust_change_per_step - change).abs() < 5e-5
+                            && (report.saturated_share - saturated).abs() < 5e-5,
+                        "{name} on set {seed}: {report:?}"
+                    );
+                });
+            }
+        }
+    });
+}
+
+/// `trainer bench-policy`'s measurement on the shipped expert: p99 of a decision well inside
+/// the 10 ms step (the README has the figures; a loaded machine is allowed its maxima).
+#[test]
+#[ignore = "release only (scripts/test runs it with --release)"]
+fn the_expert_decides_within_its_step_budget() {
+    let config = TrainerConfig::default();
+    let targets = generate(101, 200, TargetArea::default());
+    let settings = EvalSettings {
+        duration_secs: 30.0,
+        ..config.eval
+    };
+    for name in ["expert.json", "expert-next.json", "expert-current.json"] {
+        let times =
+            trainer::bench::time_decisions(load(name).as_mut(), &config.sim(), &targets, &settings);
+        eprintln!("{name}: {times:?}");
+        assert_eq!(times.budget_us, 10_000.0);
+        assert!(times.p99_us < times.budget_us / 2.0, "{name}: {times:?}");
+    }
+}
+
+/// The same flight twice gives the same decisions, bit for bit (and so the same hits).
+#[test]
+#[ignore = "release only (scripts/test runs it with --release)"]
+fn the_expert_is_deterministic() {
+    let config = TrainerConfig::default();
+    let targets = generate(102, 200, TargetArea::default());
+    let settings = EvalSettings {
+        duration_secs: 20.0,
+        ..config.eval
+    };
+    let mut expert = load("expert.json");
+    let a = trainer::fly(expert.as_mut(), &config.sim(), &targets, &settings);
+    let b = trainer::fly(
+        load("expert.json").as_mut(),
+        &config.sim(),
+        &targets,
+        &settings,
+    );
+    assert_eq!(a.hit_steps, b.hit_steps);
+    assert_eq!(
+        a.final_state.to_array().map(f64::to_bits),
+        b.final_state.to_array().map(f64::to_bits)
+    );
+}
