@@ -2,7 +2,7 @@
 autopilot flies, and scored on the evaluation sets 101-103 as `trainer eval` scores them.
 
     scripts/train-ppo            # makes its own venv with torch + SB3, then runs this
-    python python/examples/ppo.py --out policies/ppo --timesteps 3000000
+    python python/examples/ppo.py --out policies/ppo --timesteps 20000000
 
 Writes OUT.json (the policy file), OUT.curve.png (validation hits on sets 201-203 against
 environment steps) and OUT.results.json (figures, wall time, settings). The policy shipped is
@@ -117,14 +117,14 @@ class Curve(BaseCallback):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", required=True, help="path prefix: OUT.json, OUT.curve.png, OUT.results.json")
-    parser.add_argument("--timesteps", type=int, default=3_000_000)
+    parser.add_argument("--timesteps", type=int, default=20_000_000)
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--episode-steps", type=int, default=1000)
     parser.add_argument("--progress-reward", type=float, default=20.0, help="per metre closed")
     parser.add_argument("--off-screen-penalty", type=float, default=0.0, help="per second off screen")
     parser.add_argument("--log-std-init", type=float, default=-1.5, help="initial exploration (std e^x)")
-    parser.add_argument("--curve-every", type=int, default=250_000)
+    parser.add_argument("--curve-every", type=int, default=1_000_000)
     args = parser.parse_args()
 
     torch.set_num_threads(os.cpu_count() or 1)

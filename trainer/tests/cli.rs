@@ -113,6 +113,15 @@ fn shipped_policies_score_the_readme_table() {
                 (53, 0.0, 0.0083, 0.0694),
             ],
         ),
+        // Exported from Python (scripts/train-ppo): an MLP policy file.
+        (
+            path("ppo.json"),
+            [
+                (48, 7.73, 0.0045, 0.0873),
+                (42, 8.42, 0.0045, 0.1155),
+                (44, 5.68, 0.0044, 0.0997),
+            ],
+        ),
     ];
     for (policy, row) in &table {
         for (seed, (hits, off_screen_secs, change, saturated)) in (101..).zip(row) {
