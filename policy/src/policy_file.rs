@@ -294,7 +294,7 @@ impl QTableFile {
     pub fn new(spec: QTableSpec, q_values: Vec<f64>, provenance: Provenance) -> Self {
         Self {
             format_version: FORMAT_VERSION,
-            observation: names(&QTABLE_OBSERVATION),
+            observation: names(&spec.observation_names()),
             action: names(&ACTION_NAMES),
             spec,
             q_values,
@@ -439,7 +439,11 @@ impl PolicyFile {
                         kind: "qtable",
                         error,
                     })?;
-                check_names("observation", &QTABLE_OBSERVATION, &file.observation)?;
+                check_names(
+                    "observation",
+                    &file.spec.observation_names(),
+                    &file.observation,
+                )?;
                 check_names("action", &ACTION_NAMES, &file.action)?;
                 PolicyFile::QTable(file)
             }

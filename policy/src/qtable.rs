@@ -1,5 +1,5 @@
 //! The report's Q-table policy: four state dimensions (dx, dy, velocity_x, velocity_y) each cut
-//! into bins, nine actions that are small velocity controllers (the eight compass directions and
+//! into bins (optionally also the drone's own x and y, so the table can see the screen's edge), nine actions that are small velocity controllers (the eight compass directions and
 //! "drift"), one decision every 25 steps (0.25 s) held in between.
 
 use serde::{Deserialize, Serialize};
@@ -129,6 +129,13 @@ pub struct QTableSpec {
     pub velocity_x_edges_mps: Vec<f64>,
     /// Edges for velocity_y, m/s. Default 6 edges (7 bins).
     pub velocity_y_edges_mps: Vec<f64>,
+    /// Edges for the drone's own x, m, so the table can see the screen's edge. Default none
+    /// (one bin: the report's four dimensions); with edges the file also reads `x_m`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub x_edges_m: Vec<f64>,
+    /// Edges for the drone's own y, m (as `x_edges_m`; the file then reads `y_m`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub y_edges_m: Vec<f64>,
     /// Model steps between decisions. Default 25 (0.25 s at dt 0.01 s).
     pub decision_steps: u32,
     /// The action controllers.
@@ -144,6 +151,8 @@ impl Default for QTableSpec {
             dy_edges_m: position,
             velocity_x_edges_mps: velocity.clone(),
             velocity_y_edges_mps: velocity,
+            x_edges_m: Vec::new(),
+            y_edges_m: Vec::new(),
             decision_steps: 25,
             actions: ActionController::default(),
         }
@@ -165,9 +174,34 @@ impl QTableSpec {
         ]
     }
 
+    /// The optional dimensions: the drone's position (none by default).
+    fn position_dimensions(&self) -> [(&'static str, &[f64]); 2] {
+        [
+            ("x_edges_m", &self.x_edges_m),
+            ("y_edges_m", &self.y_edges_m),
+        ]
+    }
+
     /// Number of table rows: the product of the bin counts (7^4 = 2401 by default).
     pub fn state_count(&self) -> usize {
-        self.dimensions().iter().map(|(_, e)| e.len() + 1).product()
+        self.dimensions()
+            .iter()
+            .chain(&self.position_dimensions())
+            .map(|(_, e)| e.len() + 1)
+            .product()
+    }
+
+    /// What the table reads, in the order of its index: dx, dy, the velocities, then the
+    /// position dimensions it has edges for.
+    pub fn observation_names(&self) -> Vec<&'static str> {
+        let mut names = vec!["dx_m", "dy_m", "velocity_x_mps", "velocity_y_mps"];
+        if !self.x_edges_m.is_empty() {
+            names.push("x_m");
+        }
+        if !self.y_edges_m.is_empty() {
+            names.push("y_m");
+        }
+        names
     }
 
     /// The table row for an observation.
@@ -180,6 +214,9 @@ impl QTableSpec {
             (&self.dy_edges_m, dy),
             (&self.velocity_x_edges_mps, state.velocity_x_mps),
             (&self.velocity_y_edges_mps, state.velocity_y_mps),
+            // Without edges these are one bin: the index is the report's.
+            (&self.x_edges_m, state.x_m),
+            (&self.y_edges_m, state.y_m),
         ] {
             index = index * (edges.len() + 1) + bin(edges, value);
         }
@@ -193,6 +230,15 @@ impl QTableSpec {
                 return Err(PolicyError::Shape {
                     field: name,
                     reason: "bin edges must be finite, strictly increasing and not empty".into(),
+                });
+            }
+        }
+        for (name, edges) in self.position_dimensions() {
+            let sorted = edges.windows(2).all(|w| w[0] < w[1]);
+            if !sorted || edges.iter().any(|e| !e.is_finite()) {
+                return Err(PolicyError::Shape {
+                    field: name,
+                    reason: "bin edges must be finite and strictly increasing".into(),
                 });
             }
         }
@@ -297,6 +343,59 @@ mod tests {
             target: Target::new(dx, dy),
             upcoming: crate::observation::Upcoming::NONE,
         }
+    }
+
+    #[test]
+    fn position_bins_see_the_edge_and_name_what_they_read() {
+        let spec = QTableSpec {
+            x_edges_m: vec![-0.6, 0.6],
+            y_edges_m: vec![-0.35, 0.35],
+            ..QTableSpec::default()
+        };
+        assert_eq!(spec.state_count(), 7usize.pow(4) * 9);
+        assert_eq!(
+            spec.observation_names(),
+            [
+                "dx_m",
+                "dy_m",
+                "velocity_x_mps",
+                "velocity_y_mps",
+                "x_m",
+                "y_m"
+            ]
+        );
+        let at = |x_m, y_m| Observation {
+            state: State {
+                x_m,
+                y_m,
+                ..State::START
+            },
+            target: Target::new(x_m, y_m),
+            upcoming: crate::observation::Upcoming::NONE,
+        };
+        // Position is the fastest-moving part of the index: y, then x.
+        let middle = spec.state_index(&at(0.0, 0.0));
+        assert_eq!(spec.state_index(&at(0.0, 0.4)), middle + 1);
+        assert_eq!(spec.state_index(&at(0.7, 0.0)), middle + 3);
+        assert_eq!(spec.state_index(&at(-0.7, -0.4)), middle - 3 - 1);
+        // Without edges the index is the report's.
+        let report = QTableSpec::default();
+        assert_eq!(report.observation_names().len(), 4);
+        assert_eq!(
+            report.state_index(&at(0.7, 0.4)),
+            report.state_index(&at(0.0, 0.0))
+        );
+        let unsorted = QTableSpec {
+            x_edges_m: vec![0.6, -0.6],
+            ..QTableSpec::default()
+        };
+        assert!(
+            unsorted
+                .validate()
+                .unwrap_err()
+                .to_string()
+                .contains("x_edges_m")
+        );
     }
 
     #[test]
