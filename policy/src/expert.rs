@@ -241,7 +241,8 @@ pub struct Expert {
     planning: Option<Planning>,
 }
 
-/// One plan in the making.
+/// One plan in the making. Its buffers are reused from plan to plan: no call allocates
+/// once the first plan has run.
 #[derive(Debug, Clone)]
 struct Planning {
     start: State,
@@ -250,10 +251,43 @@ struct Planning {
     std: Vec<Knot>,
     rng: ChaCha8Rng,
     iteration: usize,
-    /// This iteration's samples and their costs.
-    samples: Vec<Vec<Knot>>,
+    /// This iteration's samples, `horizon_knots` knots each, one after the other.
+    samples: Vec<Knot>,
     costs: Vec<f64>,
-    best: (f64, Vec<Knot>),
+    best_cost: f64,
+    best: Vec<Knot>,
+    /// Scratch of the refit: the samples by cost, the elites carried over.
+    order: Vec<usize>,
+    kept: Vec<Knot>,
+    kept_costs: Vec<f64>,
+}
+
+impl Planning {
+    fn empty() -> Self {
+        Self {
+            start: State::START,
+            chase: Chase {
+                targets: [Target::ORIGIN; MAX_LOOK_AHEAD + 1],
+                len: 0,
+            },
+            mean: Vec::new(),
+            std: Vec::new(),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            iteration: 0,
+            samples: Vec::new(),
+            costs: Vec::new(),
+            best_cost: f64::INFINITY,
+            best: Vec::new(),
+            order: Vec::new(),
+            kept: Vec::new(),
+            kept_costs: Vec::new(),
+        }
+    }
+
+    /// Samples drawn (or carried over) in this iteration.
+    fn count(&self) -> usize {
+        self.costs.len()
+    }
 }
 
 impl Expert {
@@ -314,7 +348,7 @@ impl Expert {
 
     /// Starts the plan for the next knot: predicts where the committed knot leaves the drone
     /// (and which targets it hits on the way), and warm-starts from the committed plan.
-    fn start_planning(&mut self, observation: &Observation) {
+    fn start_planning(&mut self, observation: &Observation, mut planning: Planning) {
         let chase = Chase::new(observation, self.config.look_ahead);
         let thrusts = Thrusts::new(self.committed[0][0], self.committed[0][1]);
         let mut state = observation.state;
@@ -325,23 +359,27 @@ impl Expert {
                 hits += 1;
             }
         }
-        let mut mean: Vec<Knot> = self.committed[1..].to_vec();
-        mean.push(*self.committed.last().unwrap_or(&[0.5, 0.5]));
-        let std = vec![[self.config.initial_std; 2]; self.config.horizon_knots];
-        let mut rng = ChaCha8Rng::seed_from_u64(self.config.seed);
-        rng.set_stream(self.plans);
+        planning.start = state;
+        planning.chase = chase.advanced(hits);
+        planning.mean.clear();
+        planning.mean.extend_from_slice(&self.committed[1..]);
+        planning
+            .mean
+            .push(*self.committed.last().unwrap_or(&[0.5, 0.5]));
+        planning.std.clear();
+        planning
+            .std
+            .resize(self.config.horizon_knots, [self.config.initial_std; 2]);
+        planning.rng = ChaCha8Rng::seed_from_u64(self.config.seed);
+        planning.rng.set_stream(self.plans);
         self.plans += 1;
-        self.planning = Some(Planning {
-            start: state,
-            chase: chase.advanced(hits),
-            best: (f64::INFINITY, mean.clone()),
-            mean,
-            std,
-            rng,
-            iteration: 0,
-            samples: Vec::with_capacity(self.config.samples),
-            costs: Vec::with_capacity(self.config.samples),
-        });
+        planning.iteration = 0;
+        planning.samples.clear();
+        planning.costs.clear();
+        planning.best_cost = f64::INFINITY;
+        planning.best.clear();
+        planning.best.extend_from_slice(&planning.mean);
+        self.planning = Some(planning);
     }
 
     /// Runs `count` rollouts of the plan in the making (fitting the distribution after each
@@ -350,35 +388,45 @@ impl Expert {
         let Some(mut planning) = self.planning.take() else {
             return;
         };
+        let h = self.config.horizon_knots;
         for _ in 0..count {
             if planning.iteration >= self.config.iterations {
                 break;
             }
-            let sample: Vec<Knot> = if planning.samples.is_empty() && planning.iteration == 0 {
+            let at = planning.samples.len();
+            if planning.count() == 0 && planning.iteration == 0 {
                 // The warm start itself competes as the first sample.
-                planning.mean.clone()
+                let Planning { samples, mean, .. } = &mut planning;
+                samples.extend_from_slice(mean);
             } else {
-                planning
-                    .mean
-                    .iter()
-                    .zip(&planning.std)
-                    .map(|(m, s)| {
-                        let mut knot = [0.0; 2];
-                        for k in 0..2 {
-                            let z: f64 = StandardNormal.sample(&mut planning.rng);
-                            knot[k] = (m[k] + s[k] * z).clamp(0.0, 1.0);
-                        }
-                        knot
-                    })
-                    .collect()
-            };
-            let cost = self.rollout(planning.start, &planning.chase, &sample);
-            if cost < planning.best.0 {
-                planning.best = (cost, sample.clone());
+                let Planning {
+                    samples,
+                    mean,
+                    std,
+                    rng,
+                    ..
+                } = &mut planning;
+                for (m, s) in mean.iter().zip(std.iter()) {
+                    let mut knot = [0.0; 2];
+                    for k in 0..2 {
+                        let z: f64 = StandardNormal.sample(rng);
+                        knot[k] = (m[k] + s[k] * z).clamp(0.0, 1.0);
+                    }
+                    samples.push(knot);
+                }
             }
-            planning.samples.push(sample);
+            let cost = self.rollout(
+                planning.start,
+                &planning.chase,
+                &planning.samples[at..at + h],
+            );
+            if cost < planning.best_cost {
+                planning.best_cost = cost;
+                let Planning { samples, best, .. } = &mut planning;
+                best.copy_from_slice(&samples[at..at + h]);
+            }
             planning.costs.push(cost);
-            if planning.samples.len() == self.config.samples {
+            if planning.count() == self.config.samples {
                 self.refit(&mut planning);
             }
         }
@@ -387,40 +435,43 @@ impl Expert {
 
     /// Fits mean and spread to the elites; ties are broken by sample index.
     fn refit(&self, planning: &mut Planning) {
-        let mut order: Vec<usize> = (0..planning.costs.len()).collect();
-        order.sort_by(|&a, &b| {
-            planning.costs[a]
-                .total_cmp(&planning.costs[b])
-                .then(a.cmp(&b))
-        });
+        let h = self.config.horizon_knots;
+        let Planning {
+            samples,
+            costs,
+            mean,
+            std,
+            order,
+            kept,
+            kept_costs,
+            iteration,
+            ..
+        } = planning;
+        order.clear();
+        order.extend(0..costs.len());
+        order.sort_by(|&a, &b| costs[a].total_cmp(&costs[b]).then(a.cmp(&b)));
         let elites = &order[..self.config.elites];
         let n = elites.len() as f64;
-        for knot in 0..self.config.horizon_knots {
+        for knot in 0..h {
             for k in 0..2 {
-                let mean = elites
-                    .iter()
-                    .map(|&e| planning.samples[e][knot][k])
-                    .sum::<f64>()
-                    / n;
-                let var = elites
-                    .iter()
-                    .map(|&e| (planning.samples[e][knot][k] - mean).powi(2))
-                    .sum::<f64>()
-                    / n;
-                planning.mean[knot][k] = mean;
-                planning.std[knot][k] = var.sqrt().max(self.config.min_std);
+                let value = |e: usize| samples[e * h + knot][k];
+                let m = elites.iter().map(|&e| value(e)).sum::<f64>() / n;
+                let var = elites.iter().map(|&e| (value(e) - m).powi(2)).sum::<f64>() / n;
+                mean[knot][k] = m;
+                std[knot][k] = var.sqrt().max(self.config.min_std);
             }
         }
         // The elites stay in the next iteration's population (as in iCEM): a good plan found
         // early is not lost to an unlucky draw.
-        let kept_samples: Vec<Vec<Knot>> = elites
-            .iter()
-            .map(|&e| planning.samples[e].clone())
-            .collect();
-        let kept_costs: Vec<f64> = elites.iter().map(|&e| planning.costs[e]).collect();
-        planning.samples = kept_samples;
-        planning.costs = kept_costs;
-        planning.iteration += 1;
+        kept.clear();
+        kept_costs.clear();
+        for &e in elites {
+            kept.extend_from_slice(&samples[e * h..(e + 1) * h]);
+            kept_costs.push(costs[e]);
+        }
+        std::mem::swap(samples, kept);
+        std::mem::swap(costs, kept_costs);
+        *iteration += 1;
     }
 
     /// Rollouts each call does: a plan's work spread over a knot's steps.
@@ -445,11 +496,15 @@ impl Policy for Expert {
 
     fn act(&mut self, observation: &Observation) -> Thrusts {
         if self.step_in_knot == 0 {
-            if let Some(planning) = self.planning.take() {
-                // Finished by now: its rollouts were spread over the knot that just ended.
-                self.committed = planning.best.1;
-            }
-            self.start_planning(observation);
+            let planning = match self.planning.take() {
+                Some(finished) => {
+                    // Finished by now: its rollouts were spread over the knot that just ended.
+                    self.committed.copy_from_slice(&finished.best);
+                    finished
+                }
+                None => Planning::empty(),
+            };
+            self.start_planning(observation, planning);
         }
         self.plan_some(self.rollouts_per_step());
         let knot = self.committed[0];
