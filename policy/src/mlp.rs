@@ -10,7 +10,7 @@ use vehicle_sim::Thrusts;
 
 use crate::error::PolicyError;
 use crate::features::Feature;
-use crate::neural::{Activation, activate, dot, sigmoid, tanh};
+use crate::neural::{Activation, activate, check_finite, dot, sigmoid, tanh};
 use crate::observation::{Observation, Policy};
 
 /// How the last layer's two values become thrusts in [0, 1].
@@ -119,12 +119,7 @@ impl Mlp {
                 ),
             });
         }
-        if let Some(index) = parameters.iter().position(|p| !p.is_finite()) {
-            return Err(PolicyError::Shape {
-                field: "parameters",
-                reason: format!("parameter {index} is not finite"),
-            });
-        }
+        check_finite(&parameters)?;
         Ok(Self {
             topology,
             output_activation,

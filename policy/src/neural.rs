@@ -172,12 +172,7 @@ impl Network {
                 ),
             });
         }
-        if let Some(index) = parameters.iter().position(|p| !p.is_finite()) {
-            return Err(PolicyError::Shape {
-                field: "parameters",
-                reason: format!("parameter {index} is not finite"),
-            });
-        }
+        check_finite(&parameters)?;
         Ok(Self {
             topology,
             parameters,
@@ -244,6 +239,17 @@ impl Network {
             *out = sigmoid(bias + dot(row, hidden));
         }
         outputs
+    }
+}
+
+/// Refuses the first parameter that is not finite (a network's numbers, any form).
+pub(crate) fn check_finite(parameters: &[f32]) -> Result<(), PolicyError> {
+    match parameters.iter().position(|p| !p.is_finite()) {
+        Some(index) => Err(PolicyError::Shape {
+            field: "parameters",
+            reason: format!("parameter {index} is not finite"),
+        }),
+        None => Ok(()),
     }
 }
 

@@ -565,6 +565,28 @@ mod tests {
         PolicyFile::Neural(NeuralFile::from_mlp(&mlp, &features, provenance()))
     }
 
+    #[test]
+    fn a_qtable_that_sees_the_edge_names_it_and_round_trips() {
+        let spec = QTableSpec {
+            x_edges_m: vec![-0.6, 0.6],
+            y_edges_m: vec![-0.35, 0.35],
+            ..QTableSpec::default()
+        };
+        let q = vec![0.25; spec.state_count() * 9];
+        let file = PolicyFile::QTable(QTableFile::new(spec, q, provenance()));
+        let text = file.to_json_string();
+        assert!(
+            text.contains("\"x_m\"") && text.contains("\"y_edges_m\""),
+            "{text:.600}"
+        );
+        assert!(PolicyFile::from_json_str(&text).unwrap() == file);
+        // The report's table writes neither field, so its files keep their bytes.
+        assert!(!qtable_file().to_json_string().contains("\"x_edges_m\""));
+        let unnamed = text.replacen("    \"x_m\",\n", "", 1);
+        let error = PolicyFile::from_json_str(&unnamed).unwrap_err();
+        assert!(error.to_string().contains("observation"), "{error}");
+    }
+
     fn expert_file() -> PolicyFile {
         PolicyFile::Expert(ExpertFile::new(PlannerConfig {
             look_ahead: 2,

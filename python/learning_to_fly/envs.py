@@ -27,16 +27,8 @@ from gymnasium.vector.utils import batch_space
 from . import _core
 from ._config import trainer_toml
 
-DEFAULT_OBSERVATION = (
-    "dx_m",
-    "dy_m",
-    "velocity_x_mps",
-    "velocity_y_mps",
-    "pitch_rad",
-    "pitch_velocity_radps",
-    "last_thrust_left",
-    "last_thrust_right",
-)
+# The report network's eight inputs (policy::neural::INPUT_NAMES).
+DEFAULT_OBSERVATION = tuple(_core.default_observation())
 
 _REWARD_KEYS = ("hit", "distance_per_m_s", "progress_per_m", "out_of_bounds_per_s", "divergence")
 

@@ -322,6 +322,12 @@ fn read_targets(path: &str) -> PyResult<Vec<(f64, f64)>> {
     Ok(set.into_iter().map(|t| (t.x_m, t.y_m)).collect())
 }
 
+/// The report network's eight inputs: the environments' default observation.
+#[pyfunction]
+fn default_observation() -> Vec<&'static str> {
+    policy::neural::INPUT_NAMES.to_vec()
+}
+
 /// Every observation name a policy file or an environment may use.
 #[pyfunction]
 fn observation_names() -> Vec<&'static str> {
@@ -336,6 +342,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(targets, m)?)?;
     m.add_function(wrap_pyfunction!(read_targets, m)?)?;
     m.add_function(wrap_pyfunction!(observation_names, m)?)?;
+    m.add_function(wrap_pyfunction!(default_observation, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate_file, m)?)?;
     m.add_function(wrap_pyfunction!(evaluate::evaluate_callable, m)?)?;
     m.add_function(wrap_pyfunction!(export::write_mlp, m)?)?;

@@ -14,22 +14,7 @@
 use sitl_tests::*;
 
 fn small_expert(dir: &std::path::Path, look_ahead: usize) -> String {
-    let mut observation: Vec<String> = [
-        "x_m",
-        "y_m",
-        "velocity_x_mps",
-        "velocity_y_mps",
-        "pitch_rad",
-        "pitch_velocity_radps",
-        "target_x_m",
-        "target_y_m",
-    ]
-    .map(String::from)
-    .to_vec();
-    for i in 1..=look_ahead {
-        observation.push(format!("upcoming_{i}_x_m"));
-        observation.push(format!("upcoming_{i}_y_m"));
-    }
+    let observation = policy::policy_file::ExpertFile::observation_names(look_ahead);
     let file = serde_json::json!({
         "kind": "expert",
         "format_version": 1,
