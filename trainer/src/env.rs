@@ -540,53 +540,89 @@ mod tests {
         );
     }
 
+    /// Every step's reward, term by term, against the definition written out again: hit,
+    /// distance over time, progress, off screen, divergence; until the flight diverges.
     #[test]
     fn rewards_count_each_term() {
-        let rewards = EnvRewards {
-            hit: 5.0,
-            distance_per_m_s: 2.0,
-            progress_per_m: 3.0,
-            out_of_bounds_per_s: 7.0,
-            divergence: 11.0,
-        };
         let config = EnvConfig {
-            rewards,
-            divergence_radius_m: 0.6,
+            rewards: EnvRewards {
+                hit: 5.0,
+                distance_per_m_s: 2.0,
+                progress_per_m: 3.0,
+                out_of_bounds_per_s: 7.0,
+                divergence: 11.0,
+            },
+            divergence_radius_m: 0.8,
             ..EnvConfig::default()
         };
         let mut env = WaypointEnv::new(config, SimConfig::default()).unwrap();
         let mut obs = vec![0.0; 8];
         env.reset(Some(1), &mut obs);
-        let target = env.target();
-        let before = env.state();
-        let outcome = env.step([0.5, 0.5], &mut obs).unwrap();
-        let d = |s: State| ((target.x_m - s.x_m).powi(2) + (target.y_m - s.y_m).powi(2)).sqrt();
-        let expected = -2.0 * d(env.state()) * 0.01
-            + 3.0 * (d(before) - d(env.state()))
-            + if outcome.hit { 5.0 } else { 0.0 };
-        assert!(
-            (outcome.reward - expected).abs() < 1e-12,
-            "{outcome:?} vs {expected}"
-        );
-        // Full thrust climbs off the top of the screen (0.5 m), then past 0.6 m: diverged.
-        let mut off = None;
-        for _ in 0..500 {
-            let outcome = env.step([1.0, 1.0], &mut obs).unwrap();
-            if env.state().y_m > 0.5 && off.is_none() {
-                let d_now = d(env.state());
-                off = Some(outcome.reward);
-                assert!(
-                    outcome.reward < -7.0 * 0.01 - 2.0 * d_now * 0.01 + 3.0,
-                    "{outcome:?}"
-                );
-            }
+        let mut seen = (false, false, false);
+        let mut heuristic = policy::Heuristic::default();
+        for k in 0..2_000 {
+            // The heuristic through a few targets, then up and off the top of the screen.
+            let action = if k < 600 {
+                let seen_now = policy::Observation::new(env.state(), env.target());
+                let t = policy::Policy::act(&mut heuristic, &seen_now).clamped().0;
+                [t.left as f32, t.right as f32]
+            } else {
+                [0.9, 0.88]
+            };
+            let (target, before) = (env.target(), env.state());
+            let outcome = env.step(action, &mut obs).unwrap();
+            let after = env.state();
+            let d = |s: State| ((target.x_m - s.x_m).powi(2) + (target.y_m - s.y_m).powi(2)).sqrt();
+            let off = !(-0.75..=0.75).contains(&after.x_m) || !(-0.5..=0.5).contains(&after.y_m);
+            let diverged = after.x_m.powi(2) + after.y_m.powi(2) > 0.8 * 0.8;
+            let expected = -2.0 * d(after) * 0.01
+                + 3.0 * (d(before) - d(after))
+                + if outcome.hit { 5.0 } else { 0.0 }
+                - if off { 7.0 * 0.01 } else { 0.0 }
+                - if diverged { 11.0 } else { 0.0 };
+            assert!(
+                (outcome.reward - expected).abs() < 1e-12,
+                "step {k}: {outcome:?} vs {expected}"
+            );
+            assert_eq!(outcome.hit, d(after) < 0.1, "step {k}");
+            assert_eq!(outcome.terminated, diverged, "step {k}");
+            seen = (seen.0 || outcome.hit, seen.1 || off, seen.2 || diverged);
             if outcome.terminated {
-                assert!(outcome.reward < -11.0 + 1.0, "{outcome:?}");
                 assert!(!outcome.truncated);
-                return;
+                break;
             }
         }
-        panic!("never diverged: {:?}", env.state());
+        assert_eq!(seen, (true, true, true), "every term was exercised");
+    }
+
+    #[test]
+    fn accessors_read_the_flight() {
+        let config = EnvConfig {
+            episode: Episode::Benchmark,
+            ..EnvConfig::default()
+        };
+        let mut env = WaypointEnv::new(config.clone(), SimConfig::default()).unwrap();
+        assert_eq!(env.config(), &config);
+        assert_eq!(env.sim(), &SimConfig::default());
+        let set = generate(101, EVALUATION_SET_SIZE, TargetArea::default());
+        assert_eq!(env.upcoming_targets(), &set[1..]);
+        let mut obs = vec![0.0; 8];
+        env.step([0.25, 0.75], &mut obs).unwrap();
+        assert_eq!((env.steps(), env.last_thrusts()), (1, [0.25, 0.75]));
+        let v = VecEnv::new(
+            3,
+            EnvConfig::default(),
+            SimConfig::default(),
+            Autoreset::NextStep,
+        )
+        .unwrap();
+        assert_eq!((v.len(), v.is_empty(), v.envs().len()), (3, false, 3));
+        let too_far = EnvConfig {
+            look_ahead: 9,
+            ..EnvConfig::default()
+        };
+        let error = WaypointEnv::new(too_far, SimConfig::default()).unwrap_err();
+        assert!(error.to_string().contains("look_ahead"), "{error}");
     }
 
     #[test]
