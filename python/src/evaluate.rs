@@ -36,6 +36,19 @@ fn settings(
     Ok(settings)
 }
 
+/// What every benchmark flight from Python starts from: the trainer config, the settings, the
+/// checked target set.
+fn prepare(
+    trainer_toml: Option<&str>,
+    duration_secs: Option<f64>,
+    look_ahead: Option<usize>,
+    targets: Vec<(f64, f64)>,
+) -> PyResult<(trainer::TrainerConfig, EvalSettings, Vec<Target>)> {
+    let config = trainer_config(trainer_toml)?;
+    let settings = settings(&config, duration_secs, look_ahead)?;
+    Ok((config, settings, target_set(targets)?))
+}
+
 fn target_set(targets: Vec<(f64, f64)>) -> PyResult<Vec<Target>> {
     if let Some(index) = targets
         .iter()
@@ -67,9 +80,7 @@ pub fn evaluate_file(
     trainer_toml: Option<&str>,
     look_ahead: Option<usize>,
 ) -> PyResult<String> {
-    let config = trainer_config(trainer_toml)?;
-    let settings = settings(&config, duration_secs, look_ahead)?;
-    let set = target_set(targets)?;
+    let (config, settings, set) = prepare(trainer_toml, duration_secs, look_ahead, targets)?;
     let mut flier = policy::load(&PolicySource::parse(policy), config.heuristic)
         .map_err(|e| value_error("policy", &e))?;
     let sim = config.sim();
@@ -150,9 +161,7 @@ pub fn evaluate_callable(
     trainer_toml: Option<&str>,
     look_ahead: Option<usize>,
 ) -> PyResult<String> {
-    let config = trainer_config(trainer_toml)?;
-    let settings = settings(&config, duration_secs, look_ahead)?;
-    let set = target_set(targets)?;
+    let (config, settings, set) = prepare(trainer_toml, duration_secs, look_ahead, targets)?;
     let features = Feature::parse_list(&observation).map_err(|e| value_error("observation", &e))?;
     let mut policy = CallablePolicy {
         callable,

@@ -503,6 +503,15 @@ pub fn fly_window(stack: &Stack, targets: &Path, sim_secs: u32) -> Output {
     )
 }
 
+/// Writes the seed's heuristic as a policy file at `path` (a watched file to swap others onto).
+pub fn write_heuristic_policy(path: &Path) {
+    std::fs::write(
+        path,
+        r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
+    )
+    .expect("write the heuristic policy file");
+}
+
 /// A minimal GCS in Rust (the workspace's own codec) for protocol-level checks.
 #[derive(Debug)]
 pub struct GcsClient {
@@ -771,6 +780,15 @@ impl GcsClient {
     /// The text of the first STATUSTEXT starting with `prefix`, within `timeout`.
     /// A text sent in MAVLink 2 chunks (a shared non-zero id, 50 bytes each but the last) is
     /// returned whole.
+    /// The seq of the next MISSION_ITEM_REACHED.
+    pub fn reached(&mut self, timeout: Duration) -> u16 {
+        self.wait_for(timeout, |m| match m {
+            sitl_link::MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
+            _ => None,
+        })
+        .expect("a waypoint reached")
+    }
+
     pub fn statustext_starting(&mut self, prefix: &str, timeout: Duration) -> String {
         const CHUNK_BYTES: usize = 50;
         let (mut text, id) = self

@@ -10,7 +10,6 @@
 use std::path::Path;
 use std::time::Duration;
 
-use sitl_link::MavMessage;
 use sitl_tests::*;
 
 const WAIT: Duration = Duration::from_secs(20);
@@ -80,11 +79,7 @@ fn an_exported_mlp_flies_in_sitl_as_trainer_eval_reports() {
 fn an_exported_mlp_swaps_into_a_running_autopilot() {
     let dir = temp_dir("exported-swap");
     let watched = dir.join("policy.json");
-    std::fs::write(
-        &watched,
-        r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
-    )
-    .unwrap();
+    write_heuristic_policy(&watched);
     let stack = Stack::builder(watched.to_str().unwrap())
         .links(2)
         .sim_args(&["--realtime", "--speed", "2"])
@@ -98,12 +93,7 @@ fn an_exported_mlp_swaps_into_a_running_autopilot() {
         "upload_mission.py",
         &upload_args(&stack.connect(0), &csv, &["--timeout", "100"]),
     );
-    observer
-        .wait_for(WAIT, |m| match m {
-            MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
-            _ => None,
-        })
-        .expect("a waypoint reached under the heuristic");
+    observer.reached(WAIT);
     // export_mlp writes atomically (a temporary file renamed over the watched one).
     export_shipped(&watched);
     observer.statustext_starting("Policy now neural from policy.json", WAIT);

@@ -22,12 +22,7 @@ fn statustext_starting(client: &mut GcsClient, prefix: &str) -> String {
 }
 
 fn reached(client: &mut GcsClient) -> u16 {
-    client
-        .wait_for(WAIT, |m| match m {
-            MavMessage::MISSION_ITEM_REACHED(r) => Some(r.seq),
-            _ => None,
-        })
-        .expect("a waypoint reached")
+    client.reached(WAIT)
 }
 
 fn long_mission(dir: &Path) -> std::path::PathBuf {
@@ -46,11 +41,7 @@ fn long_mission(dir: &Path) -> std::path::PathBuf {
 fn heuristic_then_qtable_then_neural_mid_mission_and_the_mission_completes() {
     let dir = temp_dir("swap");
     let watched = dir.join("policy.json");
-    std::fs::write(
-        &watched,
-        r#"{"kind": "heuristic", "format_version": 1, "gains": {"ky": 1.0, "kx": 0.5, "abs_pitch_delta": 0.1, "abs_thrust_delta": 0.3}}"#,
-    )
-    .unwrap();
+    write_heuristic_policy(&watched);
     let stack = Stack::builder(watched.to_str().unwrap())
         .links(2)
         .sim_args(&["--realtime", "--speed", "2"])
