@@ -52,6 +52,15 @@ pub struct CostWeights {
     pub end_pitch: f64,
     /// Per (rad/s)^2 of pitch rate at the end. Default 2.
     pub end_pitch_rate: f64,
+    /// Per unit of thrust change from one knot to the next (each propeller, from the knot
+    /// flown before the plan on): smoother commands. Default 0 (and then not written, so the
+    /// files made before it stay byte for byte what they were).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub thrust_change: f64,
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }
 
 impl Default for CostWeights {
@@ -65,6 +74,7 @@ impl Default for CostWeights {
             end_speed: 2.0,
             end_pitch: 10.0,
             end_pitch_rate: 2.0,
+            thrust_change: 0.0,
         }
     }
 }
@@ -152,6 +162,7 @@ impl PlannerConfig {
             ("planner.weights.end_speed", w.end_speed),
             ("planner.weights.end_pitch", w.end_pitch),
             ("planner.weights.end_pitch_rate", w.end_pitch_rate),
+            ("planner.weights.thrust_change", w.thrust_change),
         ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(PolicyError::InvalidParameter {
@@ -246,6 +257,8 @@ pub struct Expert {
 #[derive(Debug, Clone)]
 struct Planning {
     start: State,
+    /// The knot flown before the plan starts.
+    previous: Knot,
     chase: Chase,
     mean: Vec<Knot>,
     std: Vec<Knot>,
@@ -266,6 +279,7 @@ impl Planning {
     fn empty() -> Self {
         Self {
             start: State::START,
+            previous: [0.5, 0.5],
             chase: Chase {
                 targets: [Target::ORIGIN; MAX_LOOK_AHEAD + 1],
                 len: 0,
@@ -312,15 +326,21 @@ impl Expert {
         &self.config
     }
 
-    /// The cost of flying `plan` from `start`, chasing `chase`.
-    fn rollout(&self, start: State, chase: &Chase, plan: &[Knot]) -> f64 {
+    /// The cost of flying `plan` from `start` after `previous`, chasing `chase`.
+    fn rollout(&self, start: State, previous: Knot, chase: &Chase, plan: &[Knot]) -> f64 {
         let w = &self.config.weights;
         let dt = self.model.dt_secs;
         let mut state = start;
         let mut hits = 0usize;
         let mut cost = 0.0;
         let mut step_index = 0usize;
+        let mut before = previous;
         for knot in plan {
+            if w.thrust_change > 0.0 {
+                cost +=
+                    w.thrust_change * ((knot[0] - before[0]).abs() + (knot[1] - before[1]).abs());
+                before = *knot;
+            }
             let thrusts = Thrusts::new(knot[0], knot[1]);
             for _ in 0..self.config.knot_steps {
                 state = step(&self.model, &state, thrusts);
@@ -360,6 +380,7 @@ impl Expert {
             }
         }
         planning.start = state;
+        planning.previous = self.committed[0];
         planning.chase = chase.advanced(hits);
         planning.mean.clear();
         planning.mean.extend_from_slice(&self.committed[1..]);
@@ -417,6 +438,7 @@ impl Expert {
             }
             let cost = self.rollout(
                 planning.start,
+                planning.previous,
                 &planning.chase,
                 &planning.samples[at..at + h],
             );
@@ -472,6 +494,25 @@ impl Expert {
         std::mem::swap(samples, kept);
         std::mem::swap(costs, kept_costs);
         *iteration += 1;
+    }
+
+    /// The teacher's answer at any state, for imitation learning (DAgger): a whole plan from
+    /// `observation.state` now, warm-started from the last answer's plan a knot on, and its
+    /// first knot. Meant to be asked once per knot along a flight someone else may be flying;
+    /// it plans a whole horizon in one call, so it is not how the expert flies (`act`), and the
+    /// two are not mixed without a `reset` between.
+    pub fn decide_now(&mut self, observation: &Observation) -> Thrusts {
+        let planning = self.planning.take().unwrap_or_else(Planning::empty);
+        // The plan starts from the state given, not from a predicted one.
+        self.step_in_knot = self.config.knot_steps;
+        self.start_planning(observation, planning);
+        self.step_in_knot = 0;
+        self.plan_some(self.config.rollouts_per_plan());
+        if let Some(finished) = &self.planning {
+            self.committed.copy_from_slice(&finished.best);
+        }
+        let knot = self.committed[0];
+        Thrusts::new(knot[0], knot[1])
     }
 
     /// Rollouts each call does: a plan's work spread over a knot's steps.
@@ -581,6 +622,28 @@ mod tests {
     }
 
     #[test]
+    fn decide_now_plans_from_the_state_given() {
+        let mut expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let above = Observation::new(State::START, Target::new(0.0, 0.3));
+        let climb = expert.decide_now(&above);
+        // From rest under a target it climbs: more than hover thrust in all.
+        assert!(climb.left + climb.right > 1.05, "{climb:?}");
+        // Deterministic: a fresh expert asked the same gives the same.
+        let mut fresh = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        assert_eq!(fresh.decide_now(&above), climb);
+        // The answer depends on the state: moving up fast under the target, it brakes.
+        let rising = State {
+            velocity_y_mps: 1.5,
+            ..State::START
+        };
+        let brake = fresh.decide_now(&Observation::new(rising, Target::new(0.0, 0.3)));
+        assert!(
+            brake.left + brake.right < climb.left + climb.right,
+            "{brake:?}"
+        );
+    }
+
+    #[test]
     fn work_is_spread_evenly_over_a_knot() {
         let config = PlannerConfig::default();
         let expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
@@ -630,6 +693,32 @@ mod tests {
         }
     }
 
+    const HOVER: Knot = [0.5, 0.5];
+
+    #[test]
+    fn thrust_changes_cost_only_when_weighted() {
+        let plain = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let smooth = Expert::new(
+            ModelParams::default(),
+            World::default(),
+            PlannerConfig {
+                weights: CostWeights {
+                    thrust_change: 3.0,
+                    ..CostWeights::default()
+                },
+                ..small()
+            },
+        )
+        .unwrap();
+        let chase = Chase::new(&Observation::new(State::START, Target::new(0.0, 0.3)), 0);
+        let zigzag: Vec<Knot> = (0..10)
+            .map(|i| [0.5 + 0.1 * f64::from(i % 2), 0.5])
+            .collect();
+        let cost = |e: &Expert| e.rollout(State::START, HOVER, &chase, &zigzag);
+        // Nine changes of 0.1 between knots plus none from hover into the first.
+        assert!((cost(&smooth) - cost(&plain) - 3.0 * 0.1 * 9.0).abs() < 1e-9);
+    }
+
     #[test]
     fn the_cost_rewards_earlier_hits_and_punishes_the_edge() {
         let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
@@ -639,14 +728,15 @@ mod tests {
         let climb = vec![[0.6, 0.6]; 10];
         // Climbing hits the target above; hovering under it never does.
         assert!(
-            expert.rollout(State::START, &chase, &climb)
-                < expert.rollout(State::START, &chase, &hover) - 50.0
+            expert.rollout(State::START, HOVER, &chase, &climb)
+                < expert.rollout(State::START, HOVER, &chase, &hover) - 50.0
         );
         // Full thrust leaves the screen: worse than hovering.
         let away = vec![[1.0, 1.0]; 10];
         let far = Chase::new(&Observation::new(State::START, Target::new(0.6, -0.3)), 0);
         assert!(
-            expert.rollout(State::START, &far, &away) > expert.rollout(State::START, &far, &hover)
+            expert.rollout(State::START, HOVER, &far, &away)
+                > expert.rollout(State::START, HOVER, &far, &hover)
         );
     }
 }

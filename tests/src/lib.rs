@@ -985,6 +985,15 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64) -> (Vec<u64>, Vec<u64>, Strin
 /// reports, every interval between hits the same to the step (the first within 2 steps; see
 /// tests/tests/parity.rs). Returns the hits.
 pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
+    assert_sitl_parity_within(policy, seed, 0)
+}
+
+/// [`assert_sitl_parity`] for a policy that carries the start's difference along: the same
+/// hits, each interval between hits within `steps` of `trainer eval`'s (the first within 2 +
+/// `steps`). A network starts SITL missions from the hover its hold settled into,
+/// millimetres from rest at home; one whose flight does not pull that in carries it along,
+/// and now and then it moves a hit across a step.
+pub fn assert_sitl_parity_within(policy: &str, seed: u64, steps: u64) -> usize {
     let (sitl_steps, offline_steps, text) = sitl_and_eval_hits(policy, seed);
     assert_eq!(
         sitl_steps.len(),
@@ -993,18 +1002,32 @@ pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
     );
     let (sitl, eval) = (intervals(&sitl_steps), intervals(&offline_steps));
     assert!(
-        !eval.is_empty() && sitl[0].abs_diff(eval[0]) <= 2,
+        !eval.is_empty() && sitl[0].abs_diff(eval[0]) <= 2 + steps,
         "{policy}: the first two hits {} vs {} steps apart",
         sitl[0],
         eval[0]
     );
-    assert_eq!(
-        sitl[1..],
-        eval[1..],
-        "{policy}: steps between hits, SITL vs trainer eval\n{text}"
-    );
+    if steps == 0 {
+        assert_eq!(
+            sitl[1..],
+            eval[1..],
+            "{policy}: steps between hits, SITL vs trainer eval\n{text}"
+        );
+    } else {
+        for (i, (a, b)) in sitl.iter().zip(&eval).enumerate().skip(1) {
+            assert!(
+                a.abs_diff(*b) <= steps,
+                "{policy}: interval {i} between hits {a} steps in SITL, {b} in trainer eval\n{text}"
+            );
+        }
+    }
+    let apart = if steps == 0 {
+        "the same steps apart".to_owned()
+    } else {
+        format!("intervals within {steps} step(s)")
+    };
     eprintln!(
-        "{policy} on set {seed}: trainer eval {} hits, SITL {}, the same steps apart",
+        "{policy} on set {seed}: trainer eval {} hits, SITL {}, {apart}",
         offline_steps.len(),
         sitl_steps.len()
     );

@@ -6,7 +6,8 @@
 //! (b) stalls: every 4 s, `gap` steps flown on the last command (a process not scheduled),
 //! at 134 phases of the stall, and counts flights that do not finish the box in 300 s.
 //!
-//! Run: `cargo run --release -p trainer --example stall_tolerance`
+//! Run: `cargo run --release -p trainer --example stall_tolerance [-- POLICY.json ...]`
+//! (default: the shipped Q-table, network and distilled network).
 
 use policy::{Policy, PolicySource};
 use trainer::Flight;
@@ -52,8 +53,14 @@ fn main() -> anyhow::Result<()> {
         })
         .collect();
     let phases: Vec<usize> = (0..STALL_EVERY_STEPS).step_by(3).collect();
-    for name in ["qtable", "neural"] {
-        let source = PolicySource::File(format!("policies/{name}.json").into());
+    let mut paths: Vec<String> = std::env::args().skip(1).collect();
+    if paths.is_empty() {
+        paths = ["qtable", "neural", "distilled"]
+            .map(|name| format!("policies/{name}.json"))
+            .to_vec();
+    }
+    for name in &paths {
+        let source = PolicySource::File(name.into());
         let mut policy = policy::load(&source, Default::default())?;
         for delay in [0, 2, 4, 8, 15, 30] {
             let ok = finishes(policy.as_mut(), &targets, delay, 0, 0);

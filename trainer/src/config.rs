@@ -10,6 +10,8 @@
 //! [qlearn]     # Q-learning: see trainer::qlearn::QLearnConfig (with [qlearn.rewards],
 //!              # [qlearn.spec], [qlearn.spec.actions])
 //! [neuro]      # neuroevolution: see trainer::neuro::NeuroConfig (with [neuro.rewards])
+//! [distill]    # DAgger from the expert: see trainer::distill::DistillConfig (with
+//!              # [distill.teacher], an expert's planner)
 //! ```
 
 use std::path::Path;
@@ -20,6 +22,7 @@ use vehicle_sim::model::ModelParams;
 use vehicle_sim::targets::TargetArea;
 use vehicle_sim::{SimConfig, World};
 
+use crate::distill::DistillConfig;
 use crate::error::ConfigError;
 use crate::eval::EvalSettings;
 use crate::neuro::NeuroConfig;
@@ -35,6 +38,7 @@ pub struct TrainerConfig {
     pub targets: TargetArea,
     pub qlearn: QLearnConfig,
     pub neuro: NeuroConfig,
+    pub distill: DistillConfig,
 }
 
 impl TrainerConfig {
@@ -59,6 +63,7 @@ impl TrainerConfig {
         config.heuristic.validate()?;
         config.qlearn.validate()?;
         config.neuro.validate()?;
+        config.distill.validate()?;
         ConfigError::positive("eval.duration_secs", config.eval.duration_secs)?;
         if config.eval.look_ahead > policy::MAX_LOOK_AHEAD {
             return Err(ConfigError::Invalid(format!(

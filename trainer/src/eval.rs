@@ -187,6 +187,13 @@ pub fn fly_observed<P: Policy + ?Sized>(
 /// How close to 0 or to full thrust a command counts as saturated, fraction of full thrust.
 pub const SATURATION_MARGIN: f64 = 0.01;
 
+/// The thrust activity a policy may fly with: mean |change| of a propeller's command per
+/// 10 ms step, fraction of full thrust. 0.01 is an average sweep of one full range per second;
+/// a small propeller's motor (time constant about 50 ms, full range in about 3 of them) slews
+/// six or more full ranges per second, so the mean leaves that much room for the bursts
+/// around it. A policy above it asks for thrust changes a motor would smooth away.
+pub const THRUST_CHANGE_BOUND: f64 = 0.01;
+
 /// Running sums for [`FlightReport::thrust_change_per_step`] and
 /// [`FlightReport::saturated_share`], over the commands as flown (clamped to [0, 1]).
 #[derive(Debug, Default)]

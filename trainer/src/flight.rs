@@ -147,6 +147,14 @@ impl<'a> Flight<'a> {
         self.queue.is_exhausted()
     }
 
+    /// The same flight starting from `state` (a hold before it, say), its delay line as
+    /// that hold left it.
+    pub fn starting_from(mut self, state: State, delay: DelayLine) -> Self {
+        self.state = state;
+        self.delay = delay;
+        self
+    }
+
     /// Puts the drone back at the start state; the targets go on where they were.
     pub fn restart_from_start(&mut self) {
         self.state = State::START;

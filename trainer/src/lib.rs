@@ -7,6 +7,7 @@
 //! - [`env`]: the reinforcement-learning environment of the Python package (single and vector).
 //! - [`benchmark`]: the evaluation sets trained policies are scored on.
 //! - [`qlearn`]: Q-learning of the report's table policy.
+//! - [`distill`]: behaviour cloning with DAgger from the expert into an MLP.
 //! - [`neuro`]: neuroevolution of the report's network (random search or ES, rayon).
 //! - [`streams`]: the layout of every RNG stream the trainer draws from.
 //! - [`config`]: the trainer's TOML (`[model]`, `[world]`, `[heuristic]`, `[eval]`, ...).
@@ -20,6 +21,7 @@ pub mod bench;
 pub mod benchmark;
 pub mod config;
 pub mod curve;
+pub mod distill;
 pub mod env;
 pub mod error;
 pub mod eval;

@@ -6,10 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use policy::policy_file::Provenance;
-use policy::{Policy, PolicySource};
+use policy::policy_file::{NeuralFile, Provenance};
+use policy::{Policy, PolicyFile, PolicySource};
 use trainer::progress::Progress;
-use trainer::{TrainerConfig, benchmark, curve, eval, neuro, qlearn};
+use trainer::{TrainerConfig, benchmark, curve, distill, eval, neuro, qlearn};
 use vehicle_sim::targets;
 
 #[derive(Debug, Parser)]
@@ -94,6 +94,8 @@ enum Algorithm {
     Qlearn(TrainArgs),
     /// Neuroevolution of the report's 8-64-2 network ([neuro] in the config), on all cores.
     Neuro(TrainArgs),
+    /// Behaviour cloning with DAgger from the model-based expert into an MLP ([distill]).
+    Distill(TrainArgs),
 }
 
 /// What every `train` subcommand takes.
@@ -387,6 +389,42 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 outcome.steps,
                 "Neuroevolution",
                 "generations",
+                rerun_save,
+            )
+        }
+        Algorithm::Distill(TrainArgs {
+            out,
+            seed,
+            rerun_save,
+        }) => {
+            let mut d = config.distill.clone();
+            d.seed = seed.unwrap_or(d.seed);
+            let bar = progress_bar(d.rounds as u64, "rounds");
+            let outcome = distill::train(&d, &sim, config.targets, &bar)?;
+            bar.0.finish();
+            tracing::info!(
+                selection_hits = ?outcome.round_selection_hits,
+                validation_hits = ?outcome.round_validation_hits,
+                kept_round = outcome.kept_round,
+                kept_generation = ?outcome.kept_generation,
+                fit_errors = ?outcome.curve.iter().take(d.rounds).map(|p| -p.mean_reward).collect::<Vec<_>>(),
+                labels = outcome.labels,
+                teacher_steps = outcome.teacher_steps,
+                "rounds compared on the validation sets"
+            );
+            let provenance = provenance("dagger", d.seed, serde_json::to_value(&d)?, outcome.steps);
+            let file = PolicyFile::Neural(NeuralFile::from_mlp(
+                outcome.policy.mlp(),
+                &outcome.features,
+                provenance,
+            ));
+            (
+                out,
+                file,
+                outcome.curve,
+                outcome.steps,
+                "DAgger from the expert (reward: minus the error)",
+                "rounds",
                 rerun_save,
             )
         }

@@ -4,6 +4,8 @@
 //! - stream 0: `vehicle_sim::targets::generate`, the evaluation and validation sets.
 //! - [`TRAINING`] (1): Q-learning's targets and exploration; neuroevolution's targets, flight
 //!   delays and selection sets.
+//! - distillation: [`DISTILL_FIT`] (2) its weights and shuffles, [`DISTILL_SELECTION`] (3)
+//!   its selection sets, then one stream per training flight ([`distill_flight`]).
 //! - neuroevolution from [`TRAINING`] + 1 on: per restart, its initial weights
 //!   ([`neuro_init`]), then per generation a block of candidates + 1 streams
 //!   ([`neuro_generation`]), one per candidate (random search) or per pair (ES).
@@ -14,6 +16,17 @@ use rand_chacha::ChaCha8Rng;
 /// Separates training from `targets::generate` (stream 0), so that a training seed can never
 /// replay an evaluation set made with the same number.
 pub const TRAINING: u64 = 1;
+
+/// Distillation (its own runs, so its streams may reuse neuroevolution's numbers): the
+/// initial weights and minibatch shuffles.
+pub const DISTILL_FIT: u64 = TRAINING + 1;
+/// Distillation's selection sets (120 s flights that pick the round kept).
+pub const DISTILL_SELECTION: u64 = TRAINING + 2;
+
+/// The stream of distillation round `round`'s flight `flight`: who flies each knot.
+pub fn distill_flight(round: usize, flight: usize, flights_per_round: usize) -> u64 {
+    DISTILL_SELECTION + 1 + (round * flights_per_round + flight) as u64
+}
 
 /// The generator of `stream` under `seed`.
 pub fn rng(seed: u64, stream: u64) -> ChaCha8Rng {

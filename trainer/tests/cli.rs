@@ -113,6 +113,15 @@ fn shipped_policies_score_the_readme_table() {
                 (53, 0.0, 0.0083, 0.0694),
             ],
         ),
+        // Taught by the expert (trainer train distill): an MLP reading the next target.
+        (
+            path("distilled.json"),
+            [
+                (62, 0.0, 0.0044, 0.0141),
+                (63, 0.0, 0.0043, 0.0135),
+                (65, 0.0, 0.0044, 0.0178),
+            ],
+        ),
         // Exported from Python (scripts/train-ppo): an MLP policy file.
         (
             path("ppo.json"),
@@ -137,6 +146,10 @@ fn shipped_policies_score_the_readme_table() {
                 (figure("thrust_change_per_step") - change).abs() < 5e-5
                     && (figure("saturated_share") - saturated).abs() < 5e-5,
                 "{policy} on set {seed}: thrust activity {report}"
+            );
+            assert!(
+                figure("thrust_change_per_step") < trainer::eval::THRUST_CHANGE_BOUND,
+                "{policy} on set {seed}: thrust activity above the bound {report}"
             );
             assert_eq!(report["diverged"], false, "{policy} on set {seed}");
             assert_eq!(report["steps"], 12_000);
@@ -253,11 +266,14 @@ fn without_run_fields(path: &std::path::Path) -> serde_json::Value {
 fn training_twice_with_the_same_seed_gives_the_same_policy_and_eval_flies_it() {
     let config = temp_file(
         "small.toml",
-        "[qlearn]\nepisodes = 300\nepisode_steps = 2000\n[neuro]\ncandidates = 6\ngenerations = 4\nrestarts = 2\nepisode_steps = 600\nselection_flights = 1\n",
+        "[qlearn]\nepisodes = 300\nepisode_steps = 2000\n[neuro]\ncandidates = 6\ngenerations = 4\nrestarts = 2\nepisode_steps = 600\nselection_flights = 1\n\
+         [distill]\nhidden = [8]\nrounds = 2\nflights_per_round = 2\nflight_secs = 2.0\nepochs = 2\nselection_flights = 1\n\
+         [distill.teacher]\nsamples = 8\niterations = 2\nelites = 2\nhorizon_knots = 5\nlook_ahead = 1\n\
+         [distill.finetune]\ngenerations = 2\npairs = 2\nflights = 1\nflight_secs = 1.0\ncheckpoint_every = 1\n",
     );
     let set = temp_file("eval.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.1,-0.3\n");
     let work = tempfile::tempdir().unwrap();
-    for algorithm in ["qlearn", "neuro"] {
+    for algorithm in ["qlearn", "neuro", "distill"] {
         let outs: Vec<PathBuf> = (0..2)
             .map(|run| {
                 let out = work.path().join(format!("{algorithm}-{run}.json"));

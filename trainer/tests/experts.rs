@@ -73,6 +73,13 @@ fn shipped_experts_score_the_readme_table() {
                             && (report.saturated_share - saturated).abs() < 5e-5,
                         "{name} on set {seed}: {report:?}"
                     );
+                    // The current-only expert is a measurement above the bound (README).
+                    if *name != "expert-current.json" {
+                        assert!(
+                            report.thrust_change_per_step < trainer::eval::THRUST_CHANGE_BOUND,
+                            "{name} on set {seed}: {report:?}"
+                        );
+                    }
                 });
             }
         }

@@ -16,11 +16,13 @@ pub struct Fitness {
     pub steps: u64,
 }
 
-/// One fitness flight: its targets, and how old the states the network sees are.
+/// One fitness flight: its targets, how old the states the network sees are, and how many
+/// upcoming targets it is shown (0 for the report's network).
 #[derive(Debug, Clone)]
 pub struct FitnessFlight {
     pub targets: Vec<Target>,
     pub delay_steps: usize,
+    pub look_ahead: usize,
 }
 
 /// Flies a network for up to `steps` and scores it with `rewards`.
@@ -31,8 +33,26 @@ pub fn fitness(
     steps: u64,
     rewards: &NeuroRewards,
 ) -> Fitness {
-    let mut policy = NeuralPolicy::new(network.clone());
-    let mut flight = Flight::new(sim, &flight.targets, flight.delay_steps);
+    policy_fitness(
+        &mut NeuralPolicy::new(network.clone()),
+        sim,
+        flight,
+        steps,
+        rewards,
+    )
+}
+
+/// Flies any policy (from its reset state) for up to `steps` and scores it with `rewards`.
+pub fn policy_fitness<P: Policy>(
+    policy: &mut P,
+    sim: &SimConfig,
+    flight: &FitnessFlight,
+    steps: u64,
+    rewards: &NeuroRewards,
+) -> Fitness {
+    policy.reset();
+    let mut flight =
+        Flight::new(sim, &flight.targets, flight.delay_steps).with_look_ahead(flight.look_ahead);
     let dt = sim.model.dt_secs;
     let distance_weight = rewards.distance_per_m_s * dt;
     let out_of_bounds_weight = rewards.out_of_bounds_per_s * dt;
@@ -129,6 +149,7 @@ mod tests {
             let flight = FitnessFlight {
                 targets: targets.clone(),
                 delay_steps,
+                look_ahead: 0,
             };
             fitness(&network, &sim, &flight, 3_000, rewards)
         };

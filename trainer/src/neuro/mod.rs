@@ -28,8 +28,9 @@ use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{Target, TargetArea, generate_with};
 
 pub use self::config::{NeuroConfig, NeuroRewards, Search};
-pub use self::fitness::{Fitness, FitnessFlight, fitness, flights_fitness};
-use self::search::{Adam, es_step, random_search_step};
+pub use self::fitness::{Fitness, FitnessFlight, fitness, flights_fitness, policy_fitness};
+use self::search::random_search_step;
+pub use self::search::{Adam, es_step};
 use crate::curve::CurvePoint;
 use crate::progress::Progress;
 use crate::streams;
@@ -94,12 +95,15 @@ pub fn train(
                     FitnessFlight {
                         targets,
                         delay_steps,
+                        look_ahead: 0,
                     }
                 })
                 .collect();
-            let score = |network: &Network| {
+            let score = |params: &[f32]| {
+                let network =
+                    Network::new(topology, params.to_vec()).expect("parameters stay finite");
                 flights_fitness(
-                    network,
+                    &network,
                     sim,
                     &flights,
                     config.episode_steps,
@@ -110,12 +114,11 @@ pub fn train(
                 streams::neuro_generation(restart, generation, per_restart, config.candidates);
             let step = match config.search {
                 Search::RandomSearch => {
-                    random_search_step(config, topology, &mut best, mutation, stream0, &score)
+                    random_search_step(config, &mut best, mutation, stream0, &score)
                 }
                 Search::Es => es_step(
                     config.candidates / 2,
                     config.seed,
-                    topology,
                     &mut best,
                     &mut adam,
                     (mutation, learning_rate),

@@ -1,7 +1,6 @@
 //! How a generation moves the parameters: the report's keep-the-best random search, or an
 //! antithetic evolution strategy with centred ranks and Adam.
 
-use policy::{Network, Topology};
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
@@ -11,7 +10,8 @@ use super::fitness::Fitness;
 use crate::streams;
 
 /// What one generation did.
-pub(super) struct GenerationStep {
+#[derive(Debug)]
+pub struct GenerationStep {
     /// Model steps flown.
     pub steps: u64,
     /// Fitness shown on the curve: the kept network's (random search), the mean's (ES).
@@ -25,18 +25,16 @@ pub(super) struct GenerationStep {
 /// beats `best` on the same flights.
 pub(super) fn random_search_step(
     config: &NeuroConfig,
-    topology: Topology,
     best: &mut Vec<f32>,
     mutation: f64,
     stream0: u64,
-    score: &(dyn Fn(&Network) -> Fitness + Sync),
+    score: &(dyn Fn(&[f32]) -> Fitness + Sync),
 ) -> GenerationStep {
-    let incumbent = Network::new(topology, best.clone()).expect("parameters stay finite");
     let results: Vec<(Fitness, Option<Vec<f32>>)> = (0..=config.candidates)
         .into_par_iter()
         .map(|index| {
             if index == 0 {
-                return (score(&incumbent), None);
+                return (score(best), None);
             }
             let mut rng = streams::rng(config.seed, stream0 + index as u64);
             let half_width = mutation as f32;
@@ -44,8 +42,7 @@ pub(super) fn random_search_step(
                 .iter()
                 .map(|p| p + rng.random_range(-half_width..=half_width))
                 .collect();
-            let network = Network::new(topology, params.clone()).expect("parameters stay finite");
-            (score(&network), Some(params))
+            (score(&params), Some(params))
         })
         .collect();
     let steps = results.iter().map(|(f, _)| f.steps).sum::<u64>();
@@ -70,7 +67,8 @@ pub(super) fn random_search_step(
 }
 
 /// Adam's running moments (Kingma & Ba 2015), one per parameter.
-pub(super) struct Adam {
+#[derive(Debug, Clone)]
+pub struct Adam {
     first: Vec<f64>,
     second: Vec<f64>,
     steps: i32,
@@ -81,7 +79,7 @@ impl Adam {
     const BETA2: f64 = 0.999;
     const EPSILON: f64 = 1e-8;
 
-    pub(super) fn new(count: usize) -> Self {
+    pub fn new(count: usize) -> Self {
         Self {
             first: vec![0.0; count],
             second: vec![0.0; count],
@@ -119,19 +117,15 @@ fn centred_ranks(rewards: &[f64]) -> Vec<f64> {
 
 /// One ES generation: n/2 antithetic pairs around `mean` (plus the mean itself, flown for the
 /// curve), then an Adam step along the rank-weighted perturbations.
-#[allow(
-    clippy::too_many_arguments,
-    reason = "one generation's whole context, called once"
-)]
-pub(super) fn es_step(
+/// Perturbation `pair` draws from stream `stream0 + 1 + pair` of `seed`.
+pub fn es_step(
     pairs: usize,
     seed: u64,
-    topology: Topology,
     mean: &mut [f32],
     adam: &mut Adam,
     (sigma, learning_rate): (f64, f64),
     stream0: u64,
-    score: &(dyn Fn(&Network) -> Fitness + Sync),
+    score: &(dyn Fn(&[f32]) -> Fitness + Sync),
 ) -> GenerationStep {
     let count = mean.len();
     // One perturbation per pair, drawn once (each is used by both signs and the gradient).
@@ -145,9 +139,7 @@ pub(super) fn es_step(
         .into_par_iter()
         .map(|index| {
             if index == 0 {
-                let network =
-                    Network::new(topology, mean.to_vec()).expect("parameters stay finite");
-                return score(&network);
+                return score(mean);
             }
             let sign = if index % 2 == 1 { 1.0 } else { -1.0 };
             let epsilon = &noises[(index - 1) / 2];
@@ -156,7 +148,7 @@ pub(super) fn es_step(
                 .zip(epsilon)
                 .map(|(&p, &e)| (f64::from(p) + sign * sigma * e) as f32)
                 .collect();
-            score(&Network::new(topology, params).expect("parameters stay finite"))
+            score(&params)
         })
         .collect();
     let steps = flown.iter().map(|f| f.steps).sum::<u64>();
@@ -198,16 +190,11 @@ mod tests {
     #[test]
     fn es_climbs_a_known_gradient() {
         // Fitness = -(distance of the parameters from 0.3): ES should move every one towards it.
-        let topology = Topology {
-            hidden: 2,
-            ..Topology::REPORT
-        };
-        let count = topology.parameter_count();
+        let count = 24;
         let mut mean = vec![0.0f32; count];
         let mut adam = Adam::new(count);
-        let score = |network: &Network| Fitness {
-            reward: -network
-                .parameters()
+        let score = |params: &[f32]| Fitness {
+            reward: -params
                 .iter()
                 .map(|&p| (f64::from(p) - 0.3).powi(2))
                 .sum::<f64>(),
@@ -218,7 +205,6 @@ mod tests {
             es_step(
                 20,
                 7,
-                topology,
                 &mut mean,
                 &mut adam,
                 (0.05, 0.01),

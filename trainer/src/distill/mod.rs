@@ -1,0 +1,825 @@
+//! Imitation of the model-based expert: behaviour cloning with DAgger (Ross, Gordon and
+//! Bagnell 2011, "A Reduction of Imitation Learning and Structured Prediction to No-Regret
+//! Online Learning") into an MLP on named features.
+//!
+//! Round 0 the teacher (a [`policy::Expert`]) flies training flights; every knot (0.2 s) it is
+//! asked what it would do from the state the drone is in ([`policy::Expert::decide_now`]), and
+//! the learner's features there are stored with that answer. From round 1 on, the learner
+//! flies, the teacher flying a share `teacher_share^round` of the knots, and the teacher labels
+//! the states the learner visits: the data grow with the mistakes the learner makes, which
+//! plain cloning never sees. After each round the network is fitted to all data so far
+//! ([`regress`]) and flown on selection flights from the training stream; the round that hits most there is
+//! kept.
+//!
+//! Deterministic: targets from the training stream of `seed`, each flight's teacher/learner
+//! choices from its own stream, labelling in parallel but collected in flight order, fitting on
+//! one thread.
+
+pub mod regress;
+
+use policy::neural::Activation;
+use policy::{Expert, Feature, MlpPolicy, Observation, PlannerConfig, Policy};
+use rand::Rng;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use vehicle_sim::SimConfig;
+use vehicle_sim::targets::{TargetArea, generate_with};
+
+use self::regress::{Normalizer, Regressor, TRAINABLE};
+use crate::benchmark::{EVALUATION_SET_SIZE, VALIDATION_SEEDS};
+use crate::curve::CurvePoint;
+use crate::error::ConfigError;
+use crate::eval::{EvalSettings, fly};
+use crate::flight::{DelayLine, Flight};
+use crate::neuro::{Adam, Fitness, FitnessFlight, NeuroRewards, es_step, policy_fitness};
+use crate::progress::Progress;
+use crate::streams;
+
+/// `[distill]`: the teacher, the student and the DAgger schedule.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DistillConfig {
+    /// Seed of the training targets, the initial weights, the shuffles and the mixing.
+    pub seed: u64,
+    /// The teacher's planner (`[distill.teacher]`, as an expert policy file's `planner`).
+    /// Default: the expert's defaults seeing the next target, 128 samples x 4 iterations, 16
+    /// elites.
+    pub teacher: PlannerConfig,
+    /// The network's inputs, as a policy file's `observation` names. Default: the offset to
+    /// the target and to the next one, velocity, pitch, pitch rate and position (the edge).
+    pub features: Vec<String>,
+    /// Hidden layer widths. Default [64, 64].
+    pub hidden: Vec<usize>,
+    /// Hidden activation. Default tanh.
+    pub hidden_activation: Activation,
+    /// DAgger rounds (round 0: the teacher flies). Default 16.
+    pub rounds: usize,
+    /// Training flights per round. Default 24.
+    pub flights_per_round: usize,
+    /// Length of a training flight, s. Default 30.
+    pub flight_secs: f64,
+    /// Targets per training flight (more than any flight hits). Default 60.
+    pub targets_per_flight: usize,
+    /// Share of knots the teacher flies in round r: `teacher_share^r`. Default 0.5.
+    pub teacher_share: f64,
+    /// Each training flight's student sees states up to this many steps old (one delay per
+    /// flight, drawn from its stream; the teacher labels the state the drone is in), so it
+    /// learns to act on late states as real time hands them over. Default 0.
+    pub max_delay_steps: usize,
+    /// Each training flight starts with a hold at home of up to this long (drawn per flight):
+    /// the autopilot holds there before a mission starts, so a network that cannot hover
+    /// still would start its missions from wherever its circling left it. Default 3.
+    pub hold_secs: f64,
+    /// A flight ends when the drone is farther than this outside the screen, m. Default 0.3.
+    pub abandon_outside_m: f64,
+    /// Passes over all data after each round. Default 20.
+    pub epochs: usize,
+    /// Minibatch size. Default 256.
+    pub batch: usize,
+    /// Adam's step size at each round's first epoch. Default 1e-3.
+    pub learning_rate: f64,
+    /// ... and at its last (geometric in between): the fit settles instead of ending on a
+    /// noisy step. Default 1e-4.
+    pub learning_rate_end: f64,
+    /// 120 s flights on training-stream sets that pick the round kept. Default 8.
+    pub selection_flights: usize,
+    /// `[distill.finetune]`: the evolution strategy after the rounds (off by default).
+    pub finetune: Finetune,
+}
+
+/// Fine-tuning of the kept round's network by the evolution strategy of [`crate::neuro`]
+/// (antithetic pairs, centred ranks, Adam) on hit rewards, in the standardised parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Finetune {
+    /// Generations. Default 0 (no fine-tuning).
+    pub generations: u64,
+    /// Antithetic pairs per generation. Default 32.
+    pub pairs: usize,
+    /// Standard deviation of the perturbations. Default 0.02.
+    pub sigma: f64,
+    /// Adam's step size at the first generation, parameter units. Default 0.002.
+    pub learning_rate: f64,
+    /// ... and at the last (geometric in between). Default 0.0005.
+    pub learning_rate_end: f64,
+    /// Fitness flights per candidate (the same for every candidate of a generation). Default 4.
+    pub flights: usize,
+    /// Length of a fitness flight, s. Default 30.
+    pub flight_secs: f64,
+    /// Generations between checkpoints offered to the selection. Default 25.
+    pub checkpoint_every: u64,
+    /// Rewards of a fitness flight. Default: 10 per hit, 1 per metre-second from the target,
+    /// 5 per second off screen, early stop below -100.
+    pub rewards: NeuroRewards,
+}
+
+impl Default for Finetune {
+    fn default() -> Self {
+        Self {
+            generations: 0,
+            pairs: 32,
+            sigma: 0.02,
+            learning_rate: 0.002,
+            learning_rate_end: 0.0005,
+            flights: 4,
+            flight_secs: 30.0,
+            checkpoint_every: 25,
+            rewards: NeuroRewards {
+                out_of_bounds_per_s: 5.0,
+                ..NeuroRewards::default()
+            },
+        }
+    }
+}
+
+impl Finetune {
+    fn validate(&self) -> Result<(), ConfigError> {
+        for (field, value) in [("pairs", self.pairs), ("flights", self.flights)] {
+            if value == 0 {
+                return Err(ConfigError::Invalid(format!(
+                    "field `distill.finetune.{field}`: must be >= 1"
+                )));
+            }
+        }
+        if self.checkpoint_every == 0 {
+            return Err(ConfigError::Invalid(
+                "field `distill.finetune.checkpoint_every`: must be >= 1".into(),
+            ));
+        }
+        ConfigError::positive("distill.finetune.sigma", self.sigma)?;
+        ConfigError::positive("distill.finetune.learning_rate", self.learning_rate)?;
+        ConfigError::positive("distill.finetune.learning_rate_end", self.learning_rate_end)?;
+        ConfigError::positive("distill.finetune.flight_secs", self.flight_secs)
+    }
+}
+
+impl Default for DistillConfig {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            // Half the shipped expert's rollouts per plan (128 x 4): twice the labels for the
+            // same time taught more than a better teacher did (README).
+            teacher: PlannerConfig {
+                samples: 128,
+                iterations: 4,
+                elites: 16,
+                look_ahead: 1,
+                ..PlannerConfig::default()
+            },
+            features: [
+                "dx_m",
+                "dy_m",
+                "next_dx_m",
+                "next_dy_m",
+                "velocity_x_mps",
+                "velocity_y_mps",
+                "pitch_rad",
+                "pitch_velocity_radps",
+                "x_m",
+                "y_m",
+            ]
+            .map(String::from)
+            .to_vec(),
+            hidden: vec![64, 64],
+            hidden_activation: Activation::Tanh,
+            rounds: 16,
+            flights_per_round: 24,
+            flight_secs: 30.0,
+            targets_per_flight: 60,
+            teacher_share: 0.5,
+            max_delay_steps: 0,
+            hold_secs: 3.0,
+            abandon_outside_m: 0.3,
+            epochs: 20,
+            batch: 256,
+            learning_rate: 1e-3,
+            learning_rate_end: 1e-4,
+            selection_flights: 8,
+            finetune: Finetune::default(),
+        }
+    }
+}
+
+impl DistillConfig {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let invalid = |field: &str, reason: String| {
+            Err(ConfigError::Invalid(format!(
+                "field `distill.{field}`: {reason}"
+            )))
+        };
+        self.teacher
+            .validate()
+            .map_err(|e| ConfigError::Invalid(format!("distill.teacher: {e}")))?;
+        if let Err(e) = Feature::parse_list(&self.features) {
+            return invalid("features", e.to_string());
+        }
+        if self.features.is_empty() {
+            return invalid("features", "needs at least one".into());
+        }
+        if self.hidden.contains(&0) {
+            return invalid("hidden", format!("a layer of width 0 in {:?}", self.hidden));
+        }
+        if !TRAINABLE.contains(&self.hidden_activation) {
+            return invalid(
+                "hidden_activation",
+                format!("{:?} cannot be trained here", self.hidden_activation),
+            );
+        }
+        for (field, value) in [
+            ("rounds", self.rounds),
+            ("flights_per_round", self.flights_per_round),
+            ("targets_per_flight", self.targets_per_flight),
+            ("batch", self.batch),
+            ("epochs", self.epochs),
+            ("selection_flights", self.selection_flights),
+        ] {
+            if value == 0 {
+                return invalid(field, "must be >= 1".into());
+            }
+        }
+        ConfigError::positive("distill.flight_secs", self.flight_secs)?;
+        ConfigError::positive("distill.learning_rate", self.learning_rate)?;
+        ConfigError::positive("distill.learning_rate_end", self.learning_rate_end)?;
+        ConfigError::positive("distill.abandon_outside_m", self.abandon_outside_m)?;
+        if !(self.hold_secs.is_finite() && self.hold_secs >= 0.0) {
+            return invalid("hold_secs", format!("{} is not a duration", self.hold_secs));
+        }
+        self.finetune.validate()?;
+        if !(0.0..=1.0).contains(&self.teacher_share) {
+            return invalid(
+                "teacher_share",
+                format!("{} is not in [0, 1]", self.teacher_share),
+            );
+        }
+        Ok(())
+    }
+
+    fn parsed_features(&self) -> Vec<Feature> {
+        Feature::parse_list(&self.features).unwrap_or_default()
+    }
+
+    /// Widths from the inputs to the two thrusts.
+    pub fn layers(&self) -> Vec<usize> {
+        let mut layers = vec![self.features.len()];
+        layers.extend(&self.hidden);
+        layers.push(2);
+        layers
+    }
+}
+
+/// What distillation produced.
+#[derive(Debug)]
+pub struct DistillOutcome {
+    /// The kept round's network, reading `features`.
+    pub policy: MlpPolicy,
+    pub features: Vec<Feature>,
+    /// Per round: validation hits (sum over the sets), error, data size.
+    pub curve: Vec<CurvePoint>,
+    /// Hits of each round's network (then each fine-tuning checkpoint's) on the selection
+    /// flights (summed), which pick the kept one.
+    pub round_selection_hits: Vec<usize>,
+    /// Validation hits of the same networks, per set (reported, not used).
+    pub round_validation_hits: Vec<Vec<usize>>,
+    /// The DAgger round the kept network comes from, and the fine-tuning generation if the
+    /// evolution strategy improved on it.
+    pub kept_round: usize,
+    pub kept_generation: Option<u64>,
+    pub labels: usize,
+    /// Model steps simulated: training and validation flights and the teacher's rollouts.
+    pub steps: u64,
+    /// Of which the teacher's rollouts.
+    pub teacher_steps: u64,
+}
+
+/// The labelled states of one training flight.
+struct Labelled {
+    inputs: Vec<f32>,
+    labels: Vec<f32>,
+    steps: u64,
+    teacher_steps: u64,
+}
+
+/// Runs DAgger; see the module docs.
+pub fn train(
+    config: &DistillConfig,
+    sim: &SimConfig,
+    area: TargetArea,
+    progress: &dyn Progress,
+) -> Result<DistillOutcome, ConfigError> {
+    config.validate()?;
+    let features = config.parsed_features();
+    let width = features.len();
+    let teacher = Expert::new(sim.model, sim.world, config.teacher)
+        .map_err(|e| ConfigError::Invalid(format!("distill.teacher: {e}")))?;
+    let mut targets_rng = streams::rng(config.seed, streams::TRAINING);
+    let mut fit_rng = streams::rng(config.seed, streams::DISTILL_FIT);
+    let flight_steps = crate::eval::step_count(config.flight_secs, sim.model.dt_secs);
+    // Drawn first, so the training flights' targets do not depend on how many there are.
+    let mut selection_rng = streams::rng(config.seed, streams::DISTILL_SELECTION);
+    let selection: Vec<_> = (0..config.selection_flights)
+        .map(|_| generate_with(&mut selection_rng, EVALUATION_SET_SIZE, area))
+        .collect();
+    let validation: Vec<_> = VALIDATION_SEEDS
+        .iter()
+        .map(|&seed| vehicle_sim::targets::generate(seed, EVALUATION_SET_SIZE, area))
+        .collect();
+    let settings = EvalSettings::default();
+    let validation_steps = crate::eval::step_count(settings.duration_secs, sim.model.dt_secs);
+
+    // Hits on the selection flights (which choose what is kept) and on the validation sets
+    // (reported for people choosing configurations, never used here).
+    let score =
+        |net: &Regressor, params: &[f32]| -> Result<(Vec<usize>, Vec<usize>), ConfigError> {
+            let mlp = net.mlp_with(params).ok_or_else(|| {
+                ConfigError::Invalid(
+                    "distill: training made a parameter non-finite (lower distill.learning_rate)"
+                        .into(),
+                )
+            })?;
+            let student = MlpPolicy::new(mlp, features.clone())
+                .map_err(|e| ConfigError::Invalid(format!("distill: {e}")))?;
+            let mut flown: Vec<usize> = selection
+                .iter()
+                .chain(&validation)
+                .collect::<Vec<_>>()
+                .par_iter()
+                .map(|set| fly(&mut student.clone(), sim, set, &settings).hits)
+                .collect();
+            let hits = flown.split_off(selection.len());
+            Ok((flown, hits))
+        };
+
+    let (mut inputs, mut labels) = (Vec::new(), Vec::new());
+    let mut regressor: Option<Regressor> = None;
+    let mut curve = Vec::new();
+    let mut round_validation_hits = Vec::new();
+    let mut round_selection_hits = Vec::new();
+    // (round, selection hits, parameters on standardised inputs)
+    let mut best: Option<(usize, usize, Vec<f32>)> = None;
+    let (mut steps, mut teacher_steps) = (0u64, 0u64);
+    for round in 0..config.rounds {
+        let share = config.teacher_share.powi(round as i32);
+        let flights: Vec<_> = (0..config.flights_per_round)
+            .map(|i| {
+                let targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
+                let stream = streams::distill_flight(round, i, config.flights_per_round);
+                (targets, streams::rng(config.seed, stream))
+            })
+            .collect();
+        let learner = regressor.as_ref().and_then(Regressor::to_mlp);
+        let data: Vec<Labelled> = flights
+            .into_par_iter()
+            .map(|(targets, mix)| {
+                let student = learner
+                    .clone()
+                    .and_then(|mlp| MlpPolicy::new(mlp, features.clone()).ok());
+                label_flight(
+                    config,
+                    sim,
+                    &targets,
+                    Pilots {
+                        teacher: teacher.clone(),
+                        student,
+                        teacher_share: share,
+                        mix,
+                    },
+                    &features,
+                    flight_steps,
+                )
+            })
+            .collect();
+        for flight in data {
+            inputs.extend(flight.inputs);
+            labels.extend(flight.labels);
+            steps += flight.steps;
+            teacher_steps += flight.teacher_steps;
+        }
+        let net = regressor.get_or_insert_with(|| {
+            Regressor::new(
+                config.layers(),
+                config.hidden_activation,
+                Normalizer::fit(&inputs, width),
+                &mut fit_rng,
+            )
+        });
+        let mut error = 0.0;
+        for epoch in 0..config.epochs {
+            let fraction = epoch as f64 / (config.epochs.max(2) - 1) as f64;
+            let rate = config.learning_rate
+                * (config.learning_rate_end / config.learning_rate).powf(fraction);
+            error = net.epoch(&inputs, &labels, config.batch, rate as f32, &mut fit_rng);
+        }
+        let (selection_hits, hits) = score(net, net.parameters())?;
+        steps += validation_steps * (selection.len() + validation.len()) as u64;
+        let total: usize = selection_hits.iter().sum();
+        if best.as_ref().is_none_or(|(_, kept, _)| total > *kept) {
+            best = Some((round, total, net.parameters().to_vec()));
+        }
+        curve.push(CurvePoint {
+            iteration: round as u64 + 1,
+            mean_hits: total as f64 / selection.len() as f64,
+            mean_reward: -error,
+            exploration: share,
+        });
+        progress.update(
+            round as u64 + 1,
+            &format!(
+                "round {}: {} labels, error {error:.4}, selection hits {total}, validation {hits:?}",
+                round + 1,
+                labels.len() / 2
+            ),
+        );
+        round_selection_hits.push(total);
+        round_validation_hits.push(hits);
+    }
+    let (kept_round, mut kept_hits, mut kept) = best.expect("rounds >= 1");
+    let net = regressor.expect("rounds >= 1");
+    let mut kept_generation = None;
+
+    // The evolution strategy from the kept round, on hits, in the standardised parameters
+    // (so one noise size suits every input); its checkpoints compete on the same selection.
+    let tune = &config.finetune;
+    let mut mean = kept.clone();
+    let mut adam = Adam::new(mean.len());
+    let tune_steps = crate::eval::step_count(tune.flight_secs, sim.model.dt_secs);
+    let stream_base = streams::distill_flight(config.rounds, 0, config.flights_per_round);
+    for generation in 0..tune.generations {
+        let fraction = generation as f64 / (tune.generations.max(2) - 1) as f64;
+        let rate =
+            tune.learning_rate * (tune.learning_rate_end / tune.learning_rate).powf(fraction);
+        let flights: Vec<FitnessFlight> = (0..tune.flights)
+            .map(|_| FitnessFlight {
+                targets: generate_with(&mut targets_rng, config.targets_per_flight, area),
+                delay_steps: 0,
+                look_ahead: policy::MAX_LOOK_AHEAD,
+            })
+            .collect();
+        let fitness = |params: &[f32]| {
+            let Some(mut student) = net
+                .mlp_with(params)
+                .and_then(|mlp| MlpPolicy::new(mlp, features.clone()).ok())
+            else {
+                return Fitness {
+                    reward: f64::NEG_INFINITY,
+                    hits: 0,
+                    steps: 0,
+                };
+            };
+            flights.iter().fold(
+                Fitness {
+                    reward: 0.0,
+                    hits: 0,
+                    steps: 0,
+                },
+                |sum, flight| {
+                    let f = policy_fitness(&mut student, sim, flight, tune_steps, &tune.rewards);
+                    Fitness {
+                        reward: sum.reward + f.reward,
+                        hits: sum.hits + f.hits,
+                        steps: sum.steps + f.steps,
+                    }
+                },
+            )
+        };
+        let stream0 = stream_base + generation * (tune.pairs as u64 + 1);
+        let step = es_step(
+            tune.pairs,
+            config.seed,
+            &mut mean,
+            &mut adam,
+            (tune.sigma, rate),
+            stream0,
+            &fitness,
+        );
+        steps += step.steps;
+        let index = config.rounds as u64 + generation + 1;
+        let mut message = format!(
+            "ES generation {}: training hits {}",
+            generation + 1,
+            step.reported.hits
+        );
+        if (generation + 1) % tune.checkpoint_every == 0 || generation + 1 == tune.generations {
+            let (selection_hits, hits) = score(&net, &mean)?;
+            steps += validation_steps * (selection.len() + validation.len()) as u64;
+            let total: usize = selection_hits.iter().sum();
+            if total > kept_hits {
+                (kept_hits, kept) = (total, mean.clone());
+                kept_generation = Some(generation + 1);
+            }
+            message += &format!(", selection hits {total}, validation {hits:?}");
+            round_selection_hits.push(total);
+            round_validation_hits.push(hits);
+        }
+        curve.push(CurvePoint {
+            iteration: index,
+            mean_hits: step.reported.hits as f64 / tune.flights as f64,
+            mean_reward: step.reported.reward / tune.flights as f64,
+            exploration: tune.sigma,
+        });
+        progress.update(index, &message);
+    }
+    let policy = net
+        .mlp_with(&kept)
+        .and_then(|mlp| MlpPolicy::new(mlp, features.clone()).ok())
+        .ok_or_else(|| ConfigError::Invalid("distill: the kept network is not finite".into()))?;
+    Ok(DistillOutcome {
+        policy,
+        kept_generation,
+        features,
+        curve,
+        round_selection_hits,
+        round_validation_hits,
+        kept_round,
+        labels: labels.len() / 2,
+        steps: steps + teacher_steps,
+        teacher_steps,
+    })
+}
+
+/// Who flies a training flight: the teacher alone (no student yet), or per knot the teacher
+/// with probability `teacher_share`, else the student.
+struct Pilots {
+    teacher: Expert,
+    student: Option<MlpPolicy>,
+    teacher_share: f64,
+    mix: rand_chacha::ChaCha8Rng,
+}
+
+/// The labelling of one step's decision.
+struct Labeller<'a> {
+    pilots: Pilots,
+    features: &'a [Feature],
+    knot_steps: usize,
+    steps: usize,
+    teacher_flies: bool,
+    label: vehicle_sim::Thrusts,
+    last: [f32; 2],
+    row: Vec<f32>,
+    out: Labelled,
+}
+
+impl Labeller<'_> {
+    /// The command of the step: at each knot the teacher answers from `truth` (the state the
+    /// drone is in) and the student's features of `seen` are stored with its answer.
+    fn decide(&mut self, truth: &Observation, seen: &Observation) -> vehicle_sim::Thrusts {
+        if self.steps.is_multiple_of(self.knot_steps) {
+            self.label = self.pilots.teacher.decide_now(truth);
+            self.out.teacher_steps += self.pilots.teacher.config().model_steps_per_plan() as u64;
+            Feature::fill(self.features, seen, self.last, &mut self.row);
+            self.out.inputs.extend_from_slice(&self.row);
+            self.out
+                .labels
+                .extend([self.label.left as f32, self.label.right as f32]);
+            self.teacher_flies = self.pilots.student.is_none()
+                || self.pilots.mix.random::<f64>() < self.pilots.teacher_share;
+        }
+        let thrusts = match &mut self.pilots.student {
+            Some(student) => {
+                let own = student.act(seen);
+                if self.teacher_flies { self.label } else { own }
+            }
+            None => self.label,
+        };
+        self.last = [thrusts.left as f32, thrusts.right as f32];
+        self.steps += 1;
+        self.out.steps += 1;
+        thrusts
+    }
+}
+
+/// One training flight: first a hold at home of a drawn length (the autopilot holds there
+/// before a mission, the target home and nothing after it), then the targets, labelled at
+/// every knot.
+fn label_flight(
+    config: &DistillConfig,
+    sim: &SimConfig,
+    targets: &[vehicle_sim::Target],
+    mut pilots: Pilots,
+    features: &[Feature],
+    flight_steps: u64,
+) -> Labelled {
+    let delay_steps = if config.max_delay_steps > 0 {
+        pilots.mix.random_range(0..=config.max_delay_steps)
+    } else {
+        0
+    };
+    let hold_steps = crate::eval::step_count(config.hold_secs, sim.model.dt_secs);
+    let hold_steps = if hold_steps > 0 {
+        pilots.mix.random_range(0..=hold_steps)
+    } else {
+        0
+    };
+    let mut labeller = Labeller {
+        knot_steps: pilots.teacher.config().knot_steps,
+        pilots,
+        features,
+        steps: 0,
+        teacher_flies: true,
+        label: vehicle_sim::Thrusts::HALF,
+        last: MlpPolicy::INITIAL_OUTPUTS,
+        row: vec![0.0; features.len()],
+        out: Labelled {
+            inputs: Vec::new(),
+            labels: Vec::new(),
+            steps: 0,
+            teacher_steps: 0,
+        },
+    };
+    let mut line = DelayLine::new(delay_steps, vehicle_sim::State::START);
+    let mut state = vehicle_sim::State::START;
+    for _ in 0..hold_steps {
+        let home = vehicle_sim::Target::ORIGIN;
+        let truth = Observation::new(state, home);
+        let seen = Observation::new(line.push(state), home);
+        let thrusts = labeller.decide(&truth, &seen);
+        state = vehicle_sim::step(&sim.model, &state, thrusts);
+        if outside_by(sim, &state) > config.abandon_outside_m {
+            return labeller.out;
+        }
+    }
+    let mut flight = Flight::new(sim, targets, delay_steps)
+        .with_look_ahead(policy::MAX_LOOK_AHEAD)
+        .starting_from(state, line);
+    for _ in 0..flight_steps {
+        let truth = flight.observation();
+        flight.step(|seen| labeller.decide(&truth, seen));
+        if outside_by(sim, &flight.state()) > config.abandon_outside_m {
+            break;
+        }
+    }
+    labeller.out
+}
+
+/// How far outside the screen `state` is, m (0 on screen).
+fn outside_by(sim: &SimConfig, state: &vehicle_sim::State) -> f64 {
+    if !state.is_finite() {
+        return f64::INFINITY;
+    }
+    let w = &sim.world;
+    let dx = (w.x_min_m - state.x_m).max(state.x_m - w.x_max_m);
+    let dy = (w.y_min_m - state.y_m).max(state.y_m - w.y_max_m);
+    dx.max(dy).max(0.0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::progress::Silent;
+
+    /// A run small enough for a debug build: a weak teacher, two rounds, a little ES.
+    fn tiny() -> DistillConfig {
+        DistillConfig {
+            teacher: PlannerConfig {
+                samples: 8,
+                iterations: 2,
+                elites: 2,
+                horizon_knots: 5,
+                ..DistillConfig::default().teacher
+            },
+            hidden: vec![8],
+            rounds: 2,
+            flights_per_round: 3,
+            flight_secs: 2.0,
+            hold_secs: 1.0,
+            epochs: 3,
+            batch: 16,
+            selection_flights: 1,
+            finetune: Finetune {
+                generations: 2,
+                pairs: 2,
+                flights: 1,
+                flight_secs: 1.0,
+                checkpoint_every: 1,
+                ..Finetune::default()
+            },
+            ..DistillConfig::default()
+        }
+    }
+
+    #[test]
+    fn distillation_is_deterministic_across_thread_counts() {
+        let sim = SimConfig::default();
+        let run = |threads| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| train(&tiny(), &sim, TargetArea::default(), &Silent).unwrap())
+        };
+        let (a, b) = (run(1), run(2));
+        let bits = |o: &DistillOutcome| {
+            o.policy
+                .mlp()
+                .parameters()
+                .iter()
+                .map(|p| p.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b));
+        assert_eq!(
+            (a.steps, a.labels, a.kept_round, a.kept_generation),
+            (b.steps, b.labels, b.kept_round, b.kept_generation)
+        );
+        // One label per knot of every flight (none leaves the screen in 3 s): 2 s of
+        // targets after a hold of up to 1 s, two rounds of three flights.
+        assert!(
+            (2 * 3 * 10..=2 * 3 * 16).contains(&a.labels),
+            "{} labels",
+            a.labels
+        );
+        // Two rounds and two checkpoints compared; the kept one scored best among them.
+        assert_eq!(a.round_selection_hits.len(), 4);
+        let kept = match a.kept_generation {
+            Some(generation) => tiny().rounds + generation as usize - 1,
+            None => a.kept_round,
+        };
+        assert_eq!(
+            a.round_selection_hits[kept],
+            *a.round_selection_hits.iter().max().unwrap()
+        );
+        assert_eq!(a.curve.len(), 4);
+        assert_eq!(
+            a.features.iter().map(|f| f.name()).collect::<Vec<_>>(),
+            tiny().features
+        );
+    }
+
+    #[test]
+    fn bad_settings_are_refused_by_name() {
+        for (config, field) in [
+            (
+                DistillConfig {
+                    features: vec!["dx_m".into(), "speed".into()],
+                    ..tiny()
+                },
+                "features",
+            ),
+            (
+                DistillConfig {
+                    hidden: vec![8, 0],
+                    ..tiny()
+                },
+                "hidden",
+            ),
+            (
+                DistillConfig {
+                    hidden_activation: Activation::Silu,
+                    ..tiny()
+                },
+                "hidden_activation",
+            ),
+            (
+                DistillConfig {
+                    teacher_share: 1.5,
+                    ..tiny()
+                },
+                "teacher_share",
+            ),
+            (
+                DistillConfig {
+                    rounds: 0,
+                    ..tiny()
+                },
+                "rounds",
+            ),
+            (
+                DistillConfig {
+                    teacher: PlannerConfig {
+                        elites: 99,
+                        ..tiny().teacher
+                    },
+                    ..tiny()
+                },
+                "planner.elites",
+            ),
+            (
+                DistillConfig {
+                    finetune: Finetune {
+                        sigma: 0.0,
+                        ..Finetune::default()
+                    },
+                    ..tiny()
+                },
+                "finetune.sigma",
+            ),
+        ] {
+            let error = config.validate().unwrap_err().to_string();
+            assert!(error.contains(field), "{field}: {error}");
+        }
+        assert!(DistillConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn outside_by_measures_from_the_nearest_edge() {
+        let sim = SimConfig::default();
+        let at = |x_m, y_m| vehicle_sim::State {
+            x_m,
+            y_m,
+            ..vehicle_sim::State::START
+        };
+        assert_eq!(outside_by(&sim, &at(0.0, 0.0)), 0.0);
+        assert!((outside_by(&sim, &at(0.95, 0.0)) - 0.2).abs() < 1e-12);
+        assert!((outside_by(&sim, &at(0.0, -0.8)) - 0.3).abs() < 1e-12);
+        assert_eq!(outside_by(&sim, &at(f64::NAN, 0.0)), f64::INFINITY);
+    }
+}

@@ -1,0 +1,404 @@
+//! Supervised regression of an MLP onto thrust labels: mean squared error, minibatch Adam,
+//! backpropagation by hand (the networks are small and the layout is [`policy::Mlp`]'s, so the
+//! trained parameters drop into a policy file as they are).
+//!
+//! Inputs are standardised by a [`Normalizer`] fitted on the first data, and the standardisation
+//! is folded into the first layer at the end, so the policy reads raw features. The output
+//! layer is linear in training and clipped to [0, 1] in flight (`OutputActivation::Clip`): a
+//! label at full or zero thrust is then reachable, which a sigmoid never is.
+
+use policy::neural::Activation;
+use policy::{Mlp, MlpTopology, OutputActivation};
+use rand::Rng;
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+
+/// Per-feature mean and spread of the inputs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Normalizer {
+    pub mean: Vec<f64>,
+    pub std: Vec<f64>,
+}
+
+impl Normalizer {
+    /// Fitted to `inputs` (`width` values per row); a constant feature keeps spread 1.
+    pub fn fit(inputs: &[f32], width: usize) -> Self {
+        let rows = (inputs.len() / width).max(1) as f64;
+        let mut mean = vec![0.0; width];
+        for row in inputs.chunks_exact(width) {
+            for (m, &x) in mean.iter_mut().zip(row) {
+                *m += f64::from(x) / rows;
+            }
+        }
+        let mut var = vec![0.0; width];
+        for row in inputs.chunks_exact(width) {
+            for ((v, &x), m) in var.iter_mut().zip(row).zip(&mean) {
+                *v += (f64::from(x) - m).powi(2) / rows;
+            }
+        }
+        let std = var
+            .into_iter()
+            .map(|v| if v > 1e-12 { v.sqrt() } else { 1.0 })
+            .collect();
+        Self { mean, std }
+    }
+
+    fn apply(&self, row: &[f32], out: &mut [f32]) {
+        for (((o, &x), m), s) in out.iter_mut().zip(row).zip(&self.mean).zip(&self.std) {
+            *o = ((f64::from(x) - m) / s) as f32;
+        }
+    }
+}
+
+/// Adam's moments.
+#[derive(Debug, Clone)]
+struct Adam {
+    m: Vec<f32>,
+    v: Vec<f32>,
+    t: i32,
+}
+
+/// A network being fitted.
+#[derive(Debug, Clone)]
+pub struct Regressor {
+    layers: Vec<usize>,
+    activation: Activation,
+    /// `policy::Mlp`'s layout, on standardised inputs.
+    parameters: Vec<f32>,
+    normalizer: Normalizer,
+    adam: Adam,
+}
+
+/// The activations this module can differentiate (from the activation's output alone).
+pub const TRAINABLE: [Activation; 5] = [
+    Activation::Tanh,
+    Activation::Relu,
+    Activation::LeakyRelu,
+    Activation::Sigmoid,
+    Activation::Identity,
+];
+
+fn activate(activation: Activation, z: f32) -> f32 {
+    match activation {
+        Activation::Tanh => z.tanh(),
+        Activation::Relu => z.max(0.0),
+        Activation::LeakyRelu => {
+            if z >= 0.0 {
+                z
+            } else {
+                0.01 * z
+            }
+        }
+        Activation::Sigmoid => 1.0 / (1.0 + (-z).exp()),
+        Activation::Identity | Activation::Elu | Activation::Silu => z,
+    }
+}
+
+/// d activation / dz from the activation's output `y`.
+fn derivative(activation: Activation, y: f32) -> f32 {
+    match activation {
+        Activation::Tanh => 1.0 - y * y,
+        Activation::Relu => f32::from(u8::from(y > 0.0)),
+        Activation::LeakyRelu => {
+            if y >= 0.0 {
+                1.0
+            } else {
+                0.01
+            }
+        }
+        Activation::Sigmoid => y * (1.0 - y),
+        Activation::Identity | Activation::Elu | Activation::Silu => 1.0,
+    }
+}
+
+impl Regressor {
+    /// A network of widths `layers` (inputs first, 2 last) with Glorot-uniform weights, zero
+    /// hidden biases and output biases at hover (0.5).
+    pub fn new(
+        layers: Vec<usize>,
+        activation: Activation,
+        normalizer: Normalizer,
+        rng: &mut ChaCha8Rng,
+    ) -> Self {
+        let mut parameters = Vec::new();
+        let last = layers.len() - 2;
+        for (index, w) in layers.windows(2).enumerate() {
+            let (n_in, n_out) = (w[0], w[1]);
+            let limit = (6.0 / (n_in + n_out) as f64).sqrt();
+            parameters.extend((0..n_in * n_out).map(|_| rng.random_range(-limit..=limit) as f32));
+            let bias = if index == last { 0.5 } else { 0.0 };
+            parameters.extend(std::iter::repeat_n(bias, n_out));
+        }
+        let count = parameters.len();
+        Self {
+            layers,
+            activation,
+            parameters,
+            normalizer,
+            adam: Adam {
+                m: vec![0.0; count],
+                v: vec![0.0; count],
+                t: 0,
+            },
+        }
+    }
+
+    /// Forward pass keeping every layer's output (`outputs[0]` is the standardised input).
+    fn forward(&self, input: &[f32], outputs: &mut [Vec<f32>]) {
+        self.normalizer.apply(input, &mut outputs[0]);
+        let last = self.layers.len() - 2;
+        let mut offset = 0;
+        for (index, w) in self.layers.windows(2).enumerate() {
+            let (n_in, n_out) = (w[0], w[1]);
+            let (before, after) = outputs.split_at_mut(index + 1);
+            let (x, y) = (&before[index], &mut after[0]);
+            let weights = &self.parameters[offset..offset + n_in * n_out];
+            let biases = &self.parameters[offset + n_in * n_out..offset + n_in * n_out + n_out];
+            for ((out, row), &b) in y.iter_mut().zip(weights.chunks_exact(n_in)).zip(biases) {
+                let z = b + row.iter().zip(x).map(|(w, x)| w * x).sum::<f32>();
+                *out = if index < last {
+                    activate(self.activation, z)
+                } else {
+                    z
+                };
+            }
+            offset += n_in * n_out + n_out;
+        }
+    }
+
+    /// One pass over `inputs` (`width` per row) and `labels` (2 per row) in a seeded order, in
+    /// minibatches of `batch`; returns the mean squared error per output seen during the pass.
+    pub fn epoch(
+        &mut self,
+        inputs: &[f32],
+        labels: &[f32],
+        batch: usize,
+        learning_rate: f32,
+        rng: &mut ChaCha8Rng,
+    ) -> f64 {
+        let width = self.layers[0];
+        let rows = inputs.len() / width;
+        let mut order: Vec<usize> = (0..rows).collect();
+        order.shuffle(rng);
+        let mut outputs: Vec<Vec<f32>> = self.layers.iter().map(|&n| vec![0.0; n]).collect();
+        let mut deltas: Vec<Vec<f32>> = self.layers.iter().map(|&n| vec![0.0; n]).collect();
+        let mut gradient = vec![0.0f32; self.parameters.len()];
+        let mut squared_error = 0.0f64;
+        for chunk in order.chunks(batch) {
+            gradient.iter_mut().for_each(|g| *g = 0.0);
+            for &row in chunk {
+                self.forward(&inputs[row * width..(row + 1) * width], &mut outputs);
+                squared_error += self.backward(
+                    &outputs,
+                    &labels[row * 2..row * 2 + 2],
+                    &mut deltas,
+                    &mut gradient,
+                );
+            }
+            let scale = 1.0 / chunk.len() as f32;
+            gradient.iter_mut().for_each(|g| *g *= scale);
+            self.adam_step(&gradient, learning_rate);
+        }
+        squared_error / (2 * rows.max(1)) as f64
+    }
+
+    /// Adds one sample's gradient of 1/2 squared error; returns its squared error.
+    fn backward(
+        &self,
+        outputs: &[Vec<f32>],
+        label: &[f32],
+        deltas: &mut [Vec<f32>],
+        gradient: &mut [f32],
+    ) -> f64 {
+        let depth = self.layers.len() - 1;
+        let mut error = 0.0f64;
+        for k in 0..2 {
+            let d = outputs[depth][k] - label[k];
+            deltas[depth][k] = d;
+            error += f64::from(d * d);
+        }
+        // Offsets of each layer's parameters.
+        let mut offsets = Vec::with_capacity(depth);
+        let mut offset = 0;
+        for w in self.layers.windows(2) {
+            offsets.push(offset);
+            offset += w[0] * w[1] + w[1];
+        }
+        for index in (0..depth).rev() {
+            let (n_in, n_out) = (self.layers[index], self.layers[index + 1]);
+            let base = offsets[index];
+            let (lower, upper) = deltas.split_at_mut(index + 1);
+            let delta = &upper[0];
+            let x = &outputs[index];
+            for (o, &d) in delta.iter().enumerate().take(n_out) {
+                let row = &mut gradient[base + o * n_in..base + (o + 1) * n_in];
+                for (g, &xi) in row.iter_mut().zip(x) {
+                    *g += d * xi;
+                }
+                gradient[base + n_in * n_out + o] += d;
+            }
+            if index > 0 {
+                let weights = &self.parameters[base..base + n_in * n_out];
+                let below = &mut lower[index];
+                below.iter_mut().for_each(|v| *v = 0.0);
+                for (row, &d) in weights.chunks_exact(n_in).zip(delta.iter()) {
+                    for (b, &w) in below.iter_mut().zip(row) {
+                        *b += w * d;
+                    }
+                }
+                for (b, &y) in below.iter_mut().zip(x) {
+                    *b *= derivative(self.activation, y);
+                }
+            }
+        }
+        error
+    }
+
+    fn adam_step(&mut self, gradient: &[f32], learning_rate: f32) {
+        const BETA1: f32 = 0.9;
+        const BETA2: f32 = 0.999;
+        let adam = &mut self.adam;
+        adam.t += 1;
+        let c1 = 1.0 - BETA1.powi(adam.t);
+        let c2 = 1.0 - BETA2.powi(adam.t);
+        for (((p, &g), m), v) in self
+            .parameters
+            .iter_mut()
+            .zip(gradient)
+            .zip(adam.m.iter_mut())
+            .zip(adam.v.iter_mut())
+        {
+            *m = BETA1 * *m + (1.0 - BETA1) * g;
+            *v = BETA2 * *v + (1.0 - BETA2) * g * g;
+            *p -= learning_rate * (*m / c1) / ((*v / c2).sqrt() + 1e-8);
+        }
+    }
+
+    /// The parameters being fitted (on standardised inputs).
+    pub fn parameters(&self) -> &[f32] {
+        &self.parameters
+    }
+
+    /// The network as a policy reads it: the standardisation folded into the first layer,
+    /// outputs clipped to [0, 1]. `None` if training made a parameter non-finite.
+    pub fn to_mlp(&self) -> Option<Mlp> {
+        self.mlp_with(&self.parameters)
+    }
+
+    /// [`Regressor::to_mlp`] of other parameters of the same shape (standardised inputs), as
+    /// the evolution strategy perturbs them.
+    pub fn mlp_with(&self, parameters: &[f32]) -> Option<Mlp> {
+        let (n_in, n_out) = (self.layers[0], self.layers[1]);
+        let mut parameters = parameters.to_vec();
+        let (weights, rest) = parameters.split_at_mut(n_in * n_out);
+        for (o, row) in weights.chunks_exact_mut(n_in).enumerate() {
+            let mut shift = 0.0f64;
+            for ((w, m), s) in row
+                .iter_mut()
+                .zip(&self.normalizer.mean)
+                .zip(&self.normalizer.std)
+            {
+                let folded = f64::from(*w) / s;
+                shift += folded * m;
+                *w = folded as f32;
+            }
+            rest[o] = (f64::from(rest[o]) - shift) as f32;
+        }
+        let topology = MlpTopology {
+            layers: self.layers.clone(),
+            hidden_activation: self.activation,
+        };
+        Mlp::new(topology, OutputActivation::Clip, parameters).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+
+    use super::*;
+
+    fn data(rows: usize) -> (Vec<f32>, Vec<f32>) {
+        // Two thrusts that depend smoothly on three inputs of different scales.
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut inputs = Vec::new();
+        let mut labels = Vec::new();
+        for _ in 0..rows {
+            let x = [
+                rng.random_range(-0.5..0.5f32),
+                rng.random_range(-3.0..3.0f32),
+                rng.random_range(10.0..11.0f32),
+            ];
+            inputs.extend_from_slice(&x);
+            labels.push(0.5 + 0.4 * (2.0 * x[0]).tanh());
+            labels.push(0.5 + 0.1 * x[1] * (x[2] - 10.5));
+        }
+        (inputs, labels)
+    }
+
+    #[test]
+    fn fitting_lowers_the_error_and_the_folded_network_flies_the_same_function() {
+        let (inputs, labels) = data(2_000);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let normalizer = Normalizer::fit(&inputs, 3);
+        let mut net = Regressor::new(vec![3, 16, 2], Activation::Tanh, normalizer, &mut rng);
+        let first = net.epoch(&inputs, &labels, 32, 1e-2, &mut rng);
+        let mut last = first;
+        for _ in 0..30 {
+            last = net.epoch(&inputs, &labels, 32, 1e-2, &mut rng);
+        }
+        assert!(last < first / 10.0, "{first} -> {last}");
+        assert!(last < 1e-3, "{last}");
+        // The folded MLP reads raw inputs and gives the trained outputs, clipped.
+        let mlp = net.to_mlp().unwrap();
+        let mut outputs: Vec<Vec<f32>> = [3, 16, 2].iter().map(|&n| vec![0.0; n]).collect();
+        let (mut a, mut b) = (Vec::new(), Vec::new());
+        for row in inputs.chunks_exact(3).take(50) {
+            net.forward(row, &mut outputs);
+            let flown = mlp.forward(row, &mut a, &mut b);
+            for k in 0..2 {
+                let expected = outputs[2][k].clamp(0.0, 1.0);
+                assert!((flown[k] - expected).abs() < 1e-4, "{flown:?} {expected}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_gradient_is_the_error_s_slope() {
+        let (inputs, labels) = data(1);
+        for activation in TRAINABLE {
+            let mut rng = ChaCha8Rng::seed_from_u64(2);
+            let normalizer = Normalizer {
+                mean: vec![0.0; 3],
+                std: vec![1.0; 3],
+            };
+            let mut net = Regressor::new(vec![3, 5, 4, 2], activation, normalizer, &mut rng);
+            let mut outputs: Vec<Vec<f32>> = [3, 5, 4, 2].iter().map(|&n| vec![0.0; n]).collect();
+            let mut deltas = outputs.clone();
+            let mut gradient = vec![0.0; net.parameters.len()];
+            net.forward(&inputs, &mut outputs);
+            net.backward(&outputs, &labels, &mut deltas, &mut gradient);
+            let mut loss = |net: &Regressor| {
+                net.forward(&inputs, &mut outputs);
+                (0..2)
+                    .map(|k| 0.5 * f64::from(outputs[3][k] - labels[k]).powi(2))
+                    .sum::<f64>()
+            };
+            for i in (0..net.parameters.len()).step_by(3) {
+                let h = 1e-2f32;
+                let saved = net.parameters[i];
+                net.parameters[i] = saved + h;
+                let up = loss(&net);
+                net.parameters[i] = saved - h;
+                let down = loss(&net);
+                net.parameters[i] = saved;
+                let numeric = (up - down) / (2.0 * f64::from(h));
+                let analytic = f64::from(gradient[i]);
+                assert!(
+                    (numeric - analytic).abs() < 2e-3 + 0.05 * analytic.abs(),
+                    "{activation:?} parameter {i}: {numeric} vs {analytic}"
+                );
+            }
+        }
+    }
+}
