@@ -860,15 +860,16 @@ pub fn wait_for_tcp(port: u16) {
     }
 }
 
-/// SIGINT (as Ctrl-C) and wait for the process to exit.
+/// SIGINT (as Ctrl-C) and wait for the process to exit, 30 s at most (the rerun server
+/// writes out what it saved first; once in CI it was still running after 10 s).
 pub fn interrupt_and_wait(child: &mut Child) {
     let pid = child.id().to_string();
     let _ = Command::new("kill").args(["-INT", &pid]).status();
-    let deadline = Instant::now() + Duration::from_secs(10);
+    let deadline = Instant::now() + Duration::from_secs(30);
     while child.try_wait().ok().flatten().is_none() {
         assert!(
             Instant::now() < deadline,
-            "process {pid} still running 10 s after SIGINT"
+            "process {pid} still running 30 s after SIGINT"
         );
         std::thread::sleep(Duration::from_millis(20));
     }

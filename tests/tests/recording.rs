@@ -118,7 +118,9 @@ fn autopilot_streams_live_to_a_rerun_server() {
                 saved.to_str().unwrap(),
             ])
             .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped())
+            // To a file, not a pipe nobody reads: a full pipe would block the server's writes,
+            // and then its exit on SIGINT (seen once in CI: still running 10 s after it).
+            .stderr(std::fs::File::create(dir.join("rerun-server.log")).unwrap())
             .spawn()
             .unwrap(),
     );
