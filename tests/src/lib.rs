@@ -130,6 +130,13 @@ pub struct Guard(pub Child);
 
 impl Drop for Guard {
     fn drop(&mut self) {
+        // The whole group when the child leads one (see interrupt_and_wait), so a launcher's
+        // children do not outlive a failed test; otherwise that kill finds no group.
+        let pid = self.0.id().to_string();
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &format!("-{pid}")])
+            .stderr(Stdio::null())
+            .status();
         let _ = self.0.kill();
         let _ = self.0.wait();
     }
@@ -860,16 +867,21 @@ pub fn wait_for_tcp(port: u16) {
     }
 }
 
-/// SIGINT (as Ctrl-C) and wait for the process to exit, 30 s at most (the rerun server
-/// writes out what it saved first; once in CI it was still running after 10 s).
+/// SIGINT (as Ctrl-C) to the process group `child` leads (spawned with `process_group(0)`)
+/// and wait for it to exit. The group, as a terminal's Ctrl-C: a launcher such as the
+/// rerun-sdk's Python `rerun` script started in the background ignores SIGINT (a shell
+/// without job control starts background jobs so, and Python keeps it so), while the viewer
+/// binary under it handles it; signalling the launcher alone left both running.
 pub fn interrupt_and_wait(child: &mut Child) {
     let pid = child.id().to_string();
-    let _ = Command::new("kill").args(["-INT", &pid]).status();
-    let deadline = Instant::now() + Duration::from_secs(30);
+    let _ = Command::new("kill")
+        .args(["-INT", "--", &format!("-{pid}")])
+        .status();
+    let deadline = Instant::now() + Duration::from_secs(10);
     while child.try_wait().ok().flatten().is_none() {
         assert!(
             Instant::now() < deadline,
-            "process {pid} still running 30 s after SIGINT"
+            "process group {pid} still running 10 s after SIGINT"
         );
         std::thread::sleep(Duration::from_millis(20));
     }

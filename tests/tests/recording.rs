@@ -6,6 +6,7 @@
     reason = "a panic in a test helper is a test failure"
 )]
 
+use std::os::unix::process::CommandExt;
 use std::process::Command;
 
 use sitl_tests::*;
@@ -118,9 +119,10 @@ fn autopilot_streams_live_to_a_rerun_server() {
                 saved.to_str().unwrap(),
             ])
             .stdout(std::process::Stdio::null())
-            // To a file, not a pipe nobody reads: a full pipe would block the server's writes,
-            // and then its exit on SIGINT (seen once in CI: still running 10 s after it).
+            // To a file, not a pipe nobody reads (a full pipe would block the server).
             .stderr(std::fs::File::create(dir.join("rerun-server.log")).unwrap())
+            // Its own group, so interrupt_and_wait reaches the viewer under the launcher.
+            .process_group(0)
             .spawn()
             .unwrap(),
     );
