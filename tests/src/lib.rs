@@ -868,10 +868,10 @@ pub fn wait_for_tcp(port: u16) {
 }
 
 /// SIGINT (as Ctrl-C) to the process group `child` leads (spawned with `process_group(0)`)
-/// and wait for it to exit. The group, as a terminal's Ctrl-C: a launcher such as the
-/// rerun-sdk's Python `rerun` script started in the background ignores SIGINT (a shell
-/// without job control starts background jobs so, and Python keeps it so), while the viewer
-/// binary under it handles it; signalling the launcher alone left both running.
+/// and wait for it to exit. The group, as a terminal's Ctrl-C, so a launcher (the
+/// rerun-sdk's Python `rerun` script) and the program under it both hear it. A child that
+/// inherited SIGINT ignored (from a shell without job control) must reset it first: see
+/// tests/tests/recording.rs.
 pub fn interrupt_and_wait(child: &mut Child) {
     let pid = child.id().to_string();
     let _ = Command::new("kill")

@@ -110,9 +110,16 @@ fn autopilot_streams_live_to_a_rerun_server() {
     // The pinned rerun-sdk's own server, saving what it receives (no window needed).
     let rerun = python().parent().unwrap().join("rerun");
     let port = free_tcp_port();
+    // Started through Python with SIGINT back at its default: a test run from a shell without
+    // job control (as CI may be) inherits SIGINT ignored, and then neither the Python launcher
+    // nor the viewer under it would ever hear interrupt_and_wait.
     let mut server = Guard(
-        Command::new(&rerun)
+        Command::new(python())
             .args([
+                "-c",
+                "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); \
+                 os.execv(sys.argv[1], sys.argv[1:])",
+                rerun.to_str().unwrap(),
                 "--port",
                 &port.to_string(),
                 "--save",
