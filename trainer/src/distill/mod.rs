@@ -31,7 +31,7 @@ use crate::curve::CurvePoint;
 use crate::error::ConfigError;
 use crate::eval::{EvalSettings, fly};
 use crate::flight::{DelayLine, Flight};
-use crate::neuro::{Adam, Fitness, FitnessFlight, NeuroRewards, es_step, policy_fitness};
+use crate::neuro::{Adam, Fitness, FitnessFlight, NeuroRewards, es_step, policy_flights_fitness};
 use crate::progress::Progress;
 use crate::streams;
 
@@ -465,21 +465,7 @@ pub fn train(
                     steps: 0,
                 };
             };
-            flights.iter().fold(
-                Fitness {
-                    reward: 0.0,
-                    hits: 0,
-                    steps: 0,
-                },
-                |sum, flight| {
-                    let f = policy_fitness(&mut student, sim, flight, tune_steps, &tune.rewards);
-                    Fitness {
-                        reward: sum.reward + f.reward,
-                        hits: sum.hits + f.hits,
-                        steps: sum.steps + f.steps,
-                    }
-                },
-            )
+            policy_flights_fitness(&mut student, sim, &flights, tune_steps, &tune.rewards)
         };
         let stream0 = stream_base + generation * (tune.pairs as u64 + 1);
         let step = es_step(

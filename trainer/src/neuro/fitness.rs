@@ -102,6 +102,23 @@ pub fn flights_fitness(
     steps: u64,
     rewards: &NeuroRewards,
 ) -> Fitness {
+    policy_flights_fitness(
+        &mut NeuralPolicy::new(network.clone()),
+        sim,
+        flights,
+        steps,
+        rewards,
+    )
+}
+
+/// The summed fitness of any policy over several flights, each from its reset state.
+pub fn policy_flights_fitness<P: Policy>(
+    policy: &mut P,
+    sim: &SimConfig,
+    flights: &[FitnessFlight],
+    steps: u64,
+    rewards: &NeuroRewards,
+) -> Fitness {
     flights.iter().fold(
         Fitness {
             reward: 0.0,
@@ -109,7 +126,7 @@ pub fn flights_fitness(
             steps: 0,
         },
         |total, flight| {
-            let f = fitness(network, sim, flight, steps, rewards);
+            let f = policy_fitness(policy, sim, flight, steps, rewards);
             Fitness {
                 reward: total.reward + f.reward,
                 hits: total.hits + f.hits,

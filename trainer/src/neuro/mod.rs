@@ -28,7 +28,9 @@ use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{Target, TargetArea, generate_with};
 
 pub use self::config::{NeuroConfig, NeuroRewards, Search};
-pub use self::fitness::{Fitness, FitnessFlight, fitness, flights_fitness, policy_fitness};
+pub use self::fitness::{
+    Fitness, FitnessFlight, fitness, flights_fitness, policy_fitness, policy_flights_fitness,
+};
 use self::search::random_search_step;
 pub use self::search::{Adam, es_step};
 use crate::curve::CurvePoint;
