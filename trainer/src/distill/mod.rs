@@ -536,7 +536,6 @@ struct Labeller<'a> {
     pilots: Pilots,
     features: &'a [Feature],
     knot_steps: usize,
-    steps: usize,
     teacher_flies: bool,
     label: vehicle_sim::Thrusts,
     last: [f32; 2],
@@ -548,7 +547,8 @@ impl Labeller<'_> {
     /// The command of the step: at each knot the teacher answers from `truth` (the state the
     /// drone is in) and the student's features of `seen` are stored with its answer.
     fn decide(&mut self, truth: &Observation, seen: &Observation) -> vehicle_sim::Thrusts {
-        if self.steps.is_multiple_of(self.knot_steps) {
+        // `out.steps` counts the decisions so far: the hold's and the flight's.
+        if (self.out.steps as usize).is_multiple_of(self.knot_steps) {
             self.label = self.pilots.teacher.decide_now(truth);
             self.out.teacher_steps += self.pilots.teacher.config().model_steps_per_plan() as u64;
             Feature::fill(self.features, seen, self.last, &mut self.row);
@@ -567,7 +567,6 @@ impl Labeller<'_> {
             None => self.label,
         };
         self.last = [thrusts.left as f32, thrusts.right as f32];
-        self.steps += 1;
         self.out.steps += 1;
         thrusts
     }
@@ -599,7 +598,6 @@ fn label_flight(
         knot_steps: pilots.teacher.config().knot_steps,
         pilots,
         features,
-        steps: 0,
         teacher_flies: true,
         label: vehicle_sim::Thrusts::HALF,
         last: MlpPolicy::INITIAL_OUTPUTS,
