@@ -1,29 +1,50 @@
 //! The sim link's message pair (vehicle-sim <-> autopilot), as plain numbers so this crate
 //! knows nothing of the flight model:
 //! - autopilot -> sim: `HIL_ACTUATOR_CONTROLS`, `controls[0]` / `controls[1]` = left / right
-//!   thrust in [0, 1], `time_usec` = the sim time of the state the command answers.
+//!   thrust in [0, 1] as `f32`, `controls[2..4]` and `controls[4..6]` the rest of each `f64`
+//!   (below), `time_usec` = the sim time of the state the command answers.
 //! - sim -> autopilot: `DEBUG_FLOAT_ARRAY` named `SIM_STATE`, `time_usec` = sim time,
 //!   `data[0..6]` = x, y, velocity_x, velocity_y, pitch, pitch_velocity as `f32` (what any
-//!   MAVLink reader sees), `data[6..12]` = the `f64` remainders (`value - f32(value)`), so the
-//!   autopilot recovers the state to ~1e-15, and `data[12]` = the sim's step index modulo 2^24.
+//!   MAVLink reader sees), `data[6..12]` and `data[13..19]` the rest of each `f64`, and
+//!   `data[12]` = the sim's step index modulo 2^24.
+//!
+//! The rest: an `f64` is sent as three `f32`s, `high = f32(value)`, `middle = f32(value -
+//! high)`, `low = value - high - middle`, whose sum is the `f64` again, bit for bit (three 24-bit
+//! significands hold its 53 bits) for any value of magnitude above ~1e-23 (below, `low` falls
+//! into `f32`'s subnormals, ~1e-45 absolute). So the autopilot acts on exactly the sim's state
+//! and the sim flies exactly the autopilot's commands: a lockstep SITL flight is the offline one
+//! (`trainer eval --start-state`), even for a sampling planner that turns 1e-15 into another
+//! plan. An older peer that sends two terms (or one) has zeros in the others.
 
 use mavlink::dialects::common::{DEBUG_FLOAT_ARRAY_DATA, HIL_ACTUATOR_CONTROLS_DATA, MavMessage};
 
 /// The `DEBUG_FLOAT_ARRAY` name of the sim's state message.
 pub const SIM_STATE_NAME: &str = "SIM_STATE";
 
-fn split(value: f64) -> (f32, f32) {
+/// `value` as `high + middle + low` (see the module docs).
+fn split(value: f64) -> [f32; 3] {
     let high = value as f32;
-    (high, (value - f64::from(high)) as f32)
+    if !f64::from(high).is_finite() {
+        // Infinite, NaN, or beyond f32's range: what an f32 reader makes of it, nothing more.
+        return [high, 0.0, 0.0];
+    }
+    let rest = value - f64::from(high);
+    let middle = rest as f32;
+    [high, middle, (rest - f64::from(middle)) as f32]
+}
+
+fn join([high, middle, low]: [f32; 3]) -> f64 {
+    f64::from(high) + f64::from(middle) + f64::from(low)
 }
 
 /// The sim's state message for `time_usec`.
 pub fn state_message(time_usec: u64, step_index: u64, state: &[f64; 6]) -> MavMessage {
     let mut data = [0.0f32; 58];
     for (i, &value) in state.iter().enumerate() {
-        let (high, low) = split(value);
+        let [high, middle, low] = split(value);
         data[i] = high;
-        data[6 + i] = low;
+        data[6 + i] = middle;
+        data[13 + i] = low;
     }
     data[12] = (step_index % (1 << 24)) as f32;
     MavMessage::DEBUG_FLOAT_ARRAY(DEBUG_FLOAT_ARRAY_DATA {
@@ -42,15 +63,19 @@ pub fn parse_state(message: &MavMessage) -> Option<(u64, [f64; 6])> {
     if d.name.to_str().ok()? != SIM_STATE_NAME {
         return None;
     }
-    let v = |i: usize| f64::from(d.data[i]) + f64::from(d.data[6 + i]);
+    let v = |i: usize| join([d.data[i], d.data[6 + i], d.data[13 + i]]);
     Some((d.time_usec, std::array::from_fn(v)))
 }
 
 /// The autopilot's actuator message answering the state at `time_usec`.
 pub fn actuator_message(time_usec: u64, [left, right]: [f64; 2]) -> MavMessage {
     let mut controls = [0.0f32; 16];
-    controls[0] = left as f32;
-    controls[1] = right as f32;
+    for (i, value) in [left, right].into_iter().enumerate() {
+        let [high, middle, low] = split(value);
+        controls[i] = high;
+        controls[2 + i] = middle;
+        controls[4 + i] = low;
+    }
     MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
         time_usec,
         controls,
@@ -63,10 +88,8 @@ pub fn parse_actuators(message: &MavMessage) -> Option<(u64, [f64; 2])> {
     let MavMessage::HIL_ACTUATOR_CONTROLS(d) = message else {
         return None;
     };
-    Some((
-        d.time_usec,
-        [f64::from(d.controls[0]), f64::from(d.controls[1])],
-    ))
+    let c = |i: usize| join([d.controls[i], d.controls[2 + i], d.controls[4 + i]]);
+    Some((d.time_usec, [c(0), c(1)]))
 }
 
 #[cfg(test)]
@@ -82,27 +105,47 @@ mod tests {
     }
 
     #[test]
-    fn state_message_carries_f64_precision() {
+    fn state_message_carries_the_f64_state_exactly() {
         let state = [
             0.123_456_789_012_345_6,
             -0.3,
             1e-9,
             -0.777_777_777_777,
-            0.1,
+            std::f64::consts::PI,
             -2.5,
         ];
         let message = over_the_wire(&state_message(1_230_000, 123, &state));
         let (time, decoded) = parse_state(&message).unwrap();
         assert_eq!(time, 1_230_000);
-        for (a, b) in decoded.iter().zip(state) {
-            assert!((a - b).abs() <= 1e-15 * b.abs().max(1.0), "{a} vs {b}");
+        assert_eq!(decoded.map(f64::to_bits), state.map(f64::to_bits));
+    }
+
+    #[test]
+    fn actuators_carry_the_f64_thrusts_exactly() {
+        for thrusts in [[0.25, 0.75], [0.1, 1.0 / 3.0], [0.499_999_999_999_9, 0.0]] {
+            let message = over_the_wire(&actuator_message(10_000, thrusts));
+            assert_eq!(parse_actuators(&message), Some((10_000, thrusts)));
         }
     }
 
     #[test]
-    fn actuators_round_trip() {
-        let message = over_the_wire(&actuator_message(10_000, [0.25, 0.75]));
-        assert_eq!(parse_actuators(&message), Some((10_000, [0.25, 0.75])));
+    fn what_is_beyond_f32_is_what_an_f32_reader_sees() {
+        for value in [f64::INFINITY, f64::NEG_INFINITY, 1e300] {
+            assert_eq!(join(split(value)), value as f32 as f64);
+        }
+        assert!(join(split(f64::NAN)).is_nan());
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn an_f64_is_three_f32s_bit_for_bit(
+            magnitude in -23.0f64..30.0,
+            mantissa in 1.0f64..10.0,
+            negative: bool,
+        ) {
+            let value = if negative { -1.0 } else { 1.0 } * mantissa * 10f64.powf(magnitude);
+            proptest::prop_assert_eq!(join(split(value)).to_bits(), value.to_bits());
+        }
     }
 
     #[test]

@@ -380,9 +380,15 @@ pub fn target_set(dir: &Path, seed: u64, count: usize) -> PathBuf {
 
 /// `trainer eval --policy P --targets T --json`: the benchmark's report of `policy` on the set.
 pub fn trainer_eval(policy: &str, targets: &Path) -> serde_json::Value {
+    trainer_eval_with(policy, targets, &[])
+}
+
+/// [`trainer_eval`] with `extra` arguments.
+pub fn trainer_eval_with(policy: &str, targets: &Path, extra: &[&str]) -> serde_json::Value {
     let out = Command::new(bin("trainer"))
         .args(["eval", "--policy", policy, "--json", "--targets"])
         .arg(targets)
+        .args(extra)
         .output()
         .expect("run trainer eval");
     assert!(out.status.success(), "{}", describe(&out));
@@ -948,9 +954,20 @@ impl SimClient {
     }
 }
 
-/// Steps between consecutive hits.
-fn intervals(steps: &[u64]) -> Vec<u64> {
-    steps.windows(2).map(|w| w[1] - w[0]).collect()
+/// Generated set `seed` with every coordinate at what a LOCAL_NED mission item carries (whole
+/// 0.1 mm), so `trainer eval` chases exactly the waypoints the autopilot flies.
+pub fn mission_exact_set(dir: &Path, seed: u64, count: usize) -> PathBuf {
+    let generated = target_set(dir, seed, count);
+    let text = std::fs::read_to_string(&generated).expect("read the target set");
+    let mut exact = String::from("x,y\n");
+    for line in text.lines().skip(1) {
+        let e4 = |v: &str| (v.parse::<f64>().expect("a coordinate") * 1e4).round() / 1e4;
+        let (x, y) = line.split_once(',').expect("x,y");
+        exact.push_str(&format!("{},{}\n", e4(x), e4(y)));
+    }
+    let path = dir.join(format!("targets-{seed}-e4.csv"));
+    std::fs::write(&path, exact).expect("write the target set");
+    path
 }
 
 /// The sim step of each `reached seq=N t=SECS` line of upload_mission.py.
@@ -969,80 +986,117 @@ fn reached_steps(text: &str) -> Vec<u64> {
         .collect()
 }
 
-/// Flies `policy` on generated set `seed` for 120 s through SITL (lockstep) and through
-/// `trainer eval`; returns the hit steps of each (SITL's from the `reached` lines) and the
-/// upload script's output.
-pub fn sitl_and_eval_hits(policy: &str, seed: u64) -> (Vec<u64>, Vec<u64>, String) {
+/// The autopilot log's `mission flown from sim time T us, state: --start-state S` line: T and
+/// S.
+pub fn mission_start(log: &str) -> (u64, String) {
+    let line = log
+        .lines()
+        .find(|l| l.contains("mission flown from sim time "))
+        .unwrap_or_else(|| panic!("no mission start in the autopilot's log:\n{log}"));
+    let usec = line
+        .split("mission flown from sim time ")
+        .nth(1)
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no sim time in {line:?}"));
+    let state = line
+        .split("--start-state ")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no state in {line:?}"))
+        .trim()
+        .to_owned();
+    (usec, state)
+}
+
+/// Flies `policy` on generated set `seed` through SITL (lockstep), then replays the mission
+/// with `trainer eval --start-state`, from the state the autopilot logged as the mission's
+/// first; returns the hit steps of each as `trainer eval` counts them (0-based from the
+/// mission's first step, within its first `secs`), and the upload script's output.
+pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<u64>, String) {
     let dir = temp_dir(&format!("parity-{seed}"));
-    let targets = target_set(&dir, seed, 200);
-    let offline = trainer_eval(policy, &targets);
+    let targets = mission_exact_set(&dir, seed, 200);
+    let log = dir.join("autopilot.log");
+    let stack = Stack::builder(policy).log(&log).start();
+    // A second more than the time compared: the script's window opens at the start's ACK,
+    // which may come a few steps before the mission's first. Radius 0: the autopilot's own
+    // (0.1 m as an f64, the hit radius of `trainer eval`), not param2's f32 of 0.1.
+    let window_secs = (secs + 1).to_string();
+    let out = stack.upload(
+        0,
+        &targets,
+        &[
+            "--sim-seconds",
+            &window_secs,
+            "--timeout",
+            "200",
+            "--radius",
+            "0",
+        ],
+        Duration::from_secs(240),
+    );
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
+    let window: u64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix(&format!("window {window_secs}.00s: ")))
+        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
+        .unwrap_or_else(|| panic!("no window line in:\n{text}"));
+    assert_eq!(
+        window,
+        reached_steps(&text).len() as u64,
+        "{policy}: reached lines\n{text}"
+    );
+    let log_text = std::fs::read_to_string(&log).expect("read the autopilot's log");
+    let (start_usec, start_state) = mission_start(&log_text);
+    let offline = trainer_eval_with(
+        policy,
+        &targets,
+        &[
+            "--start-state",
+            &start_state,
+            "--duration-secs",
+            &secs.to_string(),
+        ],
+    );
+    let steps = offline["steps"].as_u64().expect("steps");
     let offline_steps: Vec<u64> = offline["hit_steps"]
         .as_array()
         .expect("hit_steps")
         .iter()
         .map(|s| s.as_u64().expect("a step"))
         .collect();
-    let stack = Stack::start(policy, 1);
-    let out = fly_window(&stack, &targets, 120);
-    let text = stdout(&out);
-    assert!(out.status.success(), "{}", describe(&out));
-    assert_eq!(
-        window_hits(&text),
-        reached_steps(&text).len() as u64,
-        "{policy}: reached lines\n{text}"
-    );
-    (reached_steps(&text), offline_steps, text)
+    // The policy acts on the state at the start's step; a hit is seen in the state after a
+    // step, which `trainer eval` numbers from 0.
+    let first = start_usec / 10_000 + 1;
+    let sitl_steps = reached_steps(&text)
+        .into_iter()
+        .map(|step| {
+            step.checked_sub(first)
+                .unwrap_or_else(|| panic!("{policy}: a hit before the mission's start\n{text}"))
+        })
+        .filter(|&step| step < steps)
+        .collect();
+    (sitl_steps, offline_steps, text)
 }
 
-/// Parity of one policy on generated set `seed`: SITL (lockstep) hits what `trainer eval`
-/// reports, every interval between hits the same to the step (the first within 2 steps; see
-/// tests/tests/parity.rs). Returns the hits.
+/// Parity of one policy on generated set `seed`: the mission flown through SITL (lockstep)
+/// and replayed by `trainer eval` from the state the autopilot started it from hit the same
+/// targets at the same steps, every one (see tests/tests/parity.rs), over the benchmark's 120 s.
+/// Returns the hits.
 pub fn assert_sitl_parity(policy: &str, seed: u64) -> usize {
-    assert_sitl_parity_within(policy, seed, 0)
+    assert_sitl_parity_for(policy, seed, 120)
 }
 
-/// [`assert_sitl_parity`] for a policy that carries the start's difference along: the same
-/// hits, each interval between hits within `steps` of `trainer eval`'s (the first within 2 +
-/// `steps`). A network starts SITL missions from the hover its hold settled into,
-/// millimetres from rest at home; one whose flight does not pull that in carries it along,
-/// and now and then it moves a hit across a step.
-pub fn assert_sitl_parity_within(policy: &str, seed: u64, steps: u64) -> usize {
-    let (sitl_steps, offline_steps, text) = sitl_and_eval_hits(policy, seed);
+/// [`assert_sitl_parity`] over the first `secs` of the mission.
+pub fn assert_sitl_parity_for(policy: &str, seed: u64, secs: u32) -> usize {
+    let (sitl_steps, offline_steps, text) = sitl_and_eval_hits(policy, seed, secs);
     assert_eq!(
-        sitl_steps.len(),
-        offline_steps.len(),
-        "{policy}: hits\n{text}"
+        sitl_steps, offline_steps,
+        "{policy} on set {seed}: hit steps through SITL vs trainer eval --start-state\n{text}"
     );
-    let (sitl, eval) = (intervals(&sitl_steps), intervals(&offline_steps));
-    assert!(
-        !eval.is_empty() && sitl[0].abs_diff(eval[0]) <= 2 + steps,
-        "{policy}: the first two hits {} vs {} steps apart",
-        sitl[0],
-        eval[0]
-    );
-    if steps == 0 {
-        assert_eq!(
-            sitl[1..],
-            eval[1..],
-            "{policy}: steps between hits, SITL vs trainer eval\n{text}"
-        );
-    } else {
-        for (i, (a, b)) in sitl.iter().zip(&eval).enumerate().skip(1) {
-            assert!(
-                a.abs_diff(*b) <= steps,
-                "{policy}: interval {i} between hits {a} steps in SITL, {b} in trainer eval\n{text}"
-            );
-        }
-    }
-    let apart = if steps == 0 {
-        "the same steps apart".to_owned()
-    } else {
-        format!("intervals within {steps} step(s)")
-    };
+    assert!(!offline_steps.is_empty(), "{policy} on set {seed}: no hits");
     eprintln!(
-        "{policy} on set {seed}: trainer eval {} hits, SITL {}, {apart}",
-        offline_steps.len(),
-        sitl_steps.len()
+        "{policy} on set {seed}: {} hits in {secs} s, each at the same step through SITL and trainer eval",
+        offline_steps.len()
     );
-    sitl_steps.len()
+    offline_steps.len()
 }

@@ -1,10 +1,11 @@
-//! The model-based expert (`kind: "expert"`) flies in the autopilot with look-ahead, hitting
-//! about what `trainer eval` reports. Not to the step, unlike the networks: SITL starts the
-//! mission from the hold at home, not from rest exactly at home, and a sampling planner is a
-//! discontinuous function of its state, so millimetres at the start become another choice of
-//! plan some seconds later. That the look-ahead reaches the policy exactly as `trainer eval`
-//! feeds it is pinned by a continuous policy that reads it (tests/tests/python_export.rs). A
-//! small planner keeps the debug build quick; the shipped ones differ only in their numbers.
+//! The model-based expert (`kind: "expert"`) flies in the autopilot as `trainer eval` flies
+//! it, hit for hit and step for step, with look-ahead: the mission replayed offline from the
+//! state the autopilot started it from (`trainer eval --start-state`) is the SITL flight. A
+//! sampling planner turns any difference in its input into another plan some seconds later,
+//! so this pins that the autopilot feeds it exactly what `trainer eval` does (the state and
+//! the commands cross the sim link bit for bit, the waypoints and the acceptance radius are
+//! the set's). A small planner flies the whole 120 s; the shipped ones the first 30 s (each
+//! plans thousands of rollouts per knot, slow in a debug build).
 
 #![allow(
     clippy::unwrap_used,
@@ -30,31 +31,21 @@ fn small_expert(dir: &std::path::Path, look_ahead: usize) -> String {
 #[test]
 fn an_expert_with_look_ahead_flies_in_sitl_as_trainer_eval_reports() {
     let dir = temp_dir("expert");
-    let (sitl, eval, text) = sitl_and_eval_hits(&small_expert(&dir, 3), 102);
+    let hits = assert_sitl_parity(&small_expert(&dir, 3), 102);
     assert!(
-        sitl.len().abs_diff(eval.len()) <= eval.len() / 10,
-        "SITL {} hits, trainer eval {}\n{text}",
-        sitl.len(),
-        eval.len()
+        hits >= 30,
+        "even a small planner that sees ahead hits often: {hits}"
     );
-    // The first hits, before the start's millimetres matter, come as offline: the same steps
-    // apart (SITL's steps count from the sim's start, trainer eval's from the flight's).
-    let apart = |steps: &[u64]| {
-        steps
-            .windows(2)
-            .take(5)
-            .map(|w| w[1] - w[0])
-            .collect::<Vec<_>>()
-    };
-    let (sitl_apart, eval_apart) = (apart(&sitl), apart(&eval));
-    assert!(
-        sitl_apart[0].abs_diff(eval_apart[0]) <= 2,
-        "{sitl_apart:?} vs {eval_apart:?}"
-    );
-    assert_eq!(sitl_apart[1..], eval_apart[1..], "the first hits");
-    assert!(
-        eval.len() >= 30,
-        "even a small planner that sees ahead hits often: {}",
-        eval.len()
-    );
+}
+
+#[test]
+fn the_shipped_experts_fly_in_sitl_as_trainer_eval_reports() {
+    for (name, seed) in [
+        ("expert", 101),
+        ("expert-next", 102),
+        ("expert-current", 103),
+    ] {
+        let hits = assert_sitl_parity_for(&shipped_policy(name), seed, 30);
+        assert!(hits >= 10, "{name}: {hits} hits in 30 s");
+    }
 }

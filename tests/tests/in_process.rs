@@ -96,8 +96,8 @@ fn both_services_fly_a_mission_in_process_and_agree_on_the_final_state() {
     assert_eq!(autopilot.gcs_decode.errors(), 0);
     assert_eq!(sim.decode.errors(), 0);
     // Lockstep: the sim steps only on an answer, so it is at most the one answer the autopilot
-    // sent before it stopped ahead; on the same step, both hold the same state (to the ~1e-15
-    // the SIM_STATE message carries: an f32 and its f32 remainder per variable).
+    // sent before it stopped ahead; on the same step, both hold the same state, bit for bit
+    // (SIM_STATE carries each f64 as three f32s that sum to it).
     let lead_usec = sim.steps * 10_000 - autopilot.sim_time_usec;
     assert!(
         lead_usec == 0 || lead_usec == 10_000,
@@ -110,10 +110,7 @@ fn both_services_fly_a_mission_in_process_and_agree_on_the_final_state() {
             .into_iter()
             .zip(sim.final_state.to_array())
         {
-            assert!(
-                (seen - truth).abs() <= 1e-14 * truth.abs().max(1.0),
-                "{seen} vs {truth}"
-            );
+            assert_eq!(seen.to_bits(), truth.to_bits(), "{seen} vs {truth}");
         }
     }
 }

@@ -1,17 +1,17 @@
 //! Parity: 120 s of a generated target set flown through SITL (lockstep) is the flight
-//! `trainer eval` reports for the same policy and set: the same hits, each the same number of
-//! steps after the one before.
+//! `trainer eval` makes of the same mission: the same hits, each at the same step.
 //!
-//! Exact, not within a tolerance, but for one argued step: both ends step the same model with
-//! the same commands (the sim link carries each state as an f32 pair, ~1e-15 from the f64, see
-//! tests/in_process.rs). What differs is the start: `trainer eval` starts at rest at home, SITL
-//! where the hold before the mission left the drone (the heuristic holds home exactly, the
-//! network hovers within millimetres of it). So the first hit may come a step or two apart
-//! (and its time is read from telemetry, which may lag the start); from it on, every interval
-//! between hits is the same to the step. The check is `sitl_tests::assert_sitl_parity` (also
-//! run on a policy exported from Python, tests/tests/python_export.rs), here on the heuristic
-//! and the shipped Q-table, network and distilled network (the experts: tests/tests/expert.rs,
-//! where a sampling planner turns the start's millimetres into other plans).
+//! Exact, not within a tolerance. Both ends step the same model with the same commands (the
+//! sim link carries every state and command as three f32s that sum to the f64 bit for bit,
+//! `link/src/sim.rs`), the waypoints are the set at a mission item's 0.1 mm and the acceptance
+//! radius the autopilot's f64 default. What differs is where the mission starts: SITL flies it
+//! from where the hold before it left the drone (the heuristic holds home exactly, a network
+//! hovers within millimetres of it). So the autopilot logs that state when it starts the
+//! mission (and resets the policy, as `trainer eval` does), and the offline flight replays it
+//! from there (`trainer eval --start-state`; `sitl_tests::assert_sitl_parity`, also run on
+//! policies exported from Python, tests/tests/python_export.rs, and on the experts,
+//! tests/tests/expert.rs). Here: the heuristic and the shipped Q-table, network and distilled
+//! network (which reads the next waypoint).
 
 #![allow(
     clippy::unwrap_used,
@@ -36,12 +36,9 @@ fn shipped_qtable_policy_through_sitl_hits_what_trainer_eval_reports() {
 }
 
 /// The network taught by the expert reads the next waypoint (`next_dx_m`, `next_dy_m`).
-/// Unlike the evolved network it does not pull the millimetres between its hold's hover and
-/// rest at home back in: the same hits, each interval within two steps (the look-ahead feed
-/// itself is exact: tests/tests/python_export.rs).
 #[test]
 fn shipped_distilled_policy_with_look_ahead_through_sitl_hits_what_trainer_eval_reports() {
     for seed in [101, 102] {
-        assert_sitl_parity_within(&shipped_policy("distilled"), seed, 2);
+        assert_sitl_parity(&shipped_policy("distilled"), seed);
     }
 }

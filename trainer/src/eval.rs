@@ -5,7 +5,7 @@ use policy::Policy;
 use serde::{Deserialize, Serialize};
 use vehicle_sim::{SimConfig, State, Target};
 
-use crate::flight::Flight;
+use crate::flight::{DelayLine, Flight};
 
 /// How a benchmark flight is run. Defaults are the report's test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -21,6 +21,11 @@ pub struct EvalSettings {
     /// Default 8, what the autopilot feeds; 0 is the report's setting (the current target only;
     /// a look-ahead feature then reads the current target).
     pub look_ahead: usize,
+    /// The state the flight starts from. Default: none, the seed's start (at rest at home).
+    /// Given, a flight replays a SITL mission exactly from the state the autopilot logged when
+    /// it started it (`mission flown from ... --start-state X,Y,VX,VY,PITCH,PITCH_RATE`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_state: Option<State>,
 }
 
 impl Default for EvalSettings {
@@ -29,6 +34,7 @@ impl Default for EvalSettings {
             duration_secs: 120.0,
             divergence_radius_m: 10.0,
             look_ahead: policy::MAX_LOOK_AHEAD,
+            start_state: None,
         }
     }
 }
@@ -99,9 +105,9 @@ pub fn step_count(duration_secs: f64, dt_secs: f64) -> u64 {
     (duration_secs / dt_secs).round().max(0.0) as u64
 }
 
-/// Flies `policy` from the seed's start state through `targets`, as the seed does: act on the
-/// current state and target, step, then test the hit. Once every target is hit the policy
-/// aims at the origin, like the seed.
+/// Flies `policy` from the seed's start state (or `settings.start_state`) through `targets`,
+/// as the seed does: act on the current state and target, step, then test the hit. Once every
+/// target is hit the policy aims at the origin, like the seed.
 pub fn fly<P: Policy + ?Sized>(
     policy: &mut P,
     sim: &SimConfig,
@@ -137,6 +143,9 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
     policy.reset();
     let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
+    if let Some(start) = settings.start_state {
+        flight = flight.starting_from(start, DelayLine::new(0, start));
+    }
     let mut out_of_bounds_steps = 0u64;
     let mut diverged = false;
     let mut hit_steps = Vec::new();

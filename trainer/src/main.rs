@@ -10,7 +10,7 @@ use policy::policy_file::{NeuralFile, Provenance};
 use policy::{Policy, PolicyFile, PolicySource};
 use trainer::progress::Progress;
 use trainer::{TrainerConfig, benchmark, curve, distill, eval, neuro, qlearn};
-use vehicle_sim::targets;
+use vehicle_sim::{State, targets};
 
 #[derive(Debug, Parser)]
 #[command(version, about = "Offline learning and the benchmark for the 2D drone")]
@@ -57,6 +57,11 @@ enum Command {
         /// look_ahead, 8, what the autopilot feeds; 0 is the report's setting).
         #[arg(long)]
         look_ahead: Option<usize>,
+        /// Start from this state instead of at rest at home: X,Y,VX,VY,PITCH,PITCH_RATE (m, m/s,
+        /// rad, rad/s), as the autopilot logs it when a mission starts (`mission flown from
+        /// ...`), to replay that SITL flight.
+        #[arg(long, value_parser = parse_start_state, allow_hyphen_values = true)]
+        start_state: Option<State>,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -143,6 +148,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             targets,
             duration_secs,
             look_ahead,
+            start_state,
             json,
             rerun_save,
         } => {
@@ -163,6 +169,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
                 settings.look_ahead = n;
             }
+            settings.start_state = start_state.or(settings.start_state);
             let mut flier = load_policy(&policy, &config)?;
             let report = match &rerun_save {
                 Some(path) => {
@@ -178,12 +185,15 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 None => eval::fly(flier.as_mut(), &config.sim(), &set, &settings),
             };
             if json {
-                let out = report.to_json(
+                let mut out = report.to_json(
                     &policy,
                     flier.name(),
                     &targets.display().to_string(),
                     set.len(),
                 );
+                if let Some(start) = settings.start_state {
+                    out["start_state"] = serde_json::to_value(start)?;
+                }
                 println!("{out}");
             } else {
                 println!("policy:             {policy} ({})", flier.name());
@@ -192,6 +202,17 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     targets.display(),
                     set.len()
                 );
+                if let Some(s) = settings.start_state {
+                    println!(
+                        "start state:        x {} m, y {} m, v ({}, {}) m/s, pitch {} rad, {} rad/s",
+                        s.x_m,
+                        s.y_m,
+                        s.velocity_x_mps,
+                        s.velocity_y_mps,
+                        s.pitch_rad,
+                        s.pitch_velocity_radps
+                    );
+                }
                 println!(
                     "duration:           {:.2} s ({} steps)",
                     report.duration_secs, report.steps
@@ -488,6 +509,39 @@ fn provenance(
         created_by: format!("trainer {}", env!("CARGO_PKG_VERSION")),
         benchmark: None,
     }
+}
+
+/// `--start-state X,Y,VX,VY,PITCH,PITCH_RATE`: six finite numbers.
+fn parse_start_state(text: &str) -> Result<State, String> {
+    let values = text
+        .split(',')
+        .map(|v| match v.trim().parse::<f64>() {
+            Ok(value) if value.is_finite() => Ok(value),
+            _ => Err(format!("{v:?} is not a finite number")),
+        })
+        .collect::<Result<Vec<f64>, String>>()?;
+    let [
+        x_m,
+        y_m,
+        velocity_x_mps,
+        velocity_y_mps,
+        pitch_rad,
+        pitch_velocity_radps,
+    ] = values[..]
+    else {
+        return Err(format!(
+            "{} values, expected 6: X,Y,VX,VY,PITCH,PITCH_RATE",
+            values.len()
+        ));
+    };
+    Ok(State {
+        x_m,
+        y_m,
+        velocity_x_mps,
+        velocity_y_mps,
+        pitch_rad,
+        pitch_velocity_radps,
+    })
 }
 
 fn read_targets(path: &Path) -> anyhow::Result<Vec<vehicle_sim::Target>> {

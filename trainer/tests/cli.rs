@@ -176,6 +176,58 @@ fn eval_text_output_names_the_figures() {
     }
 }
 
+/// `--start-state`: rest at home is the default flight exactly, another state another flight
+/// (and it is in the JSON), and a malformed one is refused with what is wrong.
+#[test]
+fn eval_starts_from_the_state_given() {
+    let set = temp_file("short.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.1,-0.3\n");
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--policy",
+            "heuristic",
+            "--targets",
+            set.to_str().unwrap(),
+            "--duration-secs",
+            "20",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = trainer(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let from_rest = eval(&[]);
+    let at_home = eval(&["--start-state", "0,0,0,0,0,0"]);
+    assert_eq!(from_rest["hit_steps"], at_home["hit_steps"]);
+    assert_eq!(at_home["start_state"]["x_m"], 0.0);
+    assert!(from_rest.get("start_state").is_none());
+    let moving = eval(&["--start-state", "-0.2,0.1,0.3,-0.1,0.05,-0.2"]);
+    assert_ne!(from_rest["hit_steps"], moving["hit_steps"]);
+    assert_eq!(moving["start_state"]["velocity_x_mps"], 0.3);
+    for (bad, expected) in [
+        ("0,0,0,0,0", "5 values, expected 6"),
+        ("0,0,0,0,0,x", "\"x\" is not a finite number"),
+        ("0,0,NaN,0,0,0", "\"NaN\" is not a finite number"),
+    ] {
+        let out = trainer(&[
+            "eval",
+            "--policy",
+            "heuristic",
+            "--targets",
+            set.to_str().unwrap(),
+            "--start-state",
+            bad,
+        ]);
+        assert!(!out.status.success(), "{bad} accepted");
+        let message = stderr(&out);
+        assert!(
+            message.contains("--start-state") && message.contains(expected),
+            "{bad}: {message}"
+        );
+    }
+}
+
 #[test]
 fn bad_target_sets_fail_with_file_and_line() {
     let cases = [

@@ -45,6 +45,9 @@ pub(super) struct Autopilot {
     /// Where parameters and the mission are kept across restarts.
     pub(super) state_dir: Option<StateDir>,
     pub report: ServiceReport,
+    /// A mission was started and the policy reset: the next state it acts on is logged, so the
+    /// flight can be replayed offline (`trainer eval --start-state`).
+    pub(super) log_mission_start: bool,
 }
 
 fn level(severity: MavSeverity) -> Level {
@@ -98,6 +101,7 @@ impl Autopilot {
             watch: options.policy_path.map(|path| PolicyWatch::new(path, now)),
             state_dir: options.state,
             report: ServiceReport::default(),
+            log_mission_start: false,
         };
         let name = format!("Policy {}", autopilot.policy.name());
         autopilot.recorder.policy(0.0, &name);
@@ -288,6 +292,20 @@ impl Autopilot {
             return None;
         }
         let thrusts = if self.commander.armed {
+            if std::mem::take(&mut self.log_mission_start) {
+                // Rust prints an f64 as the shortest text that parses back to it: the offline
+                // flight starts from exactly this state.
+                let s = &state;
+                tracing::info!(
+                    "mission flown from sim time {time_usec} us, state: --start-state {},{},{},{},{},{}",
+                    s.x_m,
+                    s.y_m,
+                    s.velocity_x_mps,
+                    s.velocity_y_mps,
+                    s.pitch_rad,
+                    s.pitch_velocity_radps
+                );
+            }
             self.policy.act(&Observation {
                 state,
                 target,
@@ -318,6 +336,7 @@ impl Autopilot {
         // memory of the hold before it (the Q-table decides at once, the network's fed-back
         // outputs start from hover), so when the start was sent does not change the flight.
         self.policy.reset();
+        self.log_mission_start = true;
         self.record_waypoints();
         self.push_position();
         self.status(

@@ -417,11 +417,8 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
         target,
         upcoming: policy::observation::Upcoming::NONE,
     });
-    // The link carries thrusts as f32.
-    assert_eq!(
-        after,
-        [expected.left as f32 as f64, expected.right as f32 as f64]
-    );
+    // The link carries the f64 thrusts exactly.
+    assert_eq!(after, [expected.left, expected.right]);
     assert_ne!(after, before, "the two policies differ on this state");
 }
 
