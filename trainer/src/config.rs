@@ -5,7 +5,8 @@
 //! [model]      # the flight model: see vehicle_sim::ModelParams
 //! [world]      # bounds and hit radius: see vehicle_sim::World
 //! [heuristic]  # ky = 1.0, kx = 0.5, abs_pitch_delta = 0.1, abs_thrust_delta = 0.3
-//! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0, look_ahead = 8
+//! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0, look_ahead = 8,
+//!              # start_state = { x_m, y_m, velocity_x_mps, ... } (default: at rest at home)
 //! [targets]    # half_width_m = 0.65, half_height_m = 0.4 (generated sets)
 //! [qlearn]     # Q-learning: see trainer::qlearn::QLearnConfig (with [qlearn.rewards],
 //!              # [qlearn.spec], [qlearn.spec.actions])
@@ -72,6 +73,13 @@ impl TrainerConfig {
                 policy::MAX_LOOK_AHEAD
             )));
         }
+        if let Some(start) = config.eval.start_state
+            && !start.is_finite()
+        {
+            return Err(ConfigError::Invalid(format!(
+                "field `eval.start_state` = {start:?}: must be finite"
+            )));
+        }
         Ok(config)
     }
 
@@ -94,6 +102,17 @@ mod tests {
             TrainerConfig::from_toml_str("").unwrap(),
             TrainerConfig::default()
         );
+    }
+
+    #[test]
+    fn a_start_state_is_read_and_must_be_finite() {
+        let text = "[eval.start_state]\nx_m = 0.1\ny_m = -0.2\nvelocity_x_mps = 0.0\n\
+                    velocity_y_mps = 0.0\npitch_rad = 0.0\npitch_velocity_radps = 0.0\n";
+        let start = TrainerConfig::from_toml_str(text).unwrap().eval.start_state;
+        assert_eq!(start.map(|s| (s.x_m, s.y_m)), Some((0.1, -0.2)));
+        let bad = text.replace("x_m = 0.1", "x_m = nan");
+        let message = TrainerConfig::from_toml_str(&bad).unwrap_err().to_string();
+        assert!(message.contains("eval.start_state"), "{message}");
     }
 
     #[test]
