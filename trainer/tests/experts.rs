@@ -34,9 +34,9 @@ fn shipped_experts_score_the_readme_table() {
         (
             "expert-current.json",
             [
-                (53, 0.0285, 0.2758),
-                (50, 0.0290, 0.2635),
-                (55, 0.0280, 0.2631),
+                (53, 0.0087, 0.2733),
+                (49, 0.0089, 0.2808),
+                (52, 0.0086, 0.2671),
             ],
         ),
         (
@@ -73,13 +73,10 @@ fn shipped_experts_score_the_readme_table() {
                             && (report.saturated_share - saturated).abs() < 5e-5,
                         "{name} on set {seed}: {report:?}"
                     );
-                    // The current-only expert is a measurement above the bound (README).
-                    if *name != "expert-current.json" {
-                        assert!(
-                            report.thrust_change_per_step < trainer::eval::THRUST_CHANGE_BOUND,
-                            "{name} on set {seed}: {report:?}"
-                        );
-                    }
+                    assert!(
+                        report.thrust_change_per_step < trainer::eval::THRUST_CHANGE_BOUND,
+                        "{name} on set {seed}: {report:?}"
+                    );
                 });
             }
         }
