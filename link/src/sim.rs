@@ -14,7 +14,8 @@
 //! into `f32`'s subnormals, ~1e-45 absolute). So the autopilot acts on exactly the sim's state
 //! and the sim flies exactly the autopilot's commands: a lockstep SITL flight is the offline one
 //! (`trainer eval --start-state`), even for a sampling planner that turns 1e-15 into another
-//! plan. An older peer that sends two terms (or one) has zeros in the others.
+//! plan. An older peer that sends two terms (or one) has zeros in the others; a client that
+//! puts other actuators in `controls[2..6]` is not one this sim is for (a bicopter: two).
 
 use mavlink::dialects::common::{DEBUG_FLOAT_ARRAY_DATA, HIL_ACTUATOR_CONTROLS_DATA, MavMessage};
 
