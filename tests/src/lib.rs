@@ -462,8 +462,14 @@ pub fn reached_seqs(text: &str) -> Vec<u32> {
 
 /// The count of a `window 120.00s: N reached` line (upload_mission.py --sim-seconds 120).
 pub fn window_hits(text: &str) -> u64 {
+    window_hits_of(text, 120)
+}
+
+/// The count of the `window SECS.00s: N reached` line of `--sim-seconds SECS`.
+pub fn window_hits_of(text: &str, secs: u32) -> u64 {
+    let prefix = format!("window {secs}.00s: ");
     text.lines()
-        .find_map(|l| l.strip_prefix("window 120.00s: "))
+        .find_map(|l| l.strip_prefix(prefix.as_str()))
         .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
         .unwrap_or_else(|| panic!("no window line in:\n{text}"))
 }
@@ -961,7 +967,10 @@ pub fn mission_exact_set(dir: &Path, seed: u64, count: usize) -> PathBuf {
     let text = std::fs::read_to_string(&generated).expect("read the target set");
     let mut exact = String::from("x,y\n");
     for line in text.lines().skip(1) {
-        let e4 = |v: &str| (v.parse::<f64>().expect("a coordinate") * 1e4).round() / 1e4;
+        let e4 = |v: &str| {
+            use sitl_link::frames::int;
+            int::local_from_e4(int::local_e4(v.parse().expect("a coordinate")))
+        };
         let (x, y) = line.split_once(',').expect("x,y");
         exact.push_str(&format!("{},{}\n", e4(x), e4(y)));
     }
@@ -1019,13 +1028,13 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
     // A second more than the time compared: the script's window opens at the start's ACK,
     // which may come a few steps before the mission's first. Radius 0: the autopilot's own
     // (0.1 m as an f64, the hit radius of `trainer eval`), not param2's f32 of 0.1.
-    let window_secs = (secs + 1).to_string();
+    let window_secs = secs + 1;
     let out = stack.upload(
         0,
         &targets,
         &[
             "--sim-seconds",
-            &window_secs,
+            &window_secs.to_string(),
             "--timeout",
             "200",
             "--radius",
@@ -1035,13 +1044,8 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
     );
     let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    let window: u64 = text
-        .lines()
-        .find_map(|l| l.strip_prefix(&format!("window {window_secs}.00s: ")))
-        .and_then(|rest| rest.split_whitespace().next()?.parse().ok())
-        .unwrap_or_else(|| panic!("no window line in:\n{text}"));
     assert_eq!(
-        window,
+        window_hits_of(&text, window_secs),
         reached_steps(&text).len() as u64,
         "{policy}: reached lines\n{text}"
     );

@@ -202,15 +202,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     targets.display(),
                     set.len()
                 );
-                if let Some(s) = settings.start_state {
+                if let Some(start) = settings.start_state {
+                    let values = start.to_array().map(|v| v.to_string()).join(",");
                     println!(
-                        "start state:        x {} m, y {} m, v ({}, {}) m/s, pitch {} rad, {} rad/s",
-                        s.x_m,
-                        s.y_m,
-                        s.velocity_x_mps,
-                        s.velocity_y_mps,
-                        s.pitch_rad,
-                        s.pitch_velocity_radps
+                        "start state:        {values} (x, y m; velocity m/s; pitch rad, rad/s)"
                     );
                 }
                 println!(
@@ -520,28 +515,11 @@ fn parse_start_state(text: &str) -> Result<State, String> {
             _ => Err(format!("{v:?} is not a finite number")),
         })
         .collect::<Result<Vec<f64>, String>>()?;
-    let [
-        x_m,
-        y_m,
-        velocity_x_mps,
-        velocity_y_mps,
-        pitch_rad,
-        pitch_velocity_radps,
-    ] = values[..]
-    else {
-        return Err(format!(
-            "{} values, expected 6: X,Y,VX,VY,PITCH,PITCH_RATE",
-            values.len()
-        ));
-    };
-    Ok(State {
-        x_m,
-        y_m,
-        velocity_x_mps,
-        velocity_y_mps,
-        pitch_rad,
-        pitch_velocity_radps,
-    })
+    let count = values.len();
+    let values: [f64; 6] = values
+        .try_into()
+        .map_err(|_| format!("{count} values, expected 6: X,Y,VX,VY,PITCH,PITCH_RATE"))?;
+    Ok(State::from_array(values))
 }
 
 fn read_targets(path: &Path) -> anyhow::Result<Vec<vehicle_sim::Target>> {

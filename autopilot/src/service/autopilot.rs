@@ -295,15 +295,9 @@ impl Autopilot {
             if std::mem::take(&mut self.log_mission_start) {
                 // Rust prints an f64 as the shortest text that parses back to it: the offline
                 // flight starts from exactly this state.
-                let s = &state;
+                let values = state.to_array().map(|v| v.to_string()).join(",");
                 tracing::info!(
-                    "mission flown from sim time {time_usec} us, state: --start-state {},{},{},{},{},{}",
-                    s.x_m,
-                    s.y_m,
-                    s.velocity_x_mps,
-                    s.velocity_y_mps,
-                    s.pitch_rad,
-                    s.pitch_velocity_radps
+                    "mission flown from sim time {time_usec} us, state: --start-state {values}"
                 );
             }
             self.policy.act(&Observation {
