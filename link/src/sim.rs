@@ -14,8 +14,10 @@
 //! into `f32`'s subnormals, ~1e-45 absolute). So the autopilot acts on exactly the sim's state
 //! and the sim flies exactly the autopilot's commands: a lockstep SITL flight is the offline one
 //! (`trainer eval --start-state`), even for a sampling planner that turns 1e-15 into another
-//! plan. An older peer that sends two terms (or one) has zeros in the others; a client that
-//! puts other actuators in `controls[2..6]` is not one this sim is for (a bicopter: two).
+//! plan. An older peer that sends two terms (or one) has zeros in the others. The rest is used
+//! only when the three are what `split` makes of their sum (each term below half a unit in the
+//! last place of the one before): a client that puts other actuators in `controls[2..6]`
+//! (PX4 sends up to 16) gets its first two flown as the `f32`s they are, the others ignored.
 
 use mavlink::dialects::common::{DEBUG_FLOAT_ARRAY_DATA, HIL_ACTUATOR_CONTROLS_DATA, MavMessage};
 
@@ -35,7 +37,14 @@ fn split(value: f64) -> [f32; 3] {
 }
 
 fn join([high, middle, low]: [f32; 3]) -> f64 {
-    f64::from(high) + f64::from(middle) + f64::from(low)
+    let value = f64::from(high) + f64::from(middle) + f64::from(low);
+    // `==`, not bits: a peer's -0.0 for the rest is still no rest.
+    if split(value) == [high, middle, low] {
+        value
+    } else {
+        // Not a split f64 (another sender's other values, or a NaN in the rest): the f32 alone.
+        f64::from(high)
+    }
 }
 
 /// The sim's state message for `time_usec`.
@@ -127,6 +136,23 @@ mod tests {
             let message = over_the_wire(&actuator_message(10_000, thrusts));
             assert_eq!(parse_actuators(&message), Some((10_000, thrusts)));
         }
+    }
+
+    #[test]
+    fn other_actuators_in_the_rest_are_ignored() {
+        // A PX4-style sender: one value per actuator, no rest.
+        let mut controls = [0.0f32; 16];
+        controls[..6].copy_from_slice(&[0.25, 0.75, 0.5, 1.0, -1.0, 0.1]);
+        let message = MavMessage::HIL_ACTUATOR_CONTROLS(HIL_ACTUATOR_CONTROLS_DATA {
+            time_usec: 20_000,
+            controls,
+            ..Default::default()
+        });
+        assert_eq!(parse_actuators(&message), Some((20_000, [0.25, 0.75])));
+        // Tiny values that could be a rest, but not the one `split` makes: still ignored.
+        assert_eq!(join([0.25, 0.25 * f32::EPSILON, 0.0]), 0.25);
+        assert_eq!(join([0.25, f32::NAN, 0.0]), 0.25);
+        assert_eq!(join([0.25, -0.0, -0.0]), 0.25);
     }
 
     #[test]
