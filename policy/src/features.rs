@@ -27,6 +27,13 @@ pub enum Feature {
     /// or the hold point after the last; without look-ahead the current target).
     NextDxM,
     NextDyM,
+    /// The target two after the current one minus drone, m (the same end rule: past the end
+    /// of the list the last target seen).
+    Next2DxM,
+    Next2DyM,
+    /// The target three after the current one minus drone, m.
+    Next3DxM,
+    Next3DyM,
     /// The policy's own last command (hover, 0.5, before the first step).
     LastThrustLeft,
     LastThrustRight,
@@ -34,7 +41,7 @@ pub enum Feature {
 
 impl Feature {
     /// Every feature, in the order of [`Feature::name`]'s table.
-    pub const ALL: [Feature; 15] = [
+    pub const ALL: [Feature; 19] = [
         Feature::DxM,
         Feature::DyM,
         Feature::XM,
@@ -48,6 +55,10 @@ impl Feature {
         Feature::DistanceM,
         Feature::NextDxM,
         Feature::NextDyM,
+        Feature::Next2DxM,
+        Feature::Next2DyM,
+        Feature::Next3DxM,
+        Feature::Next3DyM,
         Feature::LastThrustLeft,
         Feature::LastThrustRight,
     ];
@@ -68,6 +79,10 @@ impl Feature {
             Feature::DistanceM => "distance_m",
             Feature::NextDxM => "next_dx_m",
             Feature::NextDyM => "next_dy_m",
+            Feature::Next2DxM => "next2_dx_m",
+            Feature::Next2DyM => "next2_dy_m",
+            Feature::Next3DxM => "next3_dx_m",
+            Feature::Next3DyM => "next3_dy_m",
             Feature::LastThrustLeft => "last_thrust_left",
             Feature::LastThrustRight => "last_thrust_right",
         }
@@ -110,6 +125,10 @@ impl Feature {
             }
             Feature::NextDxM => observation.next_target().x_m - s.x_m,
             Feature::NextDyM => observation.next_target().y_m - s.y_m,
+            Feature::Next2DxM => observation.upcoming_target(1).x_m - s.x_m,
+            Feature::Next2DyM => observation.upcoming_target(1).y_m - s.y_m,
+            Feature::Next3DxM => observation.upcoming_target(2).x_m - s.x_m,
+            Feature::Next3DyM => observation.upcoming_target(2).y_m - s.y_m,
             Feature::LastThrustLeft => f64::from(last_thrusts[0]),
             Feature::LastThrustRight => f64::from(last_thrusts[1]),
         }
@@ -166,7 +185,10 @@ mod tests {
                 pitch_velocity_radps: -0.6,
             },
             target: Target::new(0.4, 0.2),
-            upcoming: crate::observation::Upcoming::from_slice(&[Target::new(-0.5, 0.3)]),
+            upcoming: crate::observation::Upcoming::from_slice(&[
+                Target::new(-0.5, 0.3),
+                Target::new(0.6, -0.1),
+            ]),
         };
         let values = Feature::ALL.map(|f| f.value(&observation, [0.25, 0.75]));
         let expected = [
@@ -183,6 +205,10 @@ mod tests {
             (0.3f64 * 0.3 + 0.4 * 0.4).sqrt(),
             -0.5 - 0.1,
             0.3 - -0.2,
+            0.6 - 0.1,
+            -0.1 - -0.2,
+            0.6 - 0.1,
+            -0.1 - -0.2,
             0.25,
             0.75,
         ];

@@ -107,6 +107,18 @@ impl Observation {
             .unwrap_or(self.target)
     }
 
+    /// The `index`-th target after the current one (0: the next): that upcoming one, or the
+    /// last one seen when the list ends before it (the drone stays at the end of the list),
+    /// or (without look-ahead) the current one.
+    pub fn upcoming_target(&self, index: usize) -> Target {
+        let upcoming = self.upcoming.as_slice();
+        upcoming
+            .get(index)
+            .or(upcoming.last())
+            .copied()
+            .unwrap_or(self.target)
+    }
+
     /// Target minus position, m: the `dx`, `dy` every policy of the report starts from.
     pub fn offset_to_target_m(&self) -> (f64, f64) {
         (
@@ -171,6 +183,20 @@ mod tests {
             ..o
         };
         assert_eq!(o.next_target(), t(0.5));
+        assert_eq!(o.upcoming_target(0), t(0.5));
+        assert_eq!(o.upcoming_target(2), t(0.5), "past the end: the last one");
+        let o = Observation {
+            upcoming: Upcoming::from_slice(&[t(0.5), t(0.6), t(0.7)]),
+            ..o
+        };
+        assert_eq!(o.upcoming_target(1), t(0.6));
+        assert_eq!(o.upcoming_target(2), t(0.7));
+        let o = Observation::new(State::START, t(0.4));
+        assert_eq!(
+            o.upcoming_target(1),
+            t(0.4),
+            "no look-ahead: the current target"
+        );
     }
 
     #[test]
