@@ -1023,44 +1023,50 @@ pub fn mission_start(log: &str) -> (u64, String) {
 pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<u64>, String) {
     let dir = temp_dir(&format!("parity-{seed}"));
     let targets = mission_exact_set(&dir, seed, 200);
-    let log = dir.join("autopilot.log");
-    let stack = Stack::builder(policy).log(&log).start();
     // A second more than the time compared: the script's window opens at the start's ACK,
-    // which may come a few steps before the mission's first. Radius 0: the autopilot's own
-    // (0.1 m as an f64, the hit radius of `trainer eval`), not param2's f32 of 0.1.
+    // which may come a few steps before the mission's first.
     let window_secs = secs + 1;
-    let out = stack.upload(
-        0,
+    let window = window_secs.to_string();
+    let (sitl, offline, text) = sitl_and_replay(
+        policy,
+        &dir,
         &targets,
-        &[
-            "--sim-seconds",
-            &window_secs.to_string(),
-            "--timeout",
-            "200",
-            "--radius",
-            "0",
-        ],
-        Duration::from_secs(240),
+        &["--sim-seconds", &window],
+        &["--duration-secs", &secs.to_string()],
     );
-    let text = stdout(&out);
-    assert!(out.status.success(), "{}", describe(&out));
     assert_eq!(
         window_hits_of(&text, window_secs),
         reached_steps(&text).len() as u64,
         "{policy}: reached lines\n{text}"
     );
+    (sitl, offline, text)
+}
+
+/// The mission `targets` flown by `policy` through SITL (lockstep) with upload_mission.py's
+/// `upload_extra`, and replayed by `trainer eval --start-state` with `eval_extra`: each one's
+/// hit steps, as `trainer eval` counts them (0-based from the mission's first step; SITL's
+/// within the replay's length), and the upload script's output.
+fn sitl_and_replay(
+    policy: &str,
+    dir: &Path,
+    targets: &Path,
+    upload_extra: &[&str],
+    eval_extra: &[&str],
+) -> (Vec<u64>, Vec<u64>, String) {
+    let log = dir.join("autopilot.log");
+    let stack = Stack::builder(policy).log(&log).start();
+    // Radius 0: the autopilot's own (0.1 m as an f64, the hit radius of `trainer eval`), not
+    // param2's f32 of 0.1.
+    let mut upload = vec!["--timeout", "200", "--radius", "0"];
+    upload.extend_from_slice(upload_extra);
+    let out = stack.upload(0, targets, &upload, Duration::from_secs(240));
+    let text = stdout(&out);
+    assert!(out.status.success(), "{}", describe(&out));
     let log_text = std::fs::read_to_string(&log).expect("read the autopilot's log");
     let (start_usec, start_state) = mission_start(&log_text);
-    let offline = trainer_eval_with(
-        policy,
-        &targets,
-        &[
-            "--start-state",
-            &start_state,
-            "--duration-secs",
-            &secs.to_string(),
-        ],
-    );
+    let mut eval = vec!["--start-state", &start_state];
+    eval.extend_from_slice(eval_extra);
+    let offline = trainer_eval_with(policy, targets, &eval);
     let steps = offline["steps"].as_u64().expect("steps");
     let offline_steps: Vec<u64> = offline["hit_steps"]
         .as_array()
@@ -1080,6 +1086,42 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
         .filter(|&step| step < steps)
         .collect();
     (sitl_steps, offline_steps, text)
+}
+
+/// Parity to a short mission's end: the first `count` targets of generated set `seed` flown
+/// through SITL until the mission completes, and replayed by `trainer eval --start-state
+/// --hold-at-last` (the autopilot holds at the last waypoint and feeds it as the end of the
+/// look-ahead): every hit at the same step, the last one included. Returns the hits.
+pub fn assert_sitl_parity_to_the_end(policy: &str, seed: u64, count: usize) -> usize {
+    let dir = temp_dir(&format!("parity-end-{seed}"));
+    let targets = mission_exact_set(&dir, seed, count);
+    let (sitl_steps, offline_steps, text) = sitl_and_replay(
+        policy,
+        &dir,
+        &targets,
+        &[],
+        // Longer than any mission it is asked for: the replay holds after its last hit.
+        &["--hold-at-last", "--duration-secs", "120"],
+    );
+    assert!(
+        text.contains("complete t="),
+        "{policy}: not completed\n{text}"
+    );
+    assert_eq!(
+        sitl_steps.len(),
+        count,
+        "{policy}: every waypoint reached\n{text}"
+    );
+    assert_eq!(
+        sitl_steps, offline_steps,
+        "{policy} on the first {count} of set {seed}: hit steps through SITL vs trainer eval \
+         --start-state --hold-at-last\n{text}"
+    );
+    eprintln!(
+        "{policy} on the first {count} of set {seed}: all hit at the same step through SITL and \
+         trainer eval --hold-at-last"
+    );
+    count
 }
 
 /// Parity of one policy on generated set `seed`: the mission flown through SITL (lockstep)

@@ -38,6 +38,15 @@ fn an_expert_with_look_ahead_flies_in_sitl_as_trainer_eval_reports() {
     );
 }
 
+/// The end of a short mission: the autopilot holds at its last waypoint and feeds it as the
+/// end of the look-ahead; `trainer eval --hold-at-last` does the same, so even the last hit
+/// (planned with the hold point in view) comes at the same step.
+#[test]
+fn an_expert_flies_a_short_mission_to_its_end_as_trainer_eval_holding_at_the_last() {
+    let dir = temp_dir("expert-end");
+    assert_sitl_parity_to_the_end(&small_expert(&dir, 3), 101, 8);
+}
+
 #[test]
 fn the_shipped_experts_fly_in_sitl_as_trainer_eval_reports() {
     for (name, seed) in [

@@ -42,3 +42,10 @@ fn shipped_distilled_policy_with_look_ahead_through_sitl_hits_what_trainer_eval_
         assert_sitl_parity(&shipped_policy("distilled"), seed);
     }
 }
+
+/// A short mission to its end: the last waypoint is the look-ahead's hold point in SITL and,
+/// with `--hold-at-last`, in `trainer eval`.
+#[test]
+fn shipped_distilled_policy_flies_a_short_mission_to_its_end_as_trainer_eval() {
+    assert_sitl_parity_to_the_end(&shipped_policy("distilled"), 103, 10);
+}

@@ -6,7 +6,8 @@
 //! [world]      # bounds and hit radius: see vehicle_sim::World
 //! [heuristic]  # ky = 1.0, kx = 0.5, abs_pitch_delta = 0.1, abs_thrust_delta = 0.3
 //! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0, look_ahead = 8,
-//!              # start_state = { x_m, y_m, velocity_x_mps, ... } (default: at rest at home)
+//!              # start_state = { x_m, y_m, velocity_x_mps, ... } (default: at rest at home),
+//!              # hold_at_last = false (true: hold at the set's last target once it is used up)
 //! [targets]    # half_width_m = 0.65, half_height_m = 0.4 (generated sets)
 //! [qlearn]     # Q-learning: see trainer::qlearn::QLearnConfig (with [qlearn.rewards],
 //!              # [qlearn.spec], [qlearn.spec.actions])

@@ -26,6 +26,12 @@ pub struct EvalSettings {
     /// it started it (`mission flown from ... --start-state X,Y,VX,VY,PITCH,PITCH_RATE`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub start_state: Option<State>,
+    /// Once the set is used up, hold at its last target (as the autopilot holds at a
+    /// mission's last waypoint, and feeds it as the end of the look-ahead) instead of going
+    /// to the origin (the seed's rule). Default false; true replays a short SITL mission to
+    /// its end.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub hold_at_last: bool,
 }
 
 impl Default for EvalSettings {
@@ -35,6 +41,7 @@ impl Default for EvalSettings {
             divergence_radius_m: 10.0,
             look_ahead: policy::MAX_LOOK_AHEAD,
             start_state: None,
+            hold_at_last: false,
         }
     }
 }
@@ -96,6 +103,7 @@ impl FlightReport {
             "hit_steps": self.hit_steps,
             "thrust_change_per_step": self.thrust_change_per_step,
             "saturated_share": self.saturated_share,
+            "final_state": self.final_state,
         })
     }
 }
@@ -107,7 +115,8 @@ pub fn step_count(duration_secs: f64, dt_secs: f64) -> u64 {
 
 /// Flies `policy` from the seed's start state (or `settings.start_state`) through `targets`,
 /// as the seed does: act on the current state and target, step, then test the hit. Once every
-/// target is hit the policy aims at the origin, like the seed.
+/// target is hit the policy aims at the origin, like the seed (or holds at the last target,
+/// `settings.hold_at_last`).
 pub fn fly<P: Policy + ?Sized>(
     policy: &mut P,
     sim: &SimConfig,
@@ -143,6 +152,9 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
     policy.reset();
     let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
+    if settings.hold_at_last {
+        flight = flight.holding_at_last();
+    }
     if let Some(start) = settings.start_state {
         flight = flight.starting_from(start, DelayLine::new(0, start));
     }

@@ -83,6 +83,16 @@ impl<'a> Flight<'a> {
         self
     }
 
+    /// The same flight holding at the set's last target once it is used up, as the autopilot
+    /// holds at a mission's last waypoint (and feeds it as the look-ahead's end), instead of
+    /// going to the origin as the seed does.
+    pub fn holding_at_last(mut self) -> Self {
+        if let Some(&last) = self.queue.targets().last() {
+            self.queue = self.queue.ending_at(last);
+        }
+        self
+    }
+
     /// One step: `command` gets what the controller sees and returns the thrusts to fly.
     #[inline]
     pub fn step(&mut self, command: impl FnOnce(&Observation) -> Thrusts) -> Step {
@@ -108,7 +118,8 @@ impl<'a> Flight<'a> {
         self.state
     }
 
-    /// The target now (the origin once the set is used up, as in the seed).
+    /// The target now (the origin once the set is used up, as in the seed, unless holding at
+    /// the last).
     pub fn target(&self) -> Target {
         self.queue.aim()
     }
@@ -123,8 +134,9 @@ impl<'a> Flight<'a> {
         }
     }
 
-    /// The targets after the current one, `look_ahead` of them, ending with the origin (where
-    /// the seed's drone goes once the set is used up) if the set ends within them.
+    /// The targets after the current one, `look_ahead` of them, ending with where the drone
+    /// goes once the set is used up (the origin, as the seed; or the last target, holding) if
+    /// the set ends within them.
     #[inline]
     fn upcoming(&self) -> Upcoming {
         if self.look_ahead == 0 {
@@ -135,7 +147,7 @@ impl<'a> Flight<'a> {
             self.queue.targets(),
             self.queue.hits(),
             self.look_ahead,
-            Target::ORIGIN,
+            self.queue.end(),
         )
     }
 
@@ -209,5 +221,25 @@ mod tests {
                 second.thrusts
             )
         );
+    }
+
+    #[test]
+    fn a_used_up_set_ends_at_the_origin_or_holds_at_its_last() {
+        let sim = SimConfig::default();
+        // Both within the hit radius of the start: hit in the first two steps.
+        let targets = [Target::new(0.05, 0.0), Target::new(0.0, 0.05)];
+        let upcoming = |flight: &Flight| flight.observation().upcoming.as_slice().to_vec();
+        for (hold, end) in [(false, Target::ORIGIN), (true, targets[1])] {
+            let mut flight = Flight::new(&sim, &targets, 0).with_look_ahead(3);
+            if hold {
+                flight = flight.holding_at_last();
+            }
+            assert_eq!(upcoming(&flight), [targets[1], end], "hold {hold}");
+            flight.step(|_| Thrusts::HALF);
+            flight.step(|_| Thrusts::HALF);
+            assert!(flight.is_exhausted());
+            assert_eq!(flight.target(), end, "hold {hold}");
+            assert!(upcoming(&flight).is_empty(), "hold {hold}");
+        }
     }
 }

@@ -62,6 +62,11 @@ enum Command {
         /// ...`), to replay that SITL flight.
         #[arg(long, value_parser = parse_start_state, allow_hyphen_values = true)]
         start_state: Option<State>,
+        /// Once the set is used up, hold at its last target, as the autopilot holds at a
+        /// mission's last waypoint (default: [eval] hold_at_last, false: go to the origin, as
+        /// the seed). With --start-state it replays a short SITL mission to its end.
+        #[arg(long)]
+        hold_at_last: bool,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
@@ -149,6 +154,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             duration_secs,
             look_ahead,
             start_state,
+            hold_at_last,
             json,
             rerun_save,
         } => {
@@ -170,6 +176,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 settings.look_ahead = n;
             }
             settings.start_state = start_state.or(settings.start_state);
+            settings.hold_at_last |= hold_at_last;
             let mut flier = load_policy(&policy, &config)?;
             let report = match &rerun_save {
                 Some(path) => {
@@ -194,6 +201,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 if let Some(start) = settings.start_state {
                     out["start_state"] = serde_json::to_value(start)?;
                 }
+                if settings.hold_at_last {
+                    out["hold_at_last"] = true.into();
+                }
                 println!("{out}");
             } else {
                 println!("policy:             {policy} ({})", flier.name());
@@ -207,6 +217,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     println!(
                         "start state:        {values} (x, y m; velocity m/s; pitch rad, rad/s)"
                     );
+                }
+                if settings.hold_at_last {
+                    println!("after the last:     holds there (--hold-at-last)");
                 }
                 println!(
                     "duration:           {:.2} s ({} steps)",

@@ -228,6 +228,46 @@ fn eval_starts_from_the_state_given() {
     }
 }
 
+/// `--hold-at-last`: once the set is used up the policy holds at its last target (as the
+/// autopilot at a mission's last waypoint) instead of going to the origin (the seed's rule).
+#[test]
+fn eval_holds_at_the_last_target_when_asked() {
+    let set = temp_file("hold.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.4,-0.3\n");
+    let distilled =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/distilled.json");
+    let eval = |extra: &[&str]| {
+        let mut args = vec![
+            "eval",
+            "--policy",
+            distilled.to_str().unwrap(),
+            "--targets",
+            set.to_str().unwrap(),
+            "--duration-secs",
+            "30",
+            "--json",
+        ];
+        args.extend_from_slice(extra);
+        let out = trainer(&args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let distance_to = |report: &serde_json::Value, (x, y): (f64, f64)| {
+        let state = &report["final_state"];
+        let dx = state["x_m"].as_f64().unwrap() - x;
+        let dy = state["y_m"].as_f64().unwrap() - y;
+        (dx * dx + dy * dy).sqrt()
+    };
+    let to_origin = eval(&[]);
+    let holding = eval(&["--hold-at-last"]);
+    for report in [&to_origin, &holding] {
+        assert_eq!(report["targets_exhausted"], true, "{report}");
+    }
+    assert!(to_origin.get("hold_at_last").is_none());
+    assert_eq!(holding["hold_at_last"], true);
+    assert!(distance_to(&to_origin, (0.0, 0.0)) < 0.1, "{to_origin}");
+    assert!(distance_to(&holding, (0.4, -0.3)) < 0.1, "{holding}");
+}
+
 #[test]
 fn bad_target_sets_fail_with_file_and_line() {
     let cases = [

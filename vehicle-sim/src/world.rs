@@ -64,11 +64,28 @@ impl World {
 pub struct TargetQueue<'a> {
     targets: &'a [Target],
     next: usize,
+    end: Target,
 }
 
 impl<'a> TargetQueue<'a> {
     pub fn new(targets: &'a [Target]) -> Self {
-        Self { targets, next: 0 }
+        Self {
+            targets,
+            next: 0,
+            end: Target::ORIGIN,
+        }
+    }
+
+    /// The same queue aiming at `end` once every target is hit (the seed: the origin; an
+    /// autopilot's mission: its last waypoint, where it holds).
+    pub fn ending_at(mut self, end: Target) -> Self {
+        self.end = end;
+        self
+    }
+
+    /// What is aimed at once every target is hit.
+    pub fn end(&self) -> Target {
+        self.end
     }
 
     /// The whole list, hit or not.
@@ -81,9 +98,10 @@ impl<'a> TargetQueue<'a> {
         self.targets.get(self.next).copied()
     }
 
-    /// What the seed aims at: the current target, or the origin once the list is empty.
+    /// What the seed aims at: the current target, or the origin (the end) once the list is
+    /// used up.
     pub fn aim(&self) -> Target {
-        self.current().unwrap_or(Target::ORIGIN)
+        self.current().unwrap_or(self.end)
     }
 
     /// Targets hit so far.
