@@ -58,3 +58,33 @@ fn the_shipped_experts_fly_in_sitl_as_trainer_eval_reports() {
         assert!(hits >= 10, "{name}: {hits} hits in 30 s");
     }
 }
+
+/// Real time at 2x (a step every 5 ms of wall time, the sim holding the last command when an
+/// answer is late), as the network flies in `python_export.rs`: each shipped expert plans within
+/// the step and reaches every waypoint of a mission across the screen.
+#[test]
+fn the_shipped_experts_fly_a_mission_in_real_time_at_2x() {
+    let dir = temp_dir("expert-realtime");
+    let points: Vec<(f64, f64)> = (0..8)
+        .map(|i| if i % 2 == 0 { (0.4, 0.2) } else { (-0.4, -0.2) })
+        .collect();
+    let csv = waypoints_csv(&dir, "mission.csv", &points);
+    for name in ["expert", "expert-next", "expert-current"] {
+        let stack = Stack::builder(&shipped_policy(name))
+            .sim_args(&["--realtime", "--speed", "2"])
+            .start();
+        let out = stack.upload(
+            0,
+            &csv,
+            &["--timeout", "100"],
+            std::time::Duration::from_secs(120),
+        );
+        let text = stdout(&out);
+        assert!(out.status.success(), "{name}: {}", describe(&out));
+        assert_eq!(
+            reached_seqs(&text),
+            (0..8).collect::<Vec<u32>>(),
+            "{name}: {text}"
+        );
+    }
+}
