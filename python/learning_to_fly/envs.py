@@ -9,7 +9,8 @@ Reward per step (``rewards=``, defaults as the trainer's neuroevolution fitness)
 ``hit`` per target hit (10), ``-distance_per_m_s * distance * dt`` (1), ``progress_per_m *``
 distance closed (0), ``-out_of_bounds_per_s * dt`` off screen (0), ``-divergence`` once (100).
 ``look_ahead`` (8) upcoming targets are visible to the ``next_dx_m``, ``next_dy_m`` features
-(and ``next2_*``, ``next3_*``: two and three after the current one), as ``trainer eval`` and the autopilot feed them (0: the current target only, the report's).
+(and ``next2_*``, ``next3_*``: two and three after the current one), as ``trainer eval`` and
+the autopilot feed them (0: the current target only, the report's).
 Episode: ``episode="training"``: ``episode_steps`` (6,000 = 60 s) on fresh targets of the
 training stream of the reset seed (never an evaluation set); ``episode="benchmark"``: the
 120 s flight through evaluation set ``benchmark_seed`` (101). Terminated when the drone
