@@ -66,6 +66,9 @@ struct Args {
     /// Steps between the stall phases tried (within the 400 steps between stalls).
     #[arg(long, default_value_t = 3)]
     phase_step: usize,
+    /// Only the constant delays, no stalls.
+    #[arg(long)]
+    delays_only: bool,
     /// Policy files (default: the shipped Q-table, network and distilled network).
     paths: Vec<String>,
 }
@@ -109,7 +112,12 @@ fn main() -> anyhow::Result<()> {
                 );
             }
         }
-        for gap in [10, 25, 50, 100] {
+        let gaps: &[usize] = if args.delays_only {
+            &[]
+        } else {
+            &[10, 25, 50, 100]
+        };
+        for &gap in gaps {
             let failed = phases
                 .par_iter()
                 .map(|&phase| Ok(!fly(load()?.as_mut(), &targets, 0, gap, phase).finished))
