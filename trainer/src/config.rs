@@ -117,6 +117,13 @@ mod tests {
     }
 
     #[test]
+    fn holding_at_the_last_target_is_off_unless_asked() {
+        assert!(!TrainerConfig::default().eval.hold_at_last);
+        let config = TrainerConfig::from_toml_str("[eval]\nhold_at_last = true\n").unwrap();
+        assert!(config.eval.hold_at_last);
+    }
+
+    #[test]
     fn unknown_fields_are_refused_by_name() {
         let err = TrainerConfig::from_toml_str("[heuristic]\nkz = 1.0\n").unwrap_err();
         assert!(format!("{err:#}").contains("kz"), "{err:#}");
