@@ -176,27 +176,30 @@ fn eval_text_output_names_the_figures() {
     }
 }
 
+/// `trainer eval --json` of `policy` on the set file `set` for `secs`, with `extra` flags.
+fn eval_json(policy: &str, set: &std::path::Path, secs: &str, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "eval",
+        "--policy",
+        policy,
+        "--targets",
+        set.to_str().unwrap(),
+        "--duration-secs",
+        secs,
+        "--json",
+    ];
+    args.extend_from_slice(extra);
+    let out = trainer(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 /// `--start-state`: rest at home is the default flight exactly, another state another flight
 /// (and it is in the JSON), and a malformed one is refused with what is wrong.
 #[test]
 fn eval_starts_from_the_state_given() {
     let set = temp_file("short.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.1,-0.3\n");
-    let eval = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--policy",
-            "heuristic",
-            "--targets",
-            set.to_str().unwrap(),
-            "--duration-secs",
-            "20",
-            "--json",
-        ];
-        args.extend_from_slice(extra);
-        let out = trainer(&args);
-        assert!(out.status.success(), "{}", stderr(&out));
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
-    };
+    let eval = |extra: &[&str]| eval_json("heuristic", &set, "20", extra);
     let from_rest = eval(&[]);
     let at_home = eval(&["--start-state", "0,0,0,0,0,0"]);
     assert_eq!(from_rest["hit_steps"], at_home["hit_steps"]);
@@ -235,22 +238,7 @@ fn eval_holds_at_the_last_target_when_asked() {
     let set = temp_file("hold.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.4,-0.3\n");
     let distilled =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/distilled.json");
-    let eval = |extra: &[&str]| {
-        let mut args = vec![
-            "eval",
-            "--policy",
-            distilled.to_str().unwrap(),
-            "--targets",
-            set.to_str().unwrap(),
-            "--duration-secs",
-            "30",
-            "--json",
-        ];
-        args.extend_from_slice(extra);
-        let out = trainer(&args);
-        assert!(out.status.success(), "{}", stderr(&out));
-        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
-    };
+    let eval = |extra: &[&str]| eval_json(distilled.to_str().unwrap(), &set, "30", extra);
     let distance_to = |report: &serde_json::Value, (x, y): (f64, f64)| {
         let state = &report["final_state"];
         let dx = state["x_m"].as_f64().unwrap() - x;
