@@ -33,4 +33,4 @@ pub use mlp::{Mlp, MlpPolicy, MlpTopology, OutputActivation};
 pub use neural::{Network, NeuralPolicy, Topology};
 pub use observation::{MAX_LOOK_AHEAD, Observation, Policy, Upcoming};
 pub use policy_file::{PolicyFile, PolicyFileError, Provenance};
-pub use qtable::{QTablePolicy, QTableSpec};
+pub use qtable::{EdgeFence, QTablePolicy, QTableSpec};

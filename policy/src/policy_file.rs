@@ -587,6 +587,33 @@ mod tests {
         assert!(error.to_string().contains("observation"), "{error}");
     }
 
+    #[test]
+    fn a_fenced_qtable_reads_its_position_round_trips_and_refuses_a_bad_fence() {
+        let mut spec = QTableSpec::default();
+        spec.actions.fence = Some(crate::qtable::EdgeFence::default());
+        let q = vec![0.25; spec.state_count() * 9];
+        let file = PolicyFile::QTable(QTableFile::new(spec, q, provenance()));
+        let text = file.to_json_string();
+        assert!(
+            text.contains("\"y_m\"") && text.contains("\"brake_mps2\""),
+            "{text:.600}"
+        );
+        assert!(PolicyFile::from_json_str(&text).unwrap() == file);
+        assert!(!qtable_file().to_json_string().contains("\"fence\""));
+        let negative = text.replacen("\"brake_mps2\": 1.0", "\"brake_mps2\": -1.0", 1);
+        assert_ne!(negative, text);
+        let error = PolicyFile::from_json_str(&negative).unwrap_err();
+        assert!(
+            error.to_string().contains("actions.fence.brake_mps2"),
+            "{error}"
+        );
+        let unnamed = text
+            .replacen("    \"y_m\"\n", "", 1)
+            .replacen("\"x_m\",", "\"x_m\"", 1);
+        let error = PolicyFile::from_json_str(&unnamed).unwrap_err();
+        assert!(error.to_string().contains("observation"), "{error}");
+    }
+
     fn expert_file() -> PolicyFile {
         PolicyFile::Expert(ExpertFile::new(PlannerConfig {
             look_ahead: 2,

@@ -59,6 +59,96 @@ pub struct ActionController {
     /// Pitch-rate damping, thrust difference per rad/s. Default 0.6 (less lets the pitch oscillate
     /// and the drone leave the screen).
     pub pitch_rate_damping: f64,
+    /// A fence at the screen's edge that limits the commanded velocity. Default none (the
+    /// report's controllers); with one the table's file also reads `x_m` and `y_m`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fence: Option<EdgeFence>,
+}
+
+/// A velocity fence, as PX4's geofence and collision prevention limit a commanded velocity:
+/// the command towards an edge is held to what braking at `brake_mps2` stops within
+/// `margin_m` of it, so every action stays on screen without the table seeing the edge.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EdgeFence {
+    /// Deceleration the limit assumes, m/s². Default 1.0.
+    pub brake_mps2: f64,
+    /// Distance inside each edge where the commanded velocity towards it reaches zero, m.
+    /// Default 0.05.
+    pub margin_m: f64,
+    /// Left edge, m. Default the seed's screen, -0.75.
+    pub x_min_m: f64,
+    /// Right edge, m. Default 0.75.
+    pub x_max_m: f64,
+    /// Bottom edge, m. Default -0.5.
+    pub y_min_m: f64,
+    /// Top edge, m. Default 0.5.
+    pub y_max_m: f64,
+}
+
+impl Default for EdgeFence {
+    fn default() -> Self {
+        Self {
+            brake_mps2: 1.0,
+            margin_m: 0.05,
+            x_min_m: -0.75,
+            x_max_m: 0.75,
+            y_min_m: -0.5,
+            y_max_m: 0.5,
+        }
+    }
+}
+
+impl EdgeFence {
+    /// The largest speed from which braking at `brake_mps2` stops within `room_m`.
+    #[inline]
+    fn stoppable_mps(&self, room_m: f64) -> f64 {
+        (2.0 * self.brake_mps2 * room_m.max(0.0)).sqrt()
+    }
+
+    /// The commanded velocity `(vx, vy)`, m/s, limited towards each edge from `(x, y)`, m.
+    #[inline]
+    pub fn limit(&self, x_m: f64, y_m: f64, vx_mps: f64, vy_mps: f64) -> (f64, f64) {
+        let vx = vx_mps
+            .min(self.stoppable_mps(self.x_max_m - self.margin_m - x_m))
+            .max(-self.stoppable_mps(x_m - self.x_min_m - self.margin_m));
+        let vy = vy_mps
+            .min(self.stoppable_mps(self.y_max_m - self.margin_m - y_m))
+            .max(-self.stoppable_mps(y_m - self.y_min_m - self.margin_m));
+        (vx, vy)
+    }
+
+    pub fn validate(&self) -> Result<(), PolicyError> {
+        let fields = [
+            ("actions.fence.brake_mps2", self.brake_mps2),
+            ("actions.fence.margin_m", self.margin_m),
+        ];
+        for (field, value) in fields {
+            if !value.is_finite() || value < 0.0 {
+                return Err(PolicyError::InvalidParameter {
+                    field,
+                    value,
+                    reason: "must be finite and >= 0",
+                });
+            }
+        }
+        let inside_x = self.x_max_m - self.x_min_m - 2.0 * self.margin_m;
+        let inside_y = self.y_max_m - self.y_min_m - 2.0 * self.margin_m;
+        for (field, value) in [
+            ("actions.fence.x_max_m", inside_x),
+            ("actions.fence.y_max_m", inside_y),
+        ] {
+            // NaN edges fail this too.
+            if value.is_nan() || value <= 0.0 {
+                return Err(PolicyError::InvalidParameter {
+                    field,
+                    value,
+                    reason: "the fence must leave room inside its margins",
+                });
+            }
+        }
+        Ok(())
+    }
 }
 
 impl Default for ActionController {
@@ -70,6 +160,7 @@ impl Default for ActionController {
             abs_pitch_limit_rad: 0.2,
             abs_thrust_delta: 0.3,
             pitch_rate_damping: 0.6,
+            fence: None,
         }
     }
 }
@@ -80,8 +171,12 @@ impl ActionController {
     pub fn thrusts(&self, action: usize, observation: &Observation) -> Thrusts {
         let (ux, uy) = ACTION_DIRECTIONS[action % ACTION_COUNT];
         let state = &observation.state;
-        let error_x = ux * self.speed_mps - state.velocity_x_mps;
-        let error_y = uy * self.speed_mps - state.velocity_y_mps;
+        let (mut command_x, mut command_y) = (ux * self.speed_mps, uy * self.speed_mps);
+        if let Some(fence) = &self.fence {
+            (command_x, command_y) = fence.limit(state.x_m, state.y_m, command_x, command_y);
+        }
+        let error_x = command_x - state.velocity_x_mps;
+        let error_y = command_y - state.velocity_y_mps;
         let thrust_adj =
             (error_y * self.velocity_gain_y).clamp(-self.abs_thrust_delta, self.abs_thrust_delta);
         let target_pitch = (error_x * self.velocity_gain_x)
@@ -112,7 +207,7 @@ impl ActionController {
                 });
             }
         }
-        Ok(())
+        self.fence.as_ref().map_or(Ok(()), EdgeFence::validate)
     }
 }
 
@@ -195,10 +290,11 @@ impl QTableSpec {
     /// position dimensions it has edges for.
     pub fn observation_names(&self) -> Vec<&'static str> {
         let mut names = vec!["dx_m", "dy_m", "velocity_x_mps", "velocity_y_mps"];
-        if !self.x_edges_m.is_empty() {
+        let fenced = self.actions.fence.is_some();
+        if fenced || !self.x_edges_m.is_empty() {
             names.push("x_m");
         }
-        if !self.y_edges_m.is_empty() {
+        if fenced || !self.y_edges_m.is_empty() {
             names.push("y_m");
         }
         names
@@ -480,6 +576,7 @@ mod tests {
             abs_pitch_limit_rad: 0.2,
             abs_thrust_delta: 0.3,
             pitch_rate_damping: 0.6,
+            fence: None,
         };
         let o = Observation {
             state: State {
@@ -516,6 +613,89 @@ mod tests {
             (t.right - (0.5 + thrust_adj - delta_pitch)).abs() < 1e-12,
             "{t:?}"
         );
+    }
+
+    #[test]
+    fn the_fence_holds_the_command_to_what_can_stop_inside_the_margin() {
+        let fence = EdgeFence {
+            brake_mps2: 0.5,
+            margin_m: 0.1,
+            ..EdgeFence::default()
+        };
+        // 0.64 m from the right edge, 0.54 from the margin: at most sqrt(2 * 0.5 * 0.54).
+        let (vx, vy) = fence.limit(0.11, 0.0, 2.0, 0.1);
+        assert!((vx - 0.54_f64.sqrt()).abs() < 1e-12, "{vx}");
+        assert_eq!(vy, 0.1);
+        // Away from the edge nothing changes; past the margin nothing goes further out.
+        assert_eq!(fence.limit(0.7, 0.0, -0.3, 0.0), (-0.3, 0.0));
+        assert_eq!(fence.limit(0.7, 0.45, 0.3, 0.2), (0.0, 0.0));
+        assert_eq!(fence.limit(-0.8, -0.6, -0.3, -0.2), (0.0, 0.0));
+
+        // In the controller: "right" at the right margin commands no speed, so it brakes.
+        let controller = ActionController {
+            fence: Some(fence),
+            ..ActionController::default()
+        };
+        let mut at_margin = obs(0.0, 0.0);
+        at_margin.state.x_m = 0.65;
+        at_margin.state.velocity_x_mps = 0.2;
+        let right = 2;
+        let fenced = controller.thrusts(right, &at_margin);
+        assert!(fenced.left < fenced.right, "{fenced:?}");
+        let unfenced = ActionController::default().thrusts(right, &at_margin);
+        assert!(unfenced.left > unfenced.right, "{unfenced:?}");
+    }
+
+    #[test]
+    fn a_fence_reads_the_position_and_is_checked_by_name() {
+        let mut spec = QTableSpec::default();
+        spec.actions.fence = Some(EdgeFence::default());
+        assert_eq!(
+            spec.observation_names(),
+            [
+                "dx_m",
+                "dy_m",
+                "velocity_x_mps",
+                "velocity_y_mps",
+                "x_m",
+                "y_m"
+            ]
+        );
+        assert!(spec.validate().is_ok());
+        for (fence, field) in [
+            (
+                EdgeFence {
+                    brake_mps2: f64::NAN,
+                    ..EdgeFence::default()
+                },
+                "actions.fence.brake_mps2",
+            ),
+            (
+                EdgeFence {
+                    margin_m: -0.1,
+                    ..EdgeFence::default()
+                },
+                "actions.fence.margin_m",
+            ),
+            (
+                EdgeFence {
+                    margin_m: 0.75,
+                    ..EdgeFence::default()
+                },
+                "actions.fence.x_max_m",
+            ),
+            (
+                EdgeFence {
+                    y_max_m: f64::NAN,
+                    ..EdgeFence::default()
+                },
+                "actions.fence.y_max_m",
+            ),
+        ] {
+            spec.actions.fence = Some(fence);
+            let error = spec.validate().unwrap_err();
+            assert!(error.to_string().contains(field), "{field}: {error}");
+        }
     }
 
     #[test]
