@@ -38,7 +38,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
     parser.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
-    parser.add_argument("--radius", type=float, default=0.1, help="acceptance radius, m")
+    parser.add_argument("--radius", type=float, default=0.0,
+                        help="acceptance radius, m (default 0: the vehicle's NAV_ACC_RAD, 0.1 m unless set)")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
     args = parser.parse_args()
     read_points(args.waypoints)  # refuse a bad file before connecting

@@ -2,7 +2,7 @@
 """Upload a mission of waypoints with pymavlink, start it, and follow it to the end.
 
 The CSV has a header: `x,y` (sim plane, metres: x North, y up) or `lat,lon,alt` (degrees,
-metres above home). Each row becomes a MAV_CMD_NAV_WAYPOINT (acceptance radius --radius).
+metres above home). Each row becomes a MAV_CMD_NAV_WAYPOINT (acceptance radius --radius, default the vehicle's).
 
 Prints one line per event, for people and for scripts:
     uploaded 5 items
@@ -32,7 +32,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
     parser.add_argument("--connect", default="udpin:0.0.0.0:14550", help="pymavlink connection string")
-    parser.add_argument("--radius", type=float, default=0.1, help="acceptance radius, m (NAV_WAYPOINT param2)")
+    # 0 asks for the vehicle's own radius (NAV_ACC_RAD, an f64 0.1 m by default), as PX4 reads a
+    # param2 of 0; an explicit 0.1 travels as an f32, 1.5e-9 m more than the hit radius.
+    parser.add_argument("--radius", type=float, default=0.0,
+                        help="acceptance radius, m (NAV_WAYPOINT param2; default 0: the vehicle's NAV_ACC_RAD)")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
     parser.add_argument("--no-start", action="store_true", help="upload only (replaces the mission, keeps the mode)")
     parser.add_argument("--download", action="store_true", help="after uploading, download and print the mission")

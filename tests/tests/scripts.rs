@@ -1,5 +1,5 @@
 //! The gcs-scripts' options and CSV forms, against the real binaries: a `lat,lon,alt` CSV,
-//! `--radius` and `--download` of upload_mission.py, and what download_mission.py prints.
+//! `--radius` (and its default, the vehicle's own) and `--download` of upload_mission.py, and what download_mission.py prints.
 
 #![allow(
     clippy::unwrap_used,
@@ -96,4 +96,16 @@ fn a_lat_lon_csv_uploads_global_items_with_the_radius_asked_for() {
         ("1", "6", "0.2500"),
         "{lines:?}"
     );
+
+    // Without --radius the items ask for the vehicle's own (param2 0, NAV_ACC_RAD), not an f32 0.1.
+    let out = stack.upload(0, &path, &["--no-start", "--timeout", "30"], SCRIPT_TIMEOUT);
+    assert!(out.status.success(), "{}", describe(&out));
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(Duration::from_secs(10), |m| {
+        matches!(m, sitl_link::MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    let stored = gcs.download_mission(Duration::from_secs(10));
+    assert_eq!(stored.len(), 2);
+    assert!(stored.iter().all(|item| item.param2 == 0.0), "{stored:?}");
 }
