@@ -10,8 +10,8 @@
 //! mission (and resets the policy, as `trainer eval` does), and the offline flight replays it
 //! from there (`trainer eval --start-state`; `sitl_tests::assert_sitl_parity`, also run on
 //! policies exported from Python, tests/tests/python_export.rs, and on the experts,
-//! tests/tests/expert.rs). Here: the heuristic and the shipped Q-table, network and distilled
-//! network (which reads the next waypoint).
+//! tests/tests/expert.rs). Here: the heuristic and the shipped Q-table, network, distilled
+//! network (which reads the next waypoint) and PPO network (an MLP exported from Python).
 
 #![allow(
     clippy::unwrap_used,
@@ -33,6 +33,12 @@ fn shipped_neural_policy_through_sitl_hits_what_trainer_eval_reports() {
 #[test]
 fn shipped_qtable_policy_through_sitl_hits_what_trainer_eval_reports() {
     assert_sitl_parity(&shipped_policy("qtable"), 103);
+}
+
+/// The PPO network (`scripts/train-ppo`): an MLP file on its own observation features.
+#[test]
+fn shipped_ppo_policy_through_sitl_hits_what_trainer_eval_reports() {
+    assert_sitl_parity(&shipped_policy("ppo"), 102);
 }
 
 /// The network taught by the expert reads the next waypoint (`next_dx_m`, `next_dy_m`).
