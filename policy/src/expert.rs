@@ -326,6 +326,16 @@ impl Expert {
         &self.config
     }
 
+    /// A copy whose next plans draw from RNG streams `branch` apart from this one's (branch 0
+    /// is the same planner): for an offline search over what other samples would have flown
+    /// (`trainer/examples/ceiling_search.rs`). As deterministic as the rest.
+    pub fn branched(&self, branch: u64) -> Self {
+        let mut other = self.clone();
+        // Plans count up from 0 per flight; a branch's streams start 2^40 plans apart.
+        other.plans = self.plans.wrapping_add(branch << 40);
+        other
+    }
+
     /// The cost of flying `plan` from `start` after `previous`, chasing `chase`.
     fn rollout(&self, start: State, previous: Knot, chase: &Chase, plan: &[Knot]) -> f64 {
         let w = &self.config.weights;
@@ -619,6 +629,20 @@ mod tests {
                 assert_eq!(pair[0], pair[1], "step {}", i + 1);
             }
         }
+    }
+
+    #[test]
+    fn a_branch_flies_other_plans_and_branch_zero_the_same() {
+        let targets = [Target::new(0.3, 0.2), Target::new(-0.2, -0.1)];
+        let mut expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let (_, _) = fly(&mut expert, 30, &targets);
+        let mut same = expert.branched(0);
+        let mut other = expert.branched(1);
+        let (base, _) = fly(&mut expert.clone(), 200, &targets);
+        assert_eq!(fly(&mut same, 200, &targets).0, base);
+        let (branch, _) = fly(&mut other, 200, &targets);
+        assert_ne!(branch, base);
+        assert_eq!(fly(&mut expert.branched(1), 200, &targets).0, branch);
     }
 
     #[test]
