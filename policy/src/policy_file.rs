@@ -600,7 +600,7 @@ mod tests {
         );
         assert!(PolicyFile::from_json_str(&text).unwrap() == file);
         assert!(!qtable_file().to_json_string().contains("\"fence\""));
-        let negative = text.replacen("\"brake_mps2\": 1.0", "\"brake_mps2\": -1.0", 1);
+        let negative = text.replacen("\"brake_mps2\": 0.25", "\"brake_mps2\": -0.25", 1);
         assert_ne!(negative, text);
         let error = PolicyFile::from_json_str(&negative).unwrap_err();
         assert!(

@@ -1,6 +1,8 @@
 //! The report's Q-table policy: four state dimensions (dx, dy, velocity_x, velocity_y) each cut
-//! into bins (optionally also the drone's own x and y, so the table can see the screen's edge), nine actions that are small velocity controllers (the eight compass directions and
-//! "drift"), one decision every 25 steps (0.25 s) held in between.
+//! into bins (optionally also the drone's own x and y, so the table can see the screen's edge),
+//! nine actions that are small velocity controllers (the eight compass directions and "drift";
+//! optionally fenced at the screen's edge, [`EdgeFence`]), one decision every 25 steps (0.25 s)
+//! held in between.
 
 use serde::{Deserialize, Serialize};
 use vehicle_sim::Thrusts;
@@ -71,10 +73,12 @@ pub struct ActionController {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EdgeFence {
-    /// Deceleration the limit assumes, m/s². Default 1.0.
+    /// Deceleration the limit assumes, m/s². Default 0.25 (the shipped table's: what the
+    /// action controllers brake at; at 1.0 the drone still overshoots the edge).
     pub brake_mps2: f64,
     /// Distance inside each edge where the commanded velocity towards it reaches zero, m.
-    /// Default 0.05.
+    /// Default 0.125. It must leave every target reachable: the seed's targets lie 0.1 m
+    /// inside the edge and are hit from 0.1 m away, so at 0.2 the corner ones are not.
     pub margin_m: f64,
     /// Left edge, m. Default the seed's screen, -0.75.
     pub x_min_m: f64,
@@ -89,8 +93,8 @@ pub struct EdgeFence {
 impl Default for EdgeFence {
     fn default() -> Self {
         Self {
-            brake_mps2: 1.0,
-            margin_m: 0.05,
+            brake_mps2: 0.25,
+            margin_m: 0.125,
             x_min_m: -0.75,
             x_max_m: 0.75,
             y_min_m: -0.5,
