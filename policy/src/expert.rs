@@ -102,6 +102,17 @@ pub struct PlannerConfig {
     /// Seed of the samples (plan `k` of a flight draws from stream `k`). Default 1.
     pub seed: u64,
     pub weights: CostWeights,
+    /// When the current target changes mid-knot (a hit: the list the plan in the making
+    /// chases is gone, and a look-ahead sees a new one), start a plan over from there and
+    /// switch to it this many steps later, its rollouts spread over them (`rollouts_per_plan /
+    /// replan_at_hit_steps` a step). At most `knot_steps`. Default 0: plan on at the knot's
+    /// pace (and then not written, so the files made before it keep their bytes).
+    #[serde(default, skip_serializing_if = "is_zero_steps")]
+    pub replan_at_hit_steps: usize,
+}
+
+fn is_zero_steps(value: &usize) -> bool {
+    *value == 0
 }
 
 impl Default for PlannerConfig {
@@ -117,6 +128,7 @@ impl Default for PlannerConfig {
             look_ahead: 5,
             seed: 1,
             weights: CostWeights::default(),
+            replan_at_hit_steps: 0,
         }
     }
 }
@@ -142,6 +154,15 @@ impl PlannerConfig {
             return Err(PolicyError::Shape {
                 field: "planner.elites",
                 reason: format!("{} elites of {} samples", self.elites, self.samples),
+            });
+        }
+        if self.replan_at_hit_steps > self.knot_steps {
+            return Err(PolicyError::Shape {
+                field: "planner.replan_at_hit_steps",
+                reason: format!(
+                    "at most knot_steps ({}), found {}",
+                    self.knot_steps, self.replan_at_hit_steps
+                ),
             });
         }
         if self.look_ahead > MAX_LOOK_AHEAD {
@@ -250,6 +271,10 @@ pub struct Expert {
     /// Plans started since the reset (the RNG stream of the next one).
     plans: u64,
     planning: Option<Planning>,
+    /// The target of the last call (a change mid-knot is a hit).
+    seen_target: Option<Target>,
+    /// Rollouts a call while a plan started at a hit is made; `None`: the knot's pace.
+    hurried_rollouts: Option<usize>,
 }
 
 /// One plan in the making. Its buffers are reused from plan to plan: no call allocates
@@ -318,6 +343,8 @@ impl Expert {
             step_in_knot: 0,
             plans: 0,
             planning: None,
+            seen_target: None,
+            hurried_rollouts: None,
             config,
         })
     }
@@ -543,10 +570,25 @@ impl Policy for Expert {
         self.step_in_knot = 0;
         self.plans = 0;
         self.planning = None;
+        self.seen_target = None;
+        self.hurried_rollouts = None;
     }
 
     fn act(&mut self, observation: &Observation) -> Thrusts {
-        if self.step_in_knot == 0 {
+        let hit = self
+            .seen_target
+            .is_some_and(|seen| seen != observation.target);
+        self.seen_target = Some(observation.target);
+        let hurry = self.config.replan_at_hit_steps;
+        if self.step_in_knot != 0 && hurry > 0 && hit {
+            // The knot in flight ends `hurry` steps from now (sooner or later than planned),
+            // and the plan for the next one starts over from what the drone sees now.
+            let planning = self.planning.take().unwrap_or_else(Planning::empty);
+            self.step_in_knot = self.config.knot_steps - hurry;
+            self.start_planning(observation, planning);
+            self.hurried_rollouts = Some(self.config.rollouts_per_plan().div_ceil(hurry));
+        } else if self.step_in_knot == 0 {
+            self.hurried_rollouts = None;
             let planning = match self.planning.take() {
                 Some(finished) => {
                     // Finished by now: its rollouts were spread over the knot that just ended.
@@ -557,7 +599,10 @@ impl Policy for Expert {
             };
             self.start_planning(observation, planning);
         }
-        self.plan_some(self.rollouts_per_step());
+        self.plan_some(
+            self.hurried_rollouts
+                .unwrap_or_else(|| self.rollouts_per_step()),
+        );
         let knot = self.committed[0];
         self.step_in_knot += 1;
         if self.step_in_knot == self.config.knot_steps {
@@ -680,6 +725,75 @@ mod tests {
         );
     }
 
+    /// Flies `steps` from rest seeing `first` as the target until step `switch`, then
+    /// `second` (a hit as the autopilot and `trainer eval` show it), and returns the commands.
+    fn fly_through_a_switch(
+        expert: &mut Expert,
+        steps: usize,
+        switch: usize,
+        first: Target,
+        second: Target,
+    ) -> Vec<Thrusts> {
+        let model = ModelParams::default();
+        let mut state = State::START;
+        (0..steps)
+            .map(|index| {
+                let target = if index < switch { first } else { second };
+                let thrusts = expert.act(&Observation::new(state, target));
+                state = step(&model, &state, thrusts);
+                thrusts
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_hit_mid_knot_starts_a_plan_over_that_takes_over_hurry_steps_later() {
+        let (first, second) = (Target::new(0.3, 0.2), Target::new(-0.4, -0.1));
+        let hurried = PlannerConfig {
+            replan_at_hit_steps: 4,
+            ..small()
+        };
+        let mut expert = Expert::new(ModelParams::default(), World::default(), hurried).unwrap();
+        let commands = fly_through_a_switch(&mut expert, 45, 7, first, second);
+        // The first knot flies the hover it started with until 4 steps after the switch at
+        // step 7; the plan made from there flies a whole knot (20 steps), then the next.
+        assert!(
+            commands[..11].iter().all(|c| *c == Thrusts::HALF),
+            "{commands:?}"
+        );
+        assert_ne!(commands[11], Thrusts::HALF);
+        assert!(commands[11..31].iter().all(|c| *c == commands[11]));
+        assert_ne!(commands[31], commands[11]);
+        // A hurried plan's rollouts are spread over its 4 steps, then the pace is the knot's.
+        let mut probe = Expert::new(ModelParams::default(), World::default(), hurried).unwrap();
+        fly_through_a_switch(&mut probe, 8, 7, first, second);
+        assert_eq!(
+            probe.hurried_rollouts,
+            Some(hurried.rollouts_per_plan().div_ceil(4))
+        );
+        fly_through_a_switch(&mut probe, 4, 0, second, second);
+        assert_eq!(probe.hurried_rollouts, None);
+
+        // Off (the default), the switch waits for the knot: the hover flies all 20 steps.
+        let mut paced = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let commands = fly_through_a_switch(&mut paced, 25, 7, first, second);
+        assert!(commands[..20].iter().all(|c| *c == Thrusts::HALF));
+        assert_ne!(commands[20], Thrusts::HALF);
+
+        // Deterministic, and reset forgets the target seen.
+        expert.reset();
+        assert_eq!(
+            fly_through_a_switch(&mut expert, 45, 7, first, second),
+            fly_through_a_switch(
+                &mut Expert::new(ModelParams::default(), World::default(), hurried).unwrap(),
+                45,
+                7,
+                first,
+                second
+            )
+        );
+    }
+
     #[test]
     fn bad_settings_are_named() {
         for (config, field) in [
@@ -710,6 +824,13 @@ mod tests {
                     ..small()
                 },
                 "planner.initial_std",
+            ),
+            (
+                PlannerConfig {
+                    replan_at_hit_steps: 21,
+                    ..small()
+                },
+                "planner.replan_at_hit_steps",
             ),
         ] {
             let error = Expert::new(ModelParams::default(), World::default(), config).unwrap_err();

@@ -626,6 +626,25 @@ mod tests {
         let text = expert_file().to_json_string();
         assert!(PolicyFile::from_json_str(&text).unwrap() == expert_file());
         assert!(text.contains("\"upcoming_2_y_m\""), "{text}");
+        // Replanning at hits is off and not written unless asked for.
+        assert!(!text.contains("replan_at_hit_steps"), "{text}");
+        let PolicyFile::Expert(mut hurried) = expert_file() else {
+            unreachable!()
+        };
+        hurried.planner.replan_at_hit_steps = 8;
+        let hurried = PolicyFile::Expert(hurried);
+        let hurried_text = hurried.to_json_string();
+        assert!(hurried_text.contains("\"replan_at_hit_steps\": 8"));
+        assert!(PolicyFile::from_json_str(&hurried_text).unwrap() == hurried);
+        let too_late = hurried_text.replacen(
+            "\"replan_at_hit_steps\": 8",
+            "\"replan_at_hit_steps\": 21",
+            1,
+        );
+        let message = PolicyFile::from_json_str(&too_late)
+            .unwrap_err()
+            .to_string();
+        assert!(message.contains("planner.replan_at_hit_steps"), "{message}");
         for (from, to, named) in [
             ("\"look_ahead\": 2", "\"look_ahead\": 3", "observation"),
             (
