@@ -172,7 +172,7 @@ impl PlannerConfig {
             });
         }
         let w = &self.weights;
-        for (field, value) in [
+        PolicyError::check_non_negative(&[
             ("planner.initial_std", self.initial_std),
             ("planner.min_std", self.min_std),
             ("planner.weights.hit", w.hit),
@@ -184,16 +184,7 @@ impl PlannerConfig {
             ("planner.weights.end_pitch", w.end_pitch),
             ("planner.weights.end_pitch_rate", w.end_pitch_rate),
             ("planner.weights.thrust_change", w.thrust_change),
-        ] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(PolicyError::InvalidParameter {
-                    field,
-                    value,
-                    reason: "must be finite and >= 0",
-                });
-            }
-        }
-        Ok(())
+        ])
     }
 
     /// Rollouts per plan.

@@ -123,19 +123,10 @@ impl EdgeFence {
     }
 
     pub fn validate(&self) -> Result<(), PolicyError> {
-        let fields = [
+        PolicyError::check_non_negative(&[
             ("actions.fence.brake_mps2", self.brake_mps2),
             ("actions.fence.margin_m", self.margin_m),
-        ];
-        for (field, value) in fields {
-            if !value.is_finite() || value < 0.0 {
-                return Err(PolicyError::InvalidParameter {
-                    field,
-                    value,
-                    reason: "must be finite and >= 0",
-                });
-            }
-        }
+        ])?;
         let inside_x = self.x_max_m - self.x_min_m - 2.0 * self.margin_m;
         let inside_y = self.y_max_m - self.y_min_m - 2.0 * self.margin_m;
         for (field, value) in [
@@ -194,23 +185,14 @@ impl ActionController {
     }
 
     pub fn validate(&self) -> Result<(), PolicyError> {
-        let fields = [
+        PolicyError::check_non_negative(&[
             ("actions.speed_mps", self.speed_mps),
             ("actions.velocity_gain_y", self.velocity_gain_y),
             ("actions.velocity_gain_x", self.velocity_gain_x),
             ("actions.abs_pitch_limit_rad", self.abs_pitch_limit_rad),
             ("actions.abs_thrust_delta", self.abs_thrust_delta),
             ("actions.pitch_rate_damping", self.pitch_rate_damping),
-        ];
-        for (field, value) in fields {
-            if !value.is_finite() || value < 0.0 {
-                return Err(PolicyError::InvalidParameter {
-                    field,
-                    value,
-                    reason: "must be finite and >= 0",
-                });
-            }
-        }
+        ])?;
         self.fence.as_ref().map_or(Ok(()), EdgeFence::validate)
     }
 }

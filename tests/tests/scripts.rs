@@ -12,11 +12,23 @@
 
 use std::time::Duration;
 
-use mavlink::dialects::common::MavFrame;
+use mavlink::dialects::common::{MISSION_ITEM_INT_DATA, MavFrame};
 use sitl_link::frames::{Home, NedVector, int};
 use sitl_tests::*;
 
 const SCRIPT_TIMEOUT: Duration = Duration::from_secs(90);
+
+/// The mission the autopilot holds, downloaded on GCS link 0 once it is heard (the client
+/// comes back too: the port stays held while it lives).
+fn stored_mission(stack: &Stack) -> (GcsClient, Vec<MISSION_ITEM_INT_DATA>) {
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    gcs.wait_for(Duration::from_secs(10), |m| {
+        matches!(m, sitl_link::MavMessage::HEARTBEAT(_)).then_some(())
+    })
+    .unwrap();
+    let stored = gcs.download_mission(Duration::from_secs(10));
+    (gcs, stored)
+}
 
 #[test]
 fn a_lat_lon_csv_uploads_global_items_with_the_radius_asked_for() {
@@ -58,12 +70,7 @@ fn a_lat_lon_csv_uploads_global_items_with_the_radius_asked_for() {
 
     // What the autopilot stored: frame 6, the radius in param2, the points where the CSV put
     // them (to the e7 rounding of degrees, ~1 cm).
-    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
-    gcs.wait_for(Duration::from_secs(10), |m| {
-        matches!(m, sitl_link::MavMessage::HEARTBEAT(_)).then_some(())
-    })
-    .unwrap();
-    let stored = gcs.download_mission(Duration::from_secs(10));
+    let (gcs, stored) = stored_mission(&stack);
     assert_eq!(stored.len(), 2);
     for (item, (north, up)) in stored.iter().zip(points) {
         assert_eq!(item.frame, MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT);
@@ -100,12 +107,7 @@ fn a_lat_lon_csv_uploads_global_items_with_the_radius_asked_for() {
     // Without --radius the items ask for the vehicle's own (param2 0, NAV_ACC_RAD), not an f32 0.1.
     let out = stack.upload(0, &path, &["--no-start", "--timeout", "30"], SCRIPT_TIMEOUT);
     assert!(out.status.success(), "{}", describe(&out));
-    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
-    gcs.wait_for(Duration::from_secs(10), |m| {
-        matches!(m, sitl_link::MavMessage::HEARTBEAT(_)).then_some(())
-    })
-    .unwrap();
-    let stored = gcs.download_mission(Duration::from_secs(10));
+    let (_gcs, stored) = stored_mission(&stack);
     assert_eq!(stored.len(), 2);
     assert!(stored.iter().all(|item| item.param2 == 0.0), "{stored:?}");
 }
