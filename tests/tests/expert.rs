@@ -53,6 +53,9 @@ fn the_shipped_experts_fly_in_sitl_as_trainer_eval_reports() {
         ("expert", 101),
         ("expert-next", 102),
         ("expert-current", 103),
+        // The ceiling estimate cannot keep up with real time (4x the rollouts), but in
+        // lockstep it flies as offline like the others.
+        ("expert-ceiling", 102),
     ] {
         let hits = assert_sitl_parity_for(&shipped_policy(name), seed, 30);
         assert!(hits >= 10, "{name}: {hits} hits in 30 s");

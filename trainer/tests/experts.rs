@@ -55,6 +55,16 @@ fn shipped_experts_score_the_readme_table() {
                 (77, 0.0078, 0.1925),
             ],
         ),
+        // The ceiling estimate (4x the rollouts, next 8): a measurement, not a policy to fly in
+        // real time (about a minute of planning per 120 s flight), but its row is pinned too.
+        (
+            "expert-ceiling.json",
+            [
+                (80, 0.0072, 0.2592),
+                (74, 0.0069, 0.2583),
+                (79, 0.0070, 0.2408),
+            ],
+        ),
     ];
     let config = TrainerConfig::default();
     std::thread::scope(|scope| {
