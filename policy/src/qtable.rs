@@ -184,6 +184,13 @@ impl ActionController {
         )
     }
 
+    /// How far apart the velocities two actions command are, m/s (nominal: before the fence).
+    pub fn nominal_command_change_mps(&self, from: usize, to: usize) -> f64 {
+        let (ax, ay) = ACTION_DIRECTIONS[from % ACTION_COUNT];
+        let (bx, by) = ACTION_DIRECTIONS[to % ACTION_COUNT];
+        self.speed_mps * (bx - ax).hypot(by - ay)
+    }
+
     pub fn validate(&self) -> Result<(), PolicyError> {
         PolicyError::check_non_negative(&[
             ("actions.speed_mps", self.speed_mps),
@@ -502,6 +509,21 @@ mod tests {
             upcoming: crate::observation::Upcoming::NONE,
         });
         assert_eq!(top, 2400);
+    }
+
+    #[test]
+    fn the_command_change_between_actions_is_the_distance_of_their_velocities() {
+        let controller = ActionController {
+            speed_mps: 0.8,
+            ..ActionController::default()
+        };
+        let index = |name: &str| ACTION_NAMES.iter().position(|n| *n == name).unwrap();
+        let change = |a: &str, b: &str| controller.nominal_command_change_mps(index(a), index(b));
+        assert_eq!(change("up", "up"), 0.0);
+        assert_eq!(change("up", "down"), 1.6);
+        assert_eq!(change("drift", "right"), 0.8);
+        assert!((change("up", "right") - 0.8 * 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(change("left", "up_left"), change("up_left", "left"));
     }
 
     #[test]

@@ -1055,14 +1055,35 @@ fn sitl_and_replay(
 ) -> (Vec<u64>, Vec<u64>, String) {
     let log = dir.join("autopilot.log");
     let stack = Stack::builder(policy).log(&log).start();
+    let text = upload_exact(&stack, targets, upload_extra);
+    let (sitl_steps, offline_steps) = replay_mission(policy, &log, targets, &text, eval_extra);
+    (sitl_steps, offline_steps, text)
+}
+
+/// Uploads and flies the mission `targets` on link 0 of `stack` with upload_mission.py's
+/// `upload_extra`, at the autopilot's own acceptance radius; the script's output.
+pub fn upload_exact(stack: &Stack, targets: &Path, upload_extra: &[&str]) -> String {
     // Radius 0: the autopilot's own (0.1 m as an f64, the hit radius of `trainer eval`), not
     // param2's f32 of 0.1.
     let mut upload = vec!["--timeout", "200", "--radius", "0"];
     upload.extend_from_slice(upload_extra);
     let out = stack.upload(0, targets, &upload, Duration::from_secs(240));
-    let text = stdout(&out);
     assert!(out.status.success(), "{}", describe(&out));
-    let log_text = std::fs::read_to_string(&log).expect("read the autopilot's log");
+    stdout(&out)
+}
+
+/// The mission flown by `policy` (the upload script's output `text`, the autopilot's `log`)
+/// replayed by `trainer eval --start-state` with `eval_extra`: the hit steps of each, as
+/// `trainer eval` counts them (0-based from the mission's first step; SITL's within the
+/// replay's length).
+pub fn replay_mission(
+    policy: &str,
+    log: &Path,
+    targets: &Path,
+    text: &str,
+    eval_extra: &[&str],
+) -> (Vec<u64>, Vec<u64>) {
+    let log_text = std::fs::read_to_string(log).expect("read the autopilot's log");
     let (start_usec, start_state) = mission_start(&log_text);
     let mut eval = vec!["--start-state", &start_state];
     eval.extend_from_slice(eval_extra);
@@ -1077,7 +1098,7 @@ fn sitl_and_replay(
     // The policy acts on the state at the start's step; a hit is seen in the state after a
     // step, which `trainer eval` numbers from 0.
     let first = start_usec / 10_000 + 1;
-    let sitl_steps = reached_steps(&text)
+    let sitl_steps = reached_steps(text)
         .into_iter()
         .map(|step| {
             step.checked_sub(first)
@@ -1085,7 +1106,7 @@ fn sitl_and_replay(
         })
         .filter(|&step| step < steps)
         .collect();
-    (sitl_steps, offline_steps, text)
+    (sitl_steps, offline_steps)
 }
 
 /// Parity to a short mission's end: the first `count` targets of generated set `seed` flown

@@ -1,6 +1,6 @@
 //! Load: four GCS links at once, one of them flooded with datagrams, while a fifth flies the
-//! benchmark in lockstep. The flight hits what `trainer eval` says and telemetry keeps flowing
-//! to the quiet links.
+//! benchmark in lockstep. The flight hits what `trainer eval --start-state` replays, every hit
+//! at the same step, and telemetry keeps flowing to the quiet links.
 
 #![allow(
     clippy::unwrap_used,
@@ -18,15 +18,10 @@ use sitl_tests::*;
 #[test]
 fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
     let dir = temp_dir("load");
-    let targets = target_set(&dir, 101, 200);
-    let offline = trainer_eval(&shipped_policy("qtable"), &targets);
-    let offline_hits = offline["hits"].as_u64().unwrap();
-
+    let targets = mission_exact_set(&dir, 101, 200);
+    let policy = shipped_policy("qtable");
     let log = dir.join("autopilot.log");
-    let mut stack = Stack::builder(&shipped_policy("qtable"))
-        .links(5)
-        .log(&log)
-        .start();
+    let mut stack = Stack::builder(&policy).links(5).log(&log).start();
     let stop = Arc::new(AtomicBool::new(false));
     // Links 1 and 2: quiet listeners counting telemetry. Link 3: flooded. Link 4: idle.
     let counters: Vec<Arc<AtomicU64>> = (0..2).map(|_| Arc::new(AtomicU64::new(0))).collect();
@@ -75,16 +70,22 @@ fn a_flood_on_one_link_changes_neither_the_flight_nor_the_others_telemetry() {
     }));
 
     let started = Instant::now();
-    let out = fly_window(&stack, &targets, 120);
+    // A second more than the 120 s compared (the window opens at the start's ACK, which may
+    // come a few steps before the mission's first).
+    let text = upload_exact(&stack, &targets, &["--sim-seconds", "121"]);
     let wall = started.elapsed().as_secs_f64();
     stop.store(true, Ordering::Relaxed);
     for thread in threads {
         thread.join().unwrap();
     }
-    let text = stdout(&out);
-    assert!(out.status.success(), "{}", describe(&out));
-    let hits = window_hits(&text);
-    assert_eq!(hits, offline_hits, "lockstep hits under load");
+    let (sitl_steps, offline_steps) =
+        replay_mission(&policy, &log, &targets, &text, &["--duration-secs", "120"]);
+    let hits = offline_steps.len();
+    assert!(hits >= 30, "{text}");
+    assert_eq!(
+        sitl_steps, offline_steps,
+        "lockstep hit steps under load vs trainer eval --start-state\n{text}"
+    );
     let sent = flooded.load(Ordering::Relaxed);
     for (i, counter) in counters.iter().enumerate() {
         let received = counter.load(Ordering::Relaxed) as f64;

@@ -31,6 +31,10 @@ pub struct QRewards {
     pub distance_per_m: f64,
     /// Penalty per decision ended off screen. Default 0 (not in the report).
     pub out_of_bounds: f64,
+    /// Penalty per m/s of change in the commanded velocity from the previous decision's
+    /// action (nominal speeds, before any fence): a price on what makes the propellers jump.
+    /// Default 0 (not in the report).
+    pub command_change_per_mps: f64,
 }
 
 impl Default for QRewards {
@@ -40,6 +44,7 @@ impl Default for QRewards {
             overshoot: 1.0,
             distance_per_m: 0.1,
             out_of_bounds: 0.0,
+            command_change_per_mps: 0.0,
         }
     }
 }
@@ -65,6 +70,9 @@ pub struct QLearnConfig {
     pub epsilon_start: f64,
     /// Exploration at the last episode (linear in between). Default 0.
     pub epsilon_end: f64,
+    /// Decisions of reward summed before bootstrapping from the table (n-step Q-learning).
+    /// Default 1: the report's one-step update.
+    pub n_step: usize,
     /// End an episode when the drone leaves the screen (no bootstrap from there). Default false.
     pub end_episode_out_of_bounds: bool,
     /// Training targets drawn per episode (more than an episode can hit). Default 100.
@@ -85,6 +93,7 @@ impl Default for QLearnConfig {
             gamma: 0.9,
             epsilon_start: 0.9,
             epsilon_end: 0.0,
+            n_step: 1,
             end_episode_out_of_bounds: false,
             targets_per_episode: 100,
             rewards: QRewards::default(),
@@ -98,6 +107,7 @@ impl QLearnConfig {
         self.spec.validate()?;
         ConfigError::at_least_one("qlearn.episodes", self.episodes)?;
         ConfigError::at_least_one("qlearn.episode_steps", self.episode_steps)?;
+        ConfigError::at_least_one("qlearn.n_step", self.n_step as u64)?;
         ConfigError::at_least_one(
             "qlearn.targets_per_episode",
             self.targets_per_episode as u64,
@@ -134,6 +144,31 @@ fn closing_speed(state: &State, target: vehicle_sim::Target) -> f64 {
     (state.velocity_x_mps * dx + state.velocity_y_mps * dy) / distance
 }
 
+/// n-step updates of the pending decisions, oldest first: each gets its discounted rewards up to
+/// the newest and then `future` (the table's value after the newest). All of them when
+/// `flush`, else only the oldest.
+fn update_n_step(
+    q: &mut [f64],
+    pending: &mut std::collections::VecDeque<(usize, usize, f64)>,
+    future: f64,
+    gamma: f64,
+    alpha: f64,
+    flush: bool,
+) {
+    while let Some(&(s, a, _)) = pending.front() {
+        let target = pending
+            .iter()
+            .rev()
+            .fold(future, |value, &(_, _, reward)| reward + gamma * value);
+        let cell = &mut q[s * ACTION_COUNT + a];
+        *cell += alpha * (target - *cell);
+        pending.pop_front();
+        if !flush {
+            break;
+        }
+    }
+}
+
 /// What training produced.
 #[derive(Debug)]
 pub struct QLearnOutcome {
@@ -158,6 +193,8 @@ pub fn train(
     let mut curve = Vec::new();
     let (mut window_hits, mut window_reward, mut window_episodes) = (0u64, 0.0f64, 0u64);
     let mut steps_total = 0u64;
+    let mut pending: std::collections::VecDeque<(usize, usize, f64)> =
+        std::collections::VecDeque::with_capacity(config.n_step);
 
     for episode in 0..config.episodes {
         let fraction = if config.episodes > 1 {
@@ -173,7 +210,10 @@ pub fn train(
         let mut a = epsilon_greedy(&q, s, epsilon, &mut rng);
         let mut episode_reward = 0.0;
         let mut steps_left = config.episode_steps;
+        // The last n_step - 1 decisions not yet updated: (state, action, reward).
+        pending.clear();
 
+        let mut previous_action = a;
         for _ in 0..decisions {
             let target_at_start = flight.target();
             let closing_at_start = closing_speed(&flight.state(), target_at_start);
@@ -207,6 +247,8 @@ pub fn train(
                     0.0
                 }
                 - config.rewards.distance_per_m * distance
+                - config.rewards.command_change_per_mps
+                    * spec.actions.nominal_command_change_mps(previous_action, a)
                 - if off_screen {
                     config.rewards.out_of_bounds
                 } else {
@@ -221,15 +263,30 @@ pub fn train(
             } else {
                 q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)]
             };
-            let cell = &mut q[s * ACTION_COUNT + a];
-            *cell += alpha * (reward + config.gamma * future - *cell);
+            if config.n_step == 1 {
+                let cell = &mut q[s * ACTION_COUNT + a];
+                *cell += alpha * (reward + config.gamma * future - *cell);
+            } else {
+                pending.push_back((s, a, reward));
+                if pending.len() == config.n_step || terminal {
+                    update_n_step(&mut q, &mut pending, future, config.gamma, alpha, terminal);
+                }
+            }
             if terminal {
                 break;
             }
             s = s_next;
+            previous_action = a;
             a = epsilon_greedy(&q, s, epsilon, &mut rng);
         }
 
+        // The episode ended on time (or a non-finite state): the decisions still pending
+        // bootstrap from where the drone is, with the returns they have.
+        if !pending.is_empty() {
+            let s_last = spec.state_index(&flight.observation());
+            let future = q[s_last * ACTION_COUNT + QTablePolicy::greedy(&q, s_last)];
+            update_n_step(&mut q, &mut pending, future, config.gamma, alpha, true);
+        }
         window_hits += flight.hits() as u64;
         window_reward += episode_reward;
         window_episodes += 1;
@@ -300,6 +357,52 @@ mod tests {
             &Silent,
         );
         assert_ne!(a.q_values, c.q_values);
+    }
+
+    #[test]
+    fn an_n_step_update_sums_the_discounted_rewards_then_bootstraps() {
+        let (gamma, future) = (0.5, 8.0);
+        let mut q = vec![0.0; 3 * ACTION_COUNT];
+        let mut pending = std::collections::VecDeque::from([(0, 1, 1.0), (1, 2, 2.0), (2, 3, 4.0)]);
+        // Not flushing: only the oldest decision, with all three rewards and then the table.
+        update_n_step(&mut q, &mut pending, future, gamma, 1.0, false);
+        assert_eq!(q[1], 1.0 + 0.5 * 2.0 + 0.25 * 4.0 + 0.125 * 8.0);
+        assert_eq!(pending.len(), 2);
+        // Flushing (an episode's end): each of the rest with the rewards it has; alpha 0.5 of
+        // the way from the cell's value.
+        update_n_step(&mut q, &mut pending, future, gamma, 0.5, true);
+        assert!(pending.is_empty());
+        assert_eq!(q[ACTION_COUNT + 2], 0.5 * (2.0 + 0.5 * 4.0 + 0.25 * 8.0));
+        assert_eq!(q[2 * ACTION_COUNT + 3], 0.5 * (4.0 + 0.5 * 8.0));
+    }
+
+    #[test]
+    fn n_step_and_the_command_change_price_train_other_tables_deterministically() {
+        let sim = SimConfig::default();
+        let one_step = train(&small(), &sim, TargetArea::default(), &Silent);
+        let n_step = || QLearnConfig {
+            n_step: 12,
+            rewards: QRewards {
+                command_change_per_mps: 5.0,
+                ..QRewards::default()
+            },
+            ..small()
+        };
+        let a = train(&n_step(), &sim, TargetArea::default(), &Silent);
+        let b = train(&n_step(), &sim, TargetArea::default(), &Silent);
+        assert_eq!(
+            a.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>(),
+            b.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>()
+        );
+        assert_ne!(a.q_values, one_step.q_values);
+        assert_eq!(a.steps, one_step.steps);
+        let refused = QLearnConfig {
+            n_step: 0,
+            ..small()
+        }
+        .validate()
+        .unwrap_err();
+        assert!(refused.to_string().contains("qlearn.n_step"), "{refused}");
     }
 
     #[test]
