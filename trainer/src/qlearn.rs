@@ -2,6 +2,7 @@
 //! velocity_y), nine controller actions, one decision per 25 steps, epsilon-greedy exploration
 //! decaying linearly, each episode on fresh training targets.
 
+use policy::Observation;
 use policy::PolicyFile;
 use policy::policy_file::{Provenance, QTableFile};
 use policy::qtable::{ACTION_COUNT, QTablePolicy, QTableSpec};
@@ -13,7 +14,7 @@ use vehicle_sim::{SimConfig, State};
 
 use crate::curve::CurvePoint;
 use crate::error::ConfigError;
-use crate::flight::Flight;
+use crate::flight::{DelayLine, Flight};
 use crate::progress::Progress;
 use crate::streams;
 
@@ -35,6 +36,9 @@ pub struct QRewards {
     /// action (nominal speeds, before any fence): a price on what makes the propellers jump.
     /// Default 0 (not in the report).
     pub command_change_per_mps: f64,
+    /// Penalty per metre from home at the end of each decision of the hold
+    /// (`qlearn.hold_secs`): holding is staying put, so no hit is paid there. Default 10.
+    pub hold_distance_per_m: f64,
 }
 
 impl Default for QRewards {
@@ -45,6 +49,7 @@ impl Default for QRewards {
             distance_per_m: 0.1,
             out_of_bounds: 0.0,
             command_change_per_mps: 0.0,
+            hold_distance_per_m: 10.0,
         }
     }
 }
@@ -73,6 +78,16 @@ pub struct QLearnConfig {
     /// Decisions of reward summed before bootstrapping from the table (n-step Q-learning).
     /// Default 1: the report's one-step update.
     pub n_step: usize,
+    /// Each episode starts with a hold at home of up to this long, s (drawn per episode, before
+    /// its `episode_steps`): the
+    /// target the origin and staying (`rewards.hold_distance_per_m`). The autopilot holds at home with the policy before a mission, and a
+    /// table never trained there (a hit moves the target away) does what its untrained rows
+    /// say. Default 0: no hold (the report's).
+    pub hold_secs: f64,
+    /// The hold starts at home with a velocity drawn uniformly up to this in x and in y, m/s,
+    /// as the drone arrives at a waypoint it is to hold at (the mission's last, a pause).
+    /// Default 0: from rest, as before a mission.
+    pub hold_start_speed_mps: f64,
     /// End an episode when the drone leaves the screen (no bootstrap from there). Default false.
     pub end_episode_out_of_bounds: bool,
     /// Training targets drawn per episode (more than an episode can hit). Default 100.
@@ -94,6 +109,8 @@ impl Default for QLearnConfig {
             epsilon_start: 0.9,
             epsilon_end: 0.0,
             n_step: 1,
+            hold_secs: 0.0,
+            hold_start_speed_mps: 0.0,
             end_episode_out_of_bounds: false,
             targets_per_episode: 100,
             rewards: QRewards::default(),
@@ -108,6 +125,16 @@ impl QLearnConfig {
         ConfigError::at_least_one("qlearn.episodes", self.episodes)?;
         ConfigError::at_least_one("qlearn.episode_steps", self.episode_steps)?;
         ConfigError::at_least_one("qlearn.n_step", self.n_step as u64)?;
+        for (field, value) in [
+            ("qlearn.hold_secs", self.hold_secs),
+            ("qlearn.hold_start_speed_mps", self.hold_start_speed_mps),
+        ] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(ConfigError::Invalid(format!(
+                    "field `{field}` = {value}: must be finite and >= 0"
+                )));
+            }
+        }
         ConfigError::at_least_one(
             "qlearn.targets_per_episode",
             self.targets_per_episode as u64,
@@ -195,6 +222,7 @@ pub fn train(
     let mut steps_total = 0u64;
     let mut pending: std::collections::VecDeque<(usize, usize, f64)> =
         std::collections::VecDeque::with_capacity(config.n_step);
+    let hold_steps_max = crate::eval::step_count(config.hold_secs, sim.model.dt_secs);
 
     for episode in 0..config.episodes {
         let fraction = if config.episodes > 1 {
@@ -204,16 +232,83 @@ pub fn train(
         };
         let epsilon = config.epsilon_start + (config.epsilon_end - config.epsilon_start) * fraction;
         let alpha = config.alpha + (config.alpha_end - config.alpha) * fraction;
+        // One decision learnt: at once (one-step, the report's) or once n_step rewards are in.
+        let learn = |q: &mut [f64],
+                     pending: &mut std::collections::VecDeque<(usize, usize, f64)>,
+                     s: usize,
+                     a: usize,
+                     reward: f64,
+                     future: f64,
+                     terminal: bool| {
+            if config.n_step == 1 {
+                let cell = &mut q[s * ACTION_COUNT + a];
+                *cell += alpha * (reward + config.gamma * future - *cell);
+            } else {
+                pending.push_back((s, a, reward));
+                if pending.len() == config.n_step || terminal {
+                    update_n_step(q, pending, future, config.gamma, alpha, terminal);
+                }
+            }
+        };
         let targets = generate_with(&mut rng, config.targets_per_episode, area);
         let mut flight = Flight::new(sim, &targets, 0);
-        let mut s = spec.state_index(&flight.observation());
-        let mut a = epsilon_greedy(&q, s, epsilon, &mut rng);
-        let mut episode_reward = 0.0;
-        let mut steps_left = config.episode_steps;
         // The last n_step - 1 decisions not yet updated: (state, action, reward).
         pending.clear();
+        let mut episode_reward = 0.0;
+        let hold_decisions = if hold_steps_max > 0 {
+            rng.random_range(0..=hold_steps_max)
+                .div_ceil(decision_steps)
+        } else {
+            0
+        };
+        let mut state = State::START;
+        let home = vehicle_sim::Target::ORIGIN;
+        let (mut s, mut a, mut previous_action) = (0, 0, 0);
+        if hold_decisions > 0 && config.hold_start_speed_mps > 0.0 {
+            let v = config.hold_start_speed_mps;
+            state.velocity_x_mps = rng.random_range(-v..=v);
+            state.velocity_y_mps = rng.random_range(-v..=v);
+        }
+        if hold_decisions > 0 {
+            s = spec.state_index(&Observation::new(state, home));
+            a = epsilon_greedy(&q, s, epsilon, &mut rng);
+            previous_action = a;
+        }
+        for _ in 0..hold_decisions {
+            for _ in 0..decision_steps {
+                let thrusts = spec.actions.thrusts(a, &Observation::new(state, home));
+                state = vehicle_sim::step(&sim.model, &state, thrusts);
+            }
+            steps_total += decision_steps;
+            if !state.is_finite() {
+                break;
+            }
+            let observation = Observation::new(state, home);
+            let (dx, dy) = observation.offset_to_target_m();
+            let reward = -config.rewards.hold_distance_per_m * dx.hypot(dy)
+                - config.rewards.command_change_per_mps
+                    * spec.actions.nominal_command_change_mps(previous_action, a);
+            episode_reward += reward;
+            let s_next = spec.state_index(&observation);
+            let future = q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)];
+            learn(&mut q, &mut pending, s, a, reward, future, false);
+            s = s_next;
+            previous_action = a;
+            a = epsilon_greedy(&q, s, epsilon, &mut rng);
+        }
+        if hold_decisions > 0 {
+            // The mission starts where the hold left the drone, its first target now in view
+            // (the hold's last decision bootstrapped from the home-target state, as a hit
+            // bootstraps from the next target's).
+            flight = flight.starting_from(state, DelayLine::new(0, state));
+        }
+        s = spec.state_index(&flight.observation());
+        a = epsilon_greedy(&q, s, epsilon, &mut rng);
+        if hold_decisions == 0 {
+            previous_action = a;
+        }
+        let mut steps_left = config.episode_steps;
 
-        let mut previous_action = a;
         for _ in 0..decisions {
             let target_at_start = flight.target();
             let closing_at_start = closing_speed(&flight.state(), target_at_start);
@@ -263,15 +358,7 @@ pub fn train(
             } else {
                 q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)]
             };
-            if config.n_step == 1 {
-                let cell = &mut q[s * ACTION_COUNT + a];
-                *cell += alpha * (reward + config.gamma * future - *cell);
-            } else {
-                pending.push_back((s, a, reward));
-                if pending.len() == config.n_step || terminal {
-                    update_n_step(&mut q, &mut pending, future, config.gamma, alpha, terminal);
-                }
-            }
+            learn(&mut q, &mut pending, s, a, reward, future, terminal);
             if terminal {
                 break;
             }
@@ -403,6 +490,46 @@ mod tests {
         .validate()
         .unwrap_err();
         assert!(refused.to_string().contains("qlearn.n_step"), "{refused}");
+    }
+
+    #[test]
+    fn a_hold_before_each_episode_trains_another_table_and_bad_holds_are_refused() {
+        let sim = SimConfig::default();
+        let plain = train(&small(), &sim, TargetArea::default(), &Silent);
+        let holding = || QLearnConfig {
+            hold_secs: 3.0,
+            hold_start_speed_mps: 0.2,
+            ..small()
+        };
+        let a = train(&holding(), &sim, TargetArea::default(), &Silent);
+        let b = train(&holding(), &sim, TargetArea::default(), &Silent);
+        assert_eq!(
+            a.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>(),
+            b.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>()
+        );
+        assert_ne!(a.q_values, plain.q_values);
+        // The holds' steps come on top of the episodes' (0-3 s each, drawn).
+        assert!(a.steps > plain.steps, "{} vs {}", a.steps, plain.steps);
+        assert!(a.steps <= plain.steps + 200 * 300, "{}", a.steps);
+        for (config, field) in [
+            (
+                QLearnConfig {
+                    hold_secs: -1.0,
+                    ..small()
+                },
+                "qlearn.hold_secs",
+            ),
+            (
+                QLearnConfig {
+                    hold_start_speed_mps: f64::NAN,
+                    ..small()
+                },
+                "qlearn.hold_start_speed_mps",
+            ),
+        ] {
+            let refused = config.validate().unwrap_err();
+            assert!(refused.to_string().contains(field), "{refused}");
+        }
     }
 
     #[test]

@@ -100,9 +100,9 @@ fn shipped_policies_score_the_readme_table() {
         (
             path("qtable.json"),
             [
-                (33, 0.0, 0.0089, 0.0683),
-                (30, 0.0, 0.0080, 0.0625),
-                (29, 0.0, 0.0073, 0.0512),
+                (41, 0.0, 0.0070, 0.0285),
+                (36, 0.0, 0.0064, 0.03525),
+                (36, 0.0, 0.0064, 0.0272),
             ],
         ),
         (
@@ -254,6 +254,25 @@ fn eval_holds_at_the_last_target_when_asked() {
     assert_eq!(holding["hold_at_last"], true);
     assert!(distance_to(&to_origin, (0.0, 0.0)) < 0.1, "{to_origin}");
     assert!(distance_to(&holding, (0.4, -0.3)) < 0.1, "{holding}");
+}
+
+/// The autopilot holds at home with the policy before a mission: every shipped learned policy,
+/// from rest there with home its target, stays within 3 cm and under 5 cm/s over 30 s (the
+/// one-point set at the origin is hit at once, then held with `--hold-at-last`). An n-step
+/// Q-table trained without holds wandered 0.2-0.3 m at 0.3 m/s here.
+#[test]
+fn shipped_policies_hold_still_at_home() {
+    let set = temp_file("home.csv", "x,y\n0.0,0.0\n");
+    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
+    for name in ["qtable", "neural", "distilled", "ppo"] {
+        let path = policies.join(format!("{name}.json"));
+        let report = eval_json(path.to_str().unwrap(), &set, "30", &["--hold-at-last"]);
+        let state = &report["final_state"];
+        let f = |field: &str| state[field].as_f64().unwrap();
+        let offset_m = f("x_m").hypot(f("y_m"));
+        let speed_mps = f("velocity_x_mps").hypot(f("velocity_y_mps"));
+        assert!(offset_m < 0.03 && speed_mps < 0.05, "{name}: {report}");
+    }
 }
 
 #[test]
