@@ -79,10 +79,10 @@ pub struct QLearnConfig {
     /// Default 1: the report's one-step update.
     pub n_step: usize,
     /// Each episode starts with a hold at home of up to this long, s (drawn per episode, before
-    /// its `episode_steps`): the
-    /// target the origin and staying (`rewards.hold_distance_per_m`). The autopilot holds at home with the policy before a mission, and a
-    /// table never trained there (a hit moves the target away) does what its untrained rows
-    /// say. Default 0: no hold (the report's).
+    /// its `episode_steps`), the target the origin and staying (`rewards.hold_distance_per_m`).
+    /// The autopilot holds at home with the policy before a mission, and a table never trained
+    /// there (a hit moves the target away) does what its untrained rows say. Default 0: no
+    /// hold (the report's).
     pub hold_secs: f64,
     /// The hold starts at home with a velocity drawn uniformly up to this in x and in y, m/s,
     /// as the drone arrives at a waypoint it is to hold at (the mission's last, a pause).
@@ -171,12 +171,15 @@ fn closing_speed(state: &State, target: vehicle_sim::Target) -> f64 {
     (state.velocity_x_mps * dx + state.velocity_y_mps * dy) / distance
 }
 
+/// Decisions not yet learnt from (n-step): (state, action, reward), oldest first.
+type Pending = std::collections::VecDeque<(usize, usize, f64)>;
+
 /// n-step updates of the pending decisions, oldest first: each gets its discounted rewards up to
 /// the newest and then `future` (the table's value after the newest). All of them when
 /// `flush`, else only the oldest.
 fn update_n_step(
     q: &mut [f64],
-    pending: &mut std::collections::VecDeque<(usize, usize, f64)>,
+    pending: &mut Pending,
     future: f64,
     gamma: f64,
     alpha: f64,
@@ -220,8 +223,7 @@ pub fn train(
     let mut curve = Vec::new();
     let (mut window_hits, mut window_reward, mut window_episodes) = (0u64, 0.0f64, 0u64);
     let mut steps_total = 0u64;
-    let mut pending: std::collections::VecDeque<(usize, usize, f64)> =
-        std::collections::VecDeque::with_capacity(config.n_step);
+    let mut pending = Pending::with_capacity(config.n_step);
     let hold_steps_max = crate::eval::step_count(config.hold_secs, sim.model.dt_secs);
 
     for episode in 0..config.episodes {
@@ -234,7 +236,7 @@ pub fn train(
         let alpha = config.alpha + (config.alpha_end - config.alpha) * fraction;
         // One decision learnt: at once (one-step, the report's) or once n_step rewards are in.
         let learn = |q: &mut [f64],
-                     pending: &mut std::collections::VecDeque<(usize, usize, f64)>,
+                     pending: &mut Pending,
                      s: usize,
                      a: usize,
                      reward: f64,
@@ -450,7 +452,7 @@ mod tests {
     fn an_n_step_update_sums_the_discounted_rewards_then_bootstraps() {
         let (gamma, future) = (0.5, 8.0);
         let mut q = vec![0.0; 3 * ACTION_COUNT];
-        let mut pending = std::collections::VecDeque::from([(0, 1, 1.0), (1, 2, 2.0), (2, 3, 4.0)]);
+        let mut pending = Pending::from([(0, 1, 1.0), (1, 2, 2.0), (2, 3, 4.0)]);
         // Not flushing: only the oldest decision, with all three rewards and then the table.
         update_n_step(&mut q, &mut pending, future, gamma, 1.0, false);
         assert_eq!(q[1], 1.0 + 0.5 * 2.0 + 0.25 * 4.0 + 0.125 * 8.0);
