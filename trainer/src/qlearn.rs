@@ -429,15 +429,22 @@ mod tests {
         }
     }
 
-    #[test]
-    fn training_is_deterministic() {
+    /// Trains `config` twice: the same table bit for bit (returned).
+    fn trained_twice_alike(config: &QLearnConfig) -> QLearnOutcome {
         let sim = SimConfig::default();
-        let a = train(&small(), &sim, TargetArea::default(), &Silent);
-        let b = train(&small(), &sim, TargetArea::default(), &Silent);
+        let a = train(config, &sim, TargetArea::default(), &Silent);
+        let b = train(config, &sim, TargetArea::default(), &Silent);
         assert_eq!(
             a.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>(),
             b.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>()
         );
+        a
+    }
+
+    #[test]
+    fn training_is_deterministic() {
+        let sim = SimConfig::default();
+        let a = trained_twice_alike(&small());
         assert_eq!(a.steps, 200 * 1_000);
         let c = train(
             &QLearnConfig { seed: 2, ..small() },
@@ -477,12 +484,7 @@ mod tests {
             },
             ..small()
         };
-        let a = train(&n_step(), &sim, TargetArea::default(), &Silent);
-        let b = train(&n_step(), &sim, TargetArea::default(), &Silent);
-        assert_eq!(
-            a.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>(),
-            b.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>()
-        );
+        let a = trained_twice_alike(&n_step());
         assert_ne!(a.q_values, one_step.q_values);
         assert_eq!(a.steps, one_step.steps);
         let refused = QLearnConfig {
@@ -503,12 +505,7 @@ mod tests {
             hold_start_speed_mps: 0.2,
             ..small()
         };
-        let a = train(&holding(), &sim, TargetArea::default(), &Silent);
-        let b = train(&holding(), &sim, TargetArea::default(), &Silent);
-        assert_eq!(
-            a.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>(),
-            b.q_values.iter().map(|q| q.to_bits()).collect::<Vec<_>>()
-        );
+        let a = trained_twice_alike(&holding());
         assert_ne!(a.q_values, plain.q_values);
         // The holds' steps come on top of the episodes' (0-3 s each, drawn).
         assert!(a.steps > plain.steps, "{} vs {}", a.steps, plain.steps);
