@@ -117,9 +117,9 @@ fn shipped_policies_score_the_readme_table() {
         (
             path("distilled.json"),
             [
-                (62, 0.0, 0.0044, 0.0141),
-                (63, 0.0, 0.0043, 0.0135),
-                (65, 0.0, 0.0044, 0.0178),
+                (65, 0.0, 0.0041, 0.0116),
+                (63, 0.0, 0.0041, 0.0162),
+                (65, 0.0, 0.0041, 0.0139),
             ],
         ),
         // Exported from Python (scripts/train-ppo): an MLP policy file.

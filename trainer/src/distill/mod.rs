@@ -22,8 +22,8 @@ use policy::{Expert, Feature, MlpPolicy, Observation, PlannerConfig, Policy};
 use rand::Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{TargetArea, generate_with};
+use vehicle_sim::{SimConfig, Target};
 
 use self::regress::{Normalizer, Regressor, TRAINABLE};
 use crate::benchmark::{EVALUATION_SET_SIZE, VALIDATION_SEEDS};
@@ -34,6 +34,69 @@ use crate::flight::{DelayLine, Flight};
 use crate::neuro::{Adam, Fitness, FitnessFlight, NeuroRewards, es_step, policy_flights_fitness};
 use crate::progress::Progress;
 use crate::streams;
+
+/// `[distill.edge_targets]`: training targets near the border of the target area, where a
+/// student that saw few of them circles a target or overshoots the screen's edge.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EdgeTargets {
+    /// Share of each training flight's targets drawn so, in [0, 1].
+    pub share: f64,
+    /// Width of the band along the area's border, m: such a target lies within it of one
+    /// edge (x or y, the other coordinate anywhere), or of two (a corner), one in three each.
+    pub band_m: f64,
+}
+
+impl EdgeTargets {
+    fn validate(&self, area: TargetArea) -> Result<(), ConfigError> {
+        if !(0.0..=1.0).contains(&self.share) {
+            return Err(ConfigError::Invalid(format!(
+                "distill.edge_targets.share: {} is not in [0, 1]",
+                self.share
+            )));
+        }
+        let widest = area.half_width_m.min(area.half_height_m);
+        if !(self.band_m > 0.0 && self.band_m <= widest) {
+            return Err(ConfigError::Invalid(format!(
+                "distill.edge_targets.band_m: {} is not in (0, {widest}] m",
+                self.band_m
+            )));
+        }
+        Ok(())
+    }
+
+    /// Replaces `share` of `targets` (each by a draw) with border targets.
+    fn apply<R: Rng>(&self, rng: &mut R, targets: &mut [Target], area: TargetArea) {
+        let border = |rng: &mut R, half: f64| {
+            let inward = rng.random_range(0.0..=self.band_m);
+            if rng.random_bool(0.5) {
+                half - inward
+            } else {
+                inward - half
+            }
+        };
+        for target in targets {
+            if !rng.random_bool(self.share) {
+                continue;
+            }
+            let (w, h) = (area.half_width_m, area.half_height_m);
+            match rng.random_range(0..3) {
+                0 => {
+                    target.x_m = border(rng, w);
+                    target.y_m = rng.random_range(-h..=h);
+                }
+                1 => {
+                    target.x_m = rng.random_range(-w..=w);
+                    target.y_m = border(rng, h);
+                }
+                _ => {
+                    target.x_m = border(rng, w);
+                    target.y_m = border(rng, h);
+                }
+            }
+        }
+    }
+}
 
 /// `[distill]`: the teacher, the student and the DAgger schedule.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,6 +135,10 @@ pub struct DistillConfig {
     pub hold_secs: f64,
     /// A flight ends when the drone is farther than this outside the screen, m. Default 0.3.
     pub abandon_outside_m: f64,
+    /// Some of the training flights' targets drawn near the target area's border
+    /// (`[distill.edge_targets]`). Default none (and then not written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub edge_targets: Option<EdgeTargets>,
     /// Passes over all data after each round. Default 20.
     pub epochs: usize,
     /// Minibatch size. Default 256.
@@ -190,6 +257,7 @@ impl Default for DistillConfig {
             max_delay_steps: 0,
             hold_secs: 3.0,
             abandon_outside_m: 0.3,
+            edge_targets: None,
             epochs: 20,
             batch: 256,
             learning_rate: 1e-3,
@@ -307,6 +375,9 @@ pub fn train(
     progress: &dyn Progress,
 ) -> Result<DistillOutcome, ConfigError> {
     config.validate()?;
+    if let Some(edge) = &config.edge_targets {
+        edge.validate(area)?;
+    }
     let features = config.parsed_features();
     let width = features.len();
     let teacher = Expert::new(sim.model, sim.world, config.teacher)
@@ -361,7 +432,10 @@ pub fn train(
         let share = config.teacher_share.powi(round as i32);
         let flights: Vec<_> = (0..config.flights_per_round)
             .map(|i| {
-                let targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
+                let mut targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
+                if let Some(edge) = &config.edge_targets {
+                    edge.apply(&mut targets_rng, &mut targets, area);
+                }
                 let stream = streams::distill_flight(round, i, config.flights_per_round);
                 (targets, streams::rng(config.seed, stream))
             })
@@ -791,6 +865,107 @@ mod tests {
             assert!(error.contains(field), "{field}: {error}");
         }
         assert!(DistillConfig::default().validate().is_ok());
+    }
+
+    #[test]
+    fn edge_targets_lie_in_the_border_band() {
+        let area = TargetArea::default();
+        let edge = EdgeTargets {
+            share: 1.0,
+            band_m: 0.1,
+        };
+        let mut rng = streams::rng(1, streams::TRAINING);
+        let uniform = generate_with(&mut rng, 300, area);
+        let mut targets = uniform.clone();
+        EdgeTargets { share: 0.0, ..edge }.apply(&mut rng, &mut targets, area);
+        assert_eq!(targets, uniform);
+        edge.apply(&mut rng, &mut targets, area);
+        let (w, h) = (area.half_width_m, area.half_height_m);
+        let (mut x_only, mut y_only, mut corners) = (0, 0, 0);
+        for t in &targets {
+            assert!(
+                t.x_m.abs() <= w && t.y_m.abs() <= h,
+                "{t:?} outside the area"
+            );
+            let near_x = t.x_m.abs() >= w - 0.1;
+            let near_y = t.y_m.abs() >= h - 0.1;
+            match (near_x, near_y) {
+                (true, true) => corners += 1,
+                (true, false) => x_only += 1,
+                (false, true) => y_only += 1,
+                (false, false) => panic!("{t:?} is not within 0.1 m of an edge"),
+            }
+        }
+        // One in three of each kind is drawn (a uniform coordinate may land in a band too).
+        assert!(
+            x_only > 50 && y_only > 50 && corners > 80,
+            "{x_only} {y_only} {corners}"
+        );
+    }
+
+    #[test]
+    fn edge_targets_train_deterministically_and_change_what_is_learned() {
+        let sim = SimConfig::default();
+        let with_edges = DistillConfig {
+            edge_targets: Some(EdgeTargets {
+                share: 0.5,
+                band_m: 0.1,
+            }),
+            finetune: Finetune::default(),
+            ..tiny()
+        };
+        let run = |config: &DistillConfig, threads| {
+            let outcome = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| train(config, &sim, TargetArea::default(), &Silent).unwrap());
+            let bits: Vec<u32> = outcome
+                .policy
+                .mlp()
+                .parameters()
+                .iter()
+                .map(|p| p.to_bits())
+                .collect();
+            bits
+        };
+        let edges = run(&with_edges, 1);
+        assert_eq!(edges, run(&with_edges, 2));
+        let without = DistillConfig {
+            edge_targets: None,
+            ..with_edges.clone()
+        };
+        assert_ne!(edges, run(&without, 1));
+        // Not set, it is not written: configs (and provenances) made before it keep their bytes.
+        let text = serde_json::to_string(&without).unwrap();
+        assert!(!text.contains("edge_targets"), "{text}");
+        assert!(
+            serde_json::to_string(&with_edges)
+                .unwrap()
+                .contains("edge_targets")
+        );
+    }
+
+    #[test]
+    fn bad_edge_targets_are_refused_by_name() {
+        let sim = SimConfig::default();
+        for (share, band_m, field) in [
+            (1.5, 0.1, "edge_targets.share"),
+            (-0.1, 0.1, "edge_targets.share"),
+            (0.2, 0.0, "edge_targets.band_m"),
+            (0.2, 0.5, "edge_targets.band_m"),
+            (0.2, f64::NAN, "edge_targets.band_m"),
+        ] {
+            let config = DistillConfig {
+                edge_targets: Some(EdgeTargets { share, band_m }),
+                ..tiny()
+            };
+            let Err(error) = train(&config, &sim, TargetArea::default(), &Silent) else {
+                panic!("{field}: {share}, {band_m} accepted");
+            };
+            let error = error.to_string();
+            assert!(error.contains(field), "{field}: {error}");
+        }
     }
 
     #[test]
