@@ -275,6 +275,36 @@ fn shipped_policies_hold_still_at_home() {
     }
 }
 
+/// No shipped learned policy gets stuck at a target: on twelve sets beyond the benchmark's
+/// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
+/// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 6.2 s
+/// (distilled). The distilled network trained on uniform targets alone circled a corner
+/// target for 66 s on set 303 (README, "Border targets"); PPO waits 56 s on set 311 and is
+/// left out (README, "PPO with Stable-Baselines3").
+#[test]
+fn shipped_learned_policies_never_wait_long_for_one_target() {
+    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
+    for name in ["qtable", "neural", "distilled"] {
+        let path = policies.join(format!("{name}.json"));
+        for seed in 301..=312 {
+            let report = eval_on_set(path.to_str().unwrap(), seed);
+            let mut ends: Vec<u64> = report["hit_steps"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|step| step.as_u64().unwrap())
+                .collect();
+            ends.push(report["steps"].as_u64().unwrap());
+            let starts = std::iter::once(0).chain(ends.iter().copied());
+            let longest_steps = ends.iter().zip(starts).map(|(e, s)| e - s).max().unwrap();
+            assert!(
+                longest_steps < 1_000,
+                "{name} on set {seed}: {longest_steps} steps for one target"
+            );
+        }
+    }
+}
+
 #[test]
 fn bad_target_sets_fail_with_file_and_line() {
     let cases = [
