@@ -55,10 +55,10 @@ impl EdgeTargets {
                 self.share
             )));
         }
-        let widest = area.half_width_m.min(area.half_height_m);
-        if !(self.band_m > 0.0 && self.band_m <= widest) {
+        let narrower_half_m = area.half_width_m.min(area.half_height_m);
+        if !(self.band_m > 0.0 && self.band_m <= narrower_half_m) {
             return Err(ConfigError::Invalid(format!(
-                "distill.edge_targets.band_m: {} is not in (0, {widest}] m",
+                "distill.edge_targets.band_m: {} is not in (0, {narrower_half_m}] m",
                 self.band_m
             )));
         }
