@@ -13,7 +13,8 @@
 //!              # [qlearn.spec], [qlearn.spec.actions])
 //! [neuro]      # neuroevolution: see trainer::neuro::NeuroConfig (with [neuro.rewards])
 //! [distill]    # DAgger from the expert: see trainer::distill::DistillConfig (with
-//!              # [distill.teacher], an expert's planner)
+//!              # [distill.teacher], an expert's planner; [distill.edge_targets];
+//!              # [distill.finetune] and [distill.finetune.rewards], the evolution strategy after)
 //! ```
 
 use std::path::Path;

@@ -452,8 +452,16 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 file,
                 outcome.curve,
                 outcome.steps,
-                "DAgger from the expert (reward: minus the error)",
-                "rounds",
+                if d.finetune.generations == 0 {
+                    "DAgger from the expert (reward: minus the error)"
+                } else {
+                    "DAgger, then ES fine-tuning (hits per 120 s; reward: minus the error, then the ES fitness)"
+                },
+                if d.finetune.generations == 0 {
+                    "rounds"
+                } else {
+                    "rounds, then generations"
+                },
                 rerun_save,
             )
         }

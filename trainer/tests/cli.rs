@@ -113,13 +113,14 @@ fn shipped_policies_score_the_readme_table() {
                 (53, 0.0, 0.0083, 0.0694),
             ],
         ),
-        // Taught by the expert (trainer train distill): an MLP reading the next target.
+        // Taught by the expert (trainer train distill), then fine-tuned by the evolution
+        // strategy: an MLP reading the next target.
         (
             path("distilled.json"),
             [
-                (65, 0.0, 0.0041, 0.0116),
-                (63, 0.0, 0.0041, 0.0162),
-                (65, 0.0, 0.0041, 0.0139),
+                (69, 0.0, 0.0061, 0.1379),
+                (63, 0.0, 0.0061, 0.1503),
+                (69, 0.0, 0.0061, 0.1288),
             ],
         ),
         // Exported from Python (scripts/train-ppo): an MLP policy file.
@@ -277,7 +278,7 @@ fn shipped_policies_hold_still_at_home() {
 
 /// No shipped learned policy gets stuck at a target: on twelve sets beyond the benchmark's
 /// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
-/// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 6.2 s
+/// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.4 s
 /// (distilled). The distilled network trained on uniform targets alone circled a corner
 /// target for 66 s on set 303 (README, "Border targets"); PPO waits 56 s on set 311 and is
 /// left out (README, "PPO with Stable-Baselines3").

@@ -176,7 +176,7 @@ pub struct Finetune {
     /// Generations between checkpoints offered to the selection. Default 25.
     pub checkpoint_every: u64,
     /// Rewards of a fitness flight. Default: 10 per hit, 1 per metre-second from the target,
-    /// 5 per second off screen, early stop below -100.
+    /// 5 per second off screen, early stop below -100 (and no progress reward).
     pub rewards: NeuroRewards,
 }
 
@@ -572,7 +572,9 @@ pub fn train(
         }
         curve.push(CurvePoint {
             iteration: index,
-            mean_hits: step.reported.hits as f64 / tune.flights as f64,
+            // At the selection flights' length (the rounds' points), so one axis fits both.
+            mean_hits: step.reported.hits as f64 / tune.flights as f64 * validation_steps as f64
+                / tune_steps as f64,
             mean_reward: step.reported.reward / tune.flights as f64,
             exploration: tune.sigma,
         });

@@ -19,6 +19,15 @@ pub struct NeuroRewards {
     /// fly are charged at the rate of its last step, so a drone that falls away fast scores
     /// lower than one that falls slowly (otherwise every early stop would tie). Default -100.
     pub early_stop_below: f64,
+    /// Reward per metre closed on the current target in a step (the progress reward of the
+    /// RL drone-racing work; a hit's step, where the target changes, closes nothing). Default
+    /// 0 (and then not written, so files made before it keep their bytes).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub progress_per_m: f64,
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }
 
 impl Default for NeuroRewards {
@@ -28,6 +37,7 @@ impl Default for NeuroRewards {
             distance_per_m_s: 1.0,
             out_of_bounds_per_s: 0.0,
             early_stop_below: -100.0,
+            progress_per_m: 0.0,
         }
     }
 }

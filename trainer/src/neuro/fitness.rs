@@ -58,6 +58,8 @@ pub fn policy_fitness<P: Policy>(
     let out_of_bounds_weight = rewards.out_of_bounds_per_s * dt;
     let mut reward = 0.0;
     let mut flown = 0;
+    // The distance to the chased target before the step (none just after a hit).
+    let mut before_m: Option<f64> = None;
     while flown < steps {
         let step = flight.step(|observation| policy.act(observation));
         let state = flight.state();
@@ -69,6 +71,12 @@ pub fn policy_fitness<P: Policy>(
         let distance_m = (dx * dx + dy * dy).sqrt();
         // Subtracted term by term: the order of these sums is part of the shipped results.
         reward -= distance_weight * distance_m;
+        if rewards.progress_per_m != 0.0 {
+            if let Some(before_m) = before_m {
+                reward += rewards.progress_per_m * (before_m - distance_m);
+            }
+            before_m = (!step.hit).then_some(distance_m);
+        }
         if !step.in_bounds {
             reward -= out_of_bounds_weight;
         }
@@ -161,6 +169,7 @@ mod tests {
             distance_per_m_s: 0.0,
             out_of_bounds_per_s: 0.0,
             early_stop_below: f64::NEG_INFINITY,
+            progress_per_m: 0.0,
         };
         let fly_with = |delay_steps, rewards: &NeuroRewards| {
             let flight = FitnessFlight {
@@ -188,5 +197,62 @@ mod tests {
             fly_with(0, &by_distance).reward.to_bits(),
             fly_with(20, &by_distance).reward.to_bits()
         );
+    }
+
+    #[test]
+    fn the_progress_reward_is_the_distance_closed_on_each_target_and_nothing_across_a_hit() {
+        let sim = SimConfig::default();
+        let mut rng = streams::rng(5, 0);
+        let targets = generate_with(&mut rng, 50, TargetArea::default());
+        let steps = 3_000;
+        // The seed's heuristic hits a few targets in 30 s: the sum crosses hits.
+        let mut pilot = policy::Heuristic::default();
+        let rewards = NeuroRewards {
+            hit: 0.0,
+            distance_per_m_s: 0.0,
+            out_of_bounds_per_s: 0.0,
+            early_stop_below: f64::NEG_INFINITY,
+            progress_per_m: 1.0,
+        };
+        let flight = FitnessFlight {
+            targets: targets.clone(),
+            delay_steps: 0,
+            look_ahead: 0,
+        };
+        let scored = policy_fitness(&mut pilot, &sim, &flight, steps, &rewards);
+        assert!(scored.hits >= 2, "{scored:?}");
+
+        // Independently: per chased target, its distance at the first step chasing it minus
+        // the distance at its last (the hit), plus the open segment at the end.
+        pilot.reset();
+        let mut replay = Flight::new(&sim, &targets, 0);
+        let mut expected = 0.0;
+        let mut segment_start: Option<f64> = None;
+        let mut last_m = 0.0;
+        for _ in 0..steps {
+            let step = replay.step(|observation| pilot.act(observation));
+            let state = replay.state();
+            let d = (step.target.x_m - state.x_m).hypot(step.target.y_m - state.y_m);
+            let start = *segment_start.get_or_insert(d);
+            last_m = d;
+            if step.hit {
+                expected += start - d;
+                segment_start = None;
+            }
+        }
+        if let Some(start) = segment_start {
+            expected += start - last_m;
+        }
+        assert_eq!(replay.hits(), scored.hits);
+        assert!(
+            (scored.reward - expected).abs() < 1e-9,
+            "{} vs {expected}",
+            scored.reward
+        );
+        assert!(expected > 0.5, "the heuristic closes distance: {expected}");
+
+        // Off by default, and then not written.
+        let default = serde_json::to_value(NeuroRewards::default()).unwrap();
+        assert!(default.get("progress_per_m").is_none(), "{default}");
     }
 }
