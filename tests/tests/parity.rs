@@ -11,7 +11,8 @@
 //! from there (`trainer eval --start-state`; `sitl_tests::assert_sitl_parity`, also run on
 //! policies exported from Python, tests/tests/python_export.rs, and on the experts,
 //! tests/tests/expert.rs). Here: the heuristic and the shipped Q-table, network, distilled
-//! network (which reads the next waypoint) and PPO network (an MLP exported from Python).
+//! networks (one reads the next waypoint, one the current only) and PPO network (an MLP
+//! exported from Python).
 
 #![allow(
     clippy::unwrap_used,
@@ -47,6 +48,12 @@ fn shipped_distilled_policy_with_look_ahead_through_sitl_hits_what_trainer_eval_
     for seed in [101, 102] {
         assert_sitl_parity(&shipped_policy("distilled"), seed);
     }
+}
+
+/// The same recipe reading the current waypoint only.
+#[test]
+fn shipped_current_target_distilled_policy_through_sitl_hits_what_trainer_eval_reports() {
+    assert_sitl_parity(&shipped_policy("distilled-current"), 103);
 }
 
 /// A short mission to its end: the last waypoint is the look-ahead's hold point in SITL and,

@@ -123,6 +123,15 @@ fn shipped_policies_score_the_readme_table() {
                 (69, 0.0, 0.0061, 0.1288),
             ],
         ),
+        // The same recipe reading the current target only, taught by the current-only expert.
+        (
+            path("distilled-current.json"),
+            [
+                (57, 0.56, 0.0076, 0.3006),
+                (55, 0.0, 0.0072, 0.3140),
+                (58, 0.0, 0.0077, 0.3051),
+            ],
+        ),
         // Exported from Python (scripts/train-ppo): an MLP policy file.
         (
             path("ppo.json"),
@@ -265,7 +274,7 @@ fn eval_holds_at_the_last_target_when_asked() {
 fn shipped_policies_hold_still_at_home() {
     let set = temp_file("home.csv", "x,y\n0.0,0.0\n");
     let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
-    for name in ["qtable", "neural", "distilled", "ppo"] {
+    for name in ["qtable", "neural", "distilled", "distilled-current", "ppo"] {
         let path = policies.join(format!("{name}.json"));
         let report = eval_json(path.to_str().unwrap(), &set, "30", &["--hold-at-last"]);
         let state = &report["final_state"];
@@ -279,13 +288,13 @@ fn shipped_policies_hold_still_at_home() {
 /// No shipped learned policy gets stuck at a target: on twelve sets beyond the benchmark's
 /// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
 /// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.4 s
-/// (distilled). The distilled network trained on uniform targets alone circled a corner
+/// (distilled), 4.3 s (distilled, current target only). The distilled network trained on uniform targets alone circled a corner
 /// target for 66 s on set 303 (README, "Border targets"); PPO waits 56 s on set 311 and is
 /// left out (README, "PPO with Stable-Baselines3").
 #[test]
 fn shipped_learned_policies_never_wait_long_for_one_target() {
     let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
-    for name in ["qtable", "neural", "distilled"] {
+    for name in ["qtable", "neural", "distilled", "distilled-current"] {
         let path = policies.join(format!("{name}.json"));
         for seed in 301..=312 {
             let report = eval_on_set(path.to_str().unwrap(), seed);
