@@ -428,6 +428,14 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
         }) => {
             let mut d = config.distill.clone();
             d.seed = seed.unwrap_or(d.seed);
+            let (title, iterations) = if d.finetune.generations == 0 {
+                ("DAgger from the expert (reward: minus the error)", "rounds")
+            } else {
+                (
+                    "DAgger, then ES fine-tuning (hits per 120 s; reward: minus the error, then the ES fitness)",
+                    "rounds, then generations",
+                )
+            };
             let bar = progress_bar(d.rounds as u64, "rounds");
             let outcome = distill::train(&d, &sim, config.targets, &bar)?;
             bar.0.finish();
@@ -452,16 +460,8 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 file,
                 outcome.curve,
                 outcome.steps,
-                if d.finetune.generations == 0 {
-                    "DAgger from the expert (reward: minus the error)"
-                } else {
-                    "DAgger, then ES fine-tuning (hits per 120 s; reward: minus the error, then the ES fitness)"
-                },
-                if d.finetune.generations == 0 {
-                    "rounds"
-                } else {
-                    "rounds, then generations"
-                },
+                title,
+                iterations,
                 rerun_save,
             )
         }
