@@ -21,6 +21,16 @@
 //! are the current one and `look_ahead` of the upcoming ones the observation carries; after
 //! the known ones it chases the origin (the middle of where targets appear, so the drone waits
 //! where the next one is nearest on average).
+//!
+//! A guide (optional): a learned policy the planner flies with, as a planner refines a
+//! learned policy's proposal (the network that learned from this expert, fine-tuned on hits,
+//! reacts within one 10 ms step where a plan takes a knot to make). Its closed-loop flight
+//! from each plan's start is rolled out on the model: its knot means compete as the plan's
+//! second sample, and at each switch it flies the next knot itself when its flight costs no
+//! more than the plan's best plus `prefer_margin`. After a hit (`replan_at_hit_steps`) it flies
+//! the steps while the plan for the new target is made. Where it flies, the planner predicts
+//! the switch state by flying it on the model, so lockstep stays exact. It reads the current
+//! target and the `look_ahead` ones the planner sees, fed as the rollouts feed it.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -30,7 +40,8 @@ use vehicle_sim::model::ModelParams;
 use vehicle_sim::{State, Target, Thrusts, World, step};
 
 use crate::error::PolicyError;
-use crate::observation::{MAX_LOOK_AHEAD, Observation, Policy};
+use crate::mlp::MlpPolicy;
+use crate::observation::{MAX_LOOK_AHEAD, Observation, Policy, Upcoming};
 
 /// The weights of a rollout's cost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -231,6 +242,17 @@ impl Chase {
         }
     }
 
+    /// What a guide sees at `state` after `hits`: the chased target and the known ones after
+    /// it.
+    fn observation(&self, state: State, hits: usize) -> Observation {
+        let after = (hits + 1).min(self.len);
+        Observation {
+            state,
+            target: self.at(hits),
+            upcoming: Upcoming::from_slice(&self.targets[after..self.len]),
+        }
+    }
+
     /// The list after `hits`.
     fn advanced(&self, hits: usize) -> Self {
         let mut next = Chase {
@@ -250,6 +272,81 @@ fn distance(state: &State, target: Target) -> f64 {
     (dx * dx + dy * dy).sqrt()
 }
 
+/// The running cost of one rollout (the terms of the module docs), shared by the plans'
+/// rollouts and the guide's.
+struct Tally<'a> {
+    weights: &'a CostWeights,
+    world: &'a World,
+    chase: &'a Chase,
+    dt_secs: f64,
+    hits: usize,
+    steps: usize,
+    cost: f64,
+}
+
+impl<'a> Tally<'a> {
+    fn new(expert: &'a Expert, chase: &'a Chase) -> Self {
+        Self {
+            weights: &expert.config.weights,
+            world: &expert.world,
+            chase,
+            dt_secs: expert.model.dt_secs,
+            hits: 0,
+            steps: 0,
+            cost: 0.0,
+        }
+    }
+
+    fn thrust_change(&mut self, before: Knot, after: Knot) {
+        let w = self.weights.thrust_change;
+        if w > 0.0 {
+            self.cost += w * ((after[0] - before[0]).abs() + (after[1] - before[1]).abs());
+        }
+    }
+
+    /// After each model step.
+    fn stepped(&mut self, state: &State) {
+        let w = self.weights;
+        let dt = self.dt_secs;
+        self.steps += 1;
+        if self.hits < self.chase.len && self.world.is_hit(state, self.chase.at(self.hits)) {
+            self.hits += 1;
+            self.cost += -w.hit + w.hit_time_per_s * self.steps as f64 * dt;
+        }
+        self.cost += w.distance_per_m_s * distance(state, self.chase.at(self.hits)) * dt;
+        if !self.world.in_bounds(state) {
+            self.cost += w.off_screen_per_s * dt;
+        }
+    }
+
+    /// The total, with the end state's terms.
+    fn finish(self, state: &State) -> f64 {
+        if !state.is_finite() {
+            return f64::INFINITY;
+        }
+        let w = self.weights;
+        let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
+        self.cost
+            + w.end_distance_per_m * distance(state, self.chase.at(self.hits))
+            + w.end_speed * speed_sq
+            + w.end_pitch * state.pitch_rad.powi(2)
+            + w.end_pitch_rate * state.pitch_velocity_radps.powi(2)
+    }
+}
+
+/// A learned policy the planner flies with (module docs).
+#[derive(Debug, Clone)]
+struct Guide {
+    /// The one that flies (its fed-back outputs follow every call, flying or not).
+    flier: MlpPolicy,
+    /// Rolled out on the model from a copy of the flier's feedback.
+    scratch: MlpPolicy,
+    /// Cost units its flight may exceed the plan's best by and still fly the knot.
+    prefer_margin: f64,
+    /// Calls from now it flies.
+    flying_steps: usize,
+}
+
 /// The sampling planner; see the module docs.
 #[derive(Debug, Clone)]
 pub struct Expert {
@@ -266,6 +363,7 @@ pub struct Expert {
     seen_target: Option<Target>,
     /// Rollouts a call while a plan started at a hit is made; `None`: the knot's pace.
     hurried_rollouts: Option<usize>,
+    guide: Option<Guide>,
 }
 
 /// One plan in the making. Its buffers are reused from plan to plan: no call allocates
@@ -285,6 +383,9 @@ struct Planning {
     costs: Vec<f64>,
     best_cost: f64,
     best: Vec<Knot>,
+    /// The guide's flight from `start` as knot means (empty without a guide), and its cost.
+    guide_plan: Vec<Knot>,
+    guide_cost: f64,
     /// Scratch of the refit: the samples by cost, the elites carried over.
     order: Vec<usize>,
     kept: Vec<Knot>,
@@ -308,6 +409,8 @@ impl Planning {
             costs: Vec::new(),
             best_cost: f64::INFINITY,
             best: Vec::new(),
+            guide_plan: Vec::new(),
+            guide_cost: f64::INFINITY,
             order: Vec::new(),
             kept: Vec::new(),
             kept_costs: Vec::new(),
@@ -336,8 +439,32 @@ impl Expert {
             planning: None,
             seen_target: None,
             hurried_rollouts: None,
+            guide: None,
             config,
         })
+    }
+
+    /// The planner flying with `guide` (module docs); it may read the current target and at
+    /// most `planner.look_ahead` upcoming ones. `prefer_margin` >= 0, in cost units.
+    pub fn with_guide(mut self, guide: MlpPolicy, prefer_margin: f64) -> Result<Self, PolicyError> {
+        PolicyError::check_non_negative(&[("guide.prefer_margin", prefer_margin)])?;
+        let reads = guide.look_ahead();
+        if reads > self.config.look_ahead {
+            return Err(PolicyError::Shape {
+                field: "guide.network.observation",
+                reason: format!(
+                    "reads {reads} upcoming targets, the planner sees {} (planner.look_ahead)",
+                    self.config.look_ahead
+                ),
+            });
+        }
+        self.guide = Some(Guide {
+            scratch: guide.clone(),
+            flier: guide,
+            prefer_margin,
+            flying_steps: 0,
+        });
+        Ok(self)
     }
 
     pub fn config(&self) -> &PlannerConfig {
@@ -356,59 +483,84 @@ impl Expert {
 
     /// The cost of flying `plan` from `start` after `previous`, chasing `chase`.
     fn rollout(&self, start: State, previous: Knot, chase: &Chase, plan: &[Knot]) -> f64 {
-        let w = &self.config.weights;
-        let dt = self.model.dt_secs;
+        let mut tally = Tally::new(self, chase);
         let mut state = start;
-        let mut hits = 0usize;
-        let mut cost = 0.0;
-        let mut step_index = 0usize;
         let mut before = previous;
         for knot in plan {
-            if w.thrust_change > 0.0 {
-                cost +=
-                    w.thrust_change * ((knot[0] - before[0]).abs() + (knot[1] - before[1]).abs());
-                before = *knot;
-            }
+            tally.thrust_change(before, *knot);
+            before = *knot;
             let thrusts = Thrusts::new(knot[0], knot[1]);
             for _ in 0..self.config.knot_steps {
                 state = step(&self.model, &state, thrusts);
-                step_index += 1;
-                let target = chase.at(hits);
-                if hits < chase.len && self.world.is_hit(&state, target) {
-                    hits += 1;
-                    cost += -w.hit + w.hit_time_per_s * step_index as f64 * dt;
-                }
-                cost += w.distance_per_m_s * distance(&state, chase.at(hits)) * dt;
-                if !self.world.in_bounds(&state) {
-                    cost += w.off_screen_per_s * dt;
-                }
+                tally.stepped(&state);
             }
         }
-        if !state.is_finite() {
-            return f64::INFINITY;
+        tally.finish(&state)
+    }
+
+    /// Rolls the guide's closed-loop flight from the plan's start over the horizon into
+    /// `planning.guide_plan` (knot means) and `guide_cost` (its change cost counted per step,
+    /// as it flies).
+    fn roll_guide(&mut self, planning: &mut Planning) {
+        planning.guide_plan.clear();
+        planning.guide_cost = f64::INFINITY;
+        // Taken for the loop (it borrows `self` for the cost); its scratch holds the feedback
+        // at the plan's start.
+        let Some(mut guide) = self.guide.take() else {
+            return;
+        };
+        let mut tally = Tally::new(self, &planning.chase);
+        let mut state = planning.start;
+        let mut before = planning.previous;
+        let knot_steps = self.config.knot_steps as f64;
+        for _ in 0..self.config.horizon_knots {
+            let mut sum = [0.0; 2];
+            for _ in 0..self.config.knot_steps {
+                let thrusts = guide
+                    .scratch
+                    .act(&planning.chase.observation(state, tally.hits));
+                let knot = [thrusts.left, thrusts.right];
+                tally.thrust_change(before, knot);
+                before = knot;
+                sum[0] += knot[0];
+                sum[1] += knot[1];
+                state = step(&self.model, &state, thrusts);
+                tally.stepped(&state);
+            }
+            planning
+                .guide_plan
+                .push([sum[0] / knot_steps, sum[1] / knot_steps]);
         }
-        let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
-        cost + w.end_distance_per_m * distance(&state, chase.at(hits))
-            + w.end_speed * speed_sq
-            + w.end_pitch * state.pitch_rad.powi(2)
-            + w.end_pitch_rate * state.pitch_velocity_radps.powi(2)
+        planning.guide_cost = tally.finish(&state);
+        self.guide = Some(guide);
     }
 
     /// Starts the plan for the next knot: predicts where the committed knot leaves the drone
     /// (and which targets it hits on the way), and warm-starts from the committed plan.
     fn start_planning(&mut self, observation: &Observation, mut planning: Planning) {
         let chase = Chase::new(observation, self.config.look_ahead);
-        let thrusts = Thrusts::new(self.committed[0][0], self.committed[0][1]);
+        let mut flown = self.committed[0];
         let mut state = observation.state;
         let mut hits = 0;
+        // The guide is asked along the way from a copy of its feedback, so its rollout starts
+        // with the feedback it will have; when it flies, it is what flies.
+        if let Some(guide) = &mut self.guide {
+            guide.scratch.copy_feedback_from(&guide.flier);
+        }
         for _ in 0..self.config.knot_steps - self.step_in_knot {
-            state = step(&self.model, &state, thrusts);
+            if let Some(guide) = &mut self.guide {
+                let thrusts = guide.scratch.act(&chase.observation(state, hits));
+                if guide.flying_steps > 0 {
+                    flown = [thrusts.left, thrusts.right];
+                }
+            }
+            state = step(&self.model, &state, Thrusts::new(flown[0], flown[1]));
             if hits < chase.len && self.world.is_hit(&state, chase.at(hits)) {
                 hits += 1;
             }
         }
         planning.start = state;
-        planning.previous = self.committed[0];
+        planning.previous = flown;
         planning.chase = chase.advanced(hits);
         planning.mean.clear();
         planning.mean.extend_from_slice(&self.committed[1..]);
@@ -428,6 +580,7 @@ impl Expert {
         planning.best_cost = f64::INFINITY;
         planning.best.clear();
         planning.best.extend_from_slice(&planning.mean);
+        self.roll_guide(&mut planning);
         self.planning = Some(planning);
     }
 
@@ -447,6 +600,17 @@ impl Expert {
                 // The warm start itself competes as the first sample.
                 let Planning { samples, mean, .. } = &mut planning;
                 samples.extend_from_slice(mean);
+            } else if planning.count() == 1
+                && planning.iteration == 0
+                && !planning.guide_plan.is_empty()
+            {
+                // So does the guide's flight.
+                let Planning {
+                    samples,
+                    guide_plan,
+                    ..
+                } = &mut planning;
+                samples.extend_from_slice(guide_plan);
             } else {
                 let Planning {
                     samples,
@@ -563,6 +727,10 @@ impl Policy for Expert {
         self.planning = None;
         self.seen_target = None;
         self.hurried_rollouts = None;
+        if let Some(guide) = &mut self.guide {
+            guide.flier.reset();
+            guide.flying_steps = 0;
+        }
     }
 
     fn act(&mut self, observation: &Observation) -> Thrusts {
@@ -576,6 +744,10 @@ impl Policy for Expert {
             // and the plan for the next one starts over from what the drone sees now.
             let planning = self.planning.take().unwrap_or_else(Planning::empty);
             self.step_in_knot = self.config.knot_steps - hurry;
+            if let Some(guide) = &mut self.guide {
+                // It reacts to the new target at once; the plan takes over after.
+                guide.flying_steps = hurry;
+            }
             self.start_planning(observation, planning);
             self.hurried_rollouts = Some(self.config.rollouts_per_plan().div_ceil(hurry));
         } else if self.step_in_knot == 0 {
@@ -584,6 +756,10 @@ impl Policy for Expert {
                 Some(finished) => {
                     // Finished by now: its rollouts were spread over the knot that just ended.
                     self.committed.copy_from_slice(&finished.best);
+                    if let Some(guide) = &mut self.guide {
+                        let flies = finished.guide_cost <= finished.best_cost + guide.prefer_margin;
+                        guide.flying_steps = if flies { self.config.knot_steps } else { 0 };
+                    }
                     finished
                 }
                 None => Planning::empty(),
@@ -595,11 +771,22 @@ impl Policy for Expert {
                 .unwrap_or_else(|| self.rollouts_per_step()),
         );
         let knot = self.committed[0];
+        let mut thrusts = Thrusts::new(knot[0], knot[1]);
+        if let Some(guide) = &mut self.guide {
+            // Asked every call, so its fed-back outputs are what it would have flown; it sees
+            // what the rollouts feed it.
+            let seen = Chase::new(observation, self.config.look_ahead);
+            let guided = guide.flier.act(&seen.observation(observation.state, 0));
+            if guide.flying_steps > 0 {
+                guide.flying_steps -= 1;
+                thrusts = guided;
+            }
+        }
         self.step_in_knot += 1;
         if self.step_in_knot == self.config.knot_steps {
             self.step_in_knot = 0;
         }
-        Thrusts::new(knot[0], knot[1])
+        thrusts
     }
 }
 
@@ -714,6 +901,91 @@ mod tests {
             config.model_steps_per_plan(),
             (256 + 3 * (256 - 24)) * 400 + 20
         );
+    }
+
+    /// A network that always answers `left`, `right` (no hidden layer: zero weights, the
+    /// biases), reading the offset to the target.
+    fn constant_guide(left: f32, right: f32) -> MlpPolicy {
+        use crate::features::Feature;
+        use crate::mlp::{Mlp, MlpTopology, OutputActivation};
+        use crate::neural::Activation;
+        let topology = MlpTopology {
+            layers: vec![2, 2],
+            hidden_activation: Activation::Tanh,
+        };
+        let parameters = vec![0.0, 0.0, 0.0, 0.0, left, right];
+        let mlp = Mlp::new(topology, OutputActivation::Clip, parameters).unwrap();
+        MlpPolicy::new(mlp, vec![Feature::DxM, Feature::DyM]).unwrap()
+    }
+
+    #[test]
+    fn a_guide_flies_after_a_hit_and_the_knots_it_is_preferred_for() {
+        let (first, second) = (Target::new(0.3, 0.2), Target::new(-0.4, -0.1));
+        let answer = Thrusts::new(f64::from(0.6f32), f64::from(0.45f32));
+        let hurried = PlannerConfig {
+            replan_at_hit_steps: 4,
+            ..small()
+        };
+        let guided = |config: PlannerConfig, prefer_margin: f64| {
+            Expert::new(ModelParams::default(), World::default(), config)
+                .unwrap()
+                .with_guide(constant_guide(0.6, 0.45), prefer_margin)
+                .unwrap()
+        };
+        // The hover it starts with until the switch at step 7; the guide for the 4 steps the
+        // plan for the new target takes; then that plan (a constant answer is no plan's best).
+        let mut expert = guided(hurried, 0.0);
+        let commands = fly_through_a_switch(&mut expert, 45, 7, first, second);
+        assert!(
+            commands[..7].iter().all(|c| *c == Thrusts::HALF),
+            "{commands:?}"
+        );
+        assert!(commands[7..11].iter().all(|c| *c == answer), "{commands:?}");
+        assert_ne!(commands[11], answer);
+        assert!(commands[11..31].iter().all(|c| *c == commands[11]));
+        // Deterministic, and reset forgets what the guide flew.
+        expert.reset();
+        assert_eq!(
+            fly_through_a_switch(&mut expert, 45, 7, first, second),
+            commands
+        );
+        assert_eq!(
+            fly_through_a_switch(&mut guided(hurried, 0.0), 45, 7, first, second),
+            commands
+        );
+        // Preferred by any margin, it flies every knot from the hit on.
+        let commands = fly_through_a_switch(&mut guided(hurried, 1e12), 45, 7, first, second);
+        assert!(commands[7..].iter().all(|c| *c == answer), "{commands:?}");
+        // Without replanning at hits it waits for the knot, like the planner alone.
+        let commands = fly_through_a_switch(&mut guided(small(), 0.0), 25, 7, first, second);
+        assert!(commands[..20].iter().all(|c| *c == Thrusts::HALF));
+    }
+
+    #[test]
+    fn a_guide_must_see_no_more_than_the_planner_and_a_margin_is_not_negative() {
+        use crate::features::Feature;
+        use crate::mlp::{Mlp, MlpTopology, OutputActivation};
+        use crate::neural::Activation;
+        let current_only = PlannerConfig {
+            look_ahead: 0,
+            ..small()
+        };
+        let expert = Expert::new(ModelParams::default(), World::default(), current_only).unwrap();
+        let topology = MlpTopology {
+            layers: vec![2, 2],
+            hidden_activation: Activation::Tanh,
+        };
+        let mlp = Mlp::new(topology, OutputActivation::Clip, vec![0.0; 6]).unwrap();
+        let next_reader = MlpPolicy::new(mlp, vec![Feature::DxM, Feature::NextDxM]).unwrap();
+        let error = expert.clone().with_guide(next_reader, 0.0).unwrap_err();
+        assert!(
+            error.to_string().contains("guide.network.observation"),
+            "{error}"
+        );
+        let error = expert
+            .with_guide(constant_guide(0.5, 0.5), -1.0)
+            .unwrap_err();
+        assert!(error.to_string().contains("guide.prefer_margin"), "{error}");
     }
 
     /// Flies `steps` from rest seeing `first` as the target until step `switch`, then

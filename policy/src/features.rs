@@ -103,6 +103,16 @@ impl Feature {
             .collect()
     }
 
+    /// How many upcoming targets it reads (0: the current one only).
+    pub fn look_ahead(self) -> usize {
+        match self {
+            Feature::NextDxM | Feature::NextDyM => 1,
+            Feature::Next2DxM | Feature::Next2DyM => 2,
+            Feature::Next3DxM | Feature::Next3DyM => 3,
+            _ => 0,
+        }
+    }
+
     /// The value seen in `observation` by a policy whose last command was `last_thrusts`.
     #[inline]
     pub fn value(self, observation: &Observation, last_thrusts: [f32; 2]) -> f64 {

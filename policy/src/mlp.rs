@@ -216,6 +216,21 @@ impl MlpPolicy {
     pub fn mlp(&self) -> &Mlp {
         &self.mlp
     }
+
+    /// Takes `other`'s fed-back outputs (the `last_thrust_*` inputs), so a copy flown on a
+    /// model continues where `other` is; allocates nothing.
+    pub fn copy_feedback_from(&mut self, other: &MlpPolicy) {
+        self.last_outputs = other.last_outputs;
+    }
+
+    /// How many upcoming targets its features read (0: the current one only).
+    pub fn look_ahead(&self) -> usize {
+        self.features
+            .iter()
+            .map(|feature| feature.look_ahead())
+            .max()
+            .unwrap_or(0)
+    }
 }
 
 impl Policy for MlpPolicy {

@@ -162,6 +162,9 @@ pub struct ExpertFile {
     #[serde(default)]
     pub world: vehicle_sim::World,
     pub planner: PlannerConfig,
+    /// A network it flies with (none: the planner alone, and then not written).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub guide: Option<ExpertGuide>,
 }
 
 impl ExpertFile {
@@ -174,7 +177,17 @@ impl ExpertFile {
             model: vehicle_sim::model::ModelParams::default(),
             world: vehicle_sim::World::default(),
             planner,
+            guide: None,
         }
+    }
+
+    /// The expert the file describes.
+    fn to_expert(&self) -> Result<Expert, PolicyFileError> {
+        let expert = Expert::new(self.model, self.world, self.planner)?;
+        Ok(match &self.guide {
+            Some(guide) => expert.with_guide(guide.to_mlp_policy()?, guide.prefer_margin)?,
+            None => expert,
+        })
     }
 
     /// The observation an expert with `look_ahead` reads.
@@ -256,8 +269,10 @@ pub enum PolicyFileError {
     },
     #[error("field `observation`: unknown name {0:?} (known: {known})", known = Feature::ALL.map(Feature::name).join(", "))]
     Observation(String),
-    #[error("{0}")]
+    #[error(transparent)]
     Shape(#[from] PolicyError),
+    #[error("field `guide.network`: {0}")]
+    Guide(Box<PolicyFileError>),
 }
 
 fn names(list: &[&str]) -> Vec<String> {
@@ -364,20 +379,51 @@ impl NeuralFile {
                 *topology,
                 self.parameters.clone(),
             )?)),
-            NeuralTopology::Layers(topology) => {
-                let features = Feature::parse_list(&self.observation)
-                    .map_err(|error| PolicyFileError::Observation(error.0))?;
-                let output = OutputActivation::parse(&self.output_activation).ok_or_else(|| {
-                    PolicyFileError::Spec {
-                        field: "output_activation",
-                        expected: names(&OutputActivation::NAMES),
-                        found: vec![self.output_activation.clone()],
-                    }
-                })?;
-                let mlp = Mlp::new(topology.clone(), output, self.parameters.clone())?;
-                Box::new(MlpPolicy::new(mlp, features)?)
-            }
+            NeuralTopology::Layers(topology) => Box::new(self.to_mlp_policy(topology)?),
         })
+    }
+
+    fn to_mlp_policy(&self, topology: &MlpTopology) -> Result<MlpPolicy, PolicyFileError> {
+        let features = Feature::parse_list(&self.observation)
+            .map_err(|error| PolicyFileError::Observation(error.0))?;
+        let output = OutputActivation::parse(&self.output_activation).ok_or_else(|| {
+            PolicyFileError::Spec {
+                field: "output_activation",
+                expected: names(&OutputActivation::NAMES),
+                found: vec![self.output_activation.clone()],
+            }
+        })?;
+        let mlp = Mlp::new(topology.clone(), output, self.parameters.clone())?;
+        Ok(MlpPolicy::new(mlp, features)?)
+    }
+}
+
+/// The network an expert flies with ([`ExpertFile::guide`]; `policy::expert`'s module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExpertGuide {
+    /// Cost units the guide's flight may exceed the plan's best by and still fly the knot.
+    pub prefer_margin: f64,
+    /// A neural policy file's fields (no `kind`), an MLP of `layers`, reading at most
+    /// `planner.look_ahead` upcoming targets; its provenance says where it came from.
+    pub network: NeuralFile,
+}
+
+impl ExpertGuide {
+    fn to_mlp_policy(&self) -> Result<MlpPolicy, PolicyFileError> {
+        let guide_error = |error| PolicyFileError::Guide(Box::new(error));
+        self.network.check_names().map_err(guide_error)?;
+        match &self.network.topology {
+            NeuralTopology::Layers(topology) => {
+                self.network.to_mlp_policy(topology).map_err(guide_error)
+            }
+            NeuralTopology::Report(_) => {
+                Err(guide_error(PolicyFileError::Shape(PolicyError::Shape {
+                    field: "topology",
+                    reason: "a guide is an MLP of `layers`, not the report's form".into(),
+                })))
+            }
+        }
     }
 }
 
@@ -514,7 +560,7 @@ impl PolicyFile {
             }
             PolicyFile::Neural(f) => f.to_policy()?,
             PolicyFile::Heuristic(f) => Box::new(Heuristic::new(f.gains)?),
-            PolicyFile::Expert(f) => Box::new(Expert::new(f.model, f.world, f.planner)?),
+            PolicyFile::Expert(f) => Box::new(f.to_expert()?),
         })
     }
 }
@@ -662,6 +708,68 @@ mod tests {
             let message = PolicyFile::from_json_str(&damaged).unwrap_err().to_string();
             assert!(message.contains(named), "{from} -> {to}: {message}");
         }
+    }
+
+    #[test]
+    fn guided_expert_files_round_trip_and_refuse_a_damaged_guide_by_name() {
+        let PolicyFile::Expert(mut file) = expert_file() else {
+            unreachable!()
+        };
+        // No guide: none written.
+        assert!(!expert_file().to_json_string().contains("guide"));
+        let PolicyFile::Neural(network) = mlp_file() else {
+            unreachable!()
+        };
+        file.guide = Some(ExpertGuide {
+            prefer_margin: 8.0,
+            network,
+        });
+        let guided = PolicyFile::Expert(file);
+        let text = guided.to_json_string();
+        assert!(PolicyFile::from_json_str(&text).unwrap() == guided);
+        assert!(text.contains("\"prefer_margin\": 8.0"), "{text:.400}");
+        for (from, to, named) in [
+            (
+                "\"y_m\",\n        \"last",
+                "\"altitude_m\",\n        \"last",
+                "altitude_m",
+            ),
+            ("\"clip\"", "\"softmax\"", "output_activation"),
+            ("          4,\n", "          6,\n", "parameters"),
+            (
+                "\"y_m\",\n        \"last",
+                "\"next3_dx_m\",\n        \"last",
+                "look_ahead",
+            ),
+            (
+                "\"prefer_margin\": 8.0",
+                "\"prefer_margin\": -8.0",
+                "prefer_margin",
+            ),
+            ("\"prefer_margin\"", "\"margin\"", "margin"),
+        ] {
+            let damaged = text.replacen(from, to, 1);
+            assert_ne!(damaged, text, "{from} not in the file");
+            let message = PolicyFile::from_json_str(&damaged).unwrap_err().to_string();
+            assert!(message.contains(named), "{from} -> {to}: {message}");
+        }
+        // The report's 8-64-2 form is no guide.
+        let PolicyFile::Expert(mut file) = expert_file() else {
+            unreachable!()
+        };
+        let PolicyFile::Neural(network) = neural_file() else {
+            unreachable!()
+        };
+        file.guide = Some(ExpertGuide {
+            prefer_margin: 0.0,
+            network,
+        });
+        let text = PolicyFile::Expert(file).to_json_string();
+        let message = PolicyFile::from_json_str(&text).unwrap_err().to_string();
+        assert!(
+            message.contains("guide.network") && message.contains("layers"),
+            "{message}"
+        );
     }
 
     #[test]

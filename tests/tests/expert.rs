@@ -53,6 +53,7 @@ fn the_shipped_experts_fly_in_sitl_as_trainer_eval_reports() {
         ("expert", 101),
         ("expert-next", 102),
         ("expert-current", 103),
+        ("expert-current-guided", 102),
         // The ceiling estimate cannot keep up with real time (4x the rollouts), but in
         // lockstep it flies as offline like the others.
         ("expert-ceiling", 102),
@@ -72,7 +73,12 @@ fn the_shipped_experts_fly_a_mission_in_real_time_at_2x() {
         .map(|i| if i % 2 == 0 { (0.4, 0.2) } else { (-0.4, -0.2) })
         .collect();
     let csv = waypoints_csv(&dir, "mission.csv", &points);
-    for name in ["expert", "expert-next", "expert-current"] {
+    for name in [
+        "expert",
+        "expert-next",
+        "expert-current",
+        "expert-current-guided",
+    ] {
         let stack = Stack::builder(&shipped_policy(name))
             .sim_args(&["--realtime", "--speed", "2"])
             .start();

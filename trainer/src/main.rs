@@ -88,6 +88,28 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// Write an expert policy file that flies with a network (its `guide`; README, "An expert
+    /// guided by the network"): the expert file's planner and model, the network file's
+    /// network and provenance.
+    Guide {
+        /// Expert policy file (kind "expert", without a guide).
+        #[arg(long)]
+        expert: PathBuf,
+        /// Neural policy file of an MLP (`layers`) reading at most the expert's look-ahead.
+        #[arg(long)]
+        network: PathBuf,
+        /// Cost units the network's flight may exceed the plan's best by and still fly the
+        /// knot (0: only when it is at least as good).
+        #[arg(long, default_value_t = 8.0)]
+        prefer_margin: f64,
+        /// Set the planner's `replan_at_hit_steps` (the steps the network flies after a hit
+        /// while the plan is made); default: the expert file's.
+        #[arg(long)]
+        replan_at_hit_steps: Option<usize>,
+        /// Policy file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Measure single-core steps per second of the model and of model + heuristic.
     BenchSim {
         /// Steps per measurement.
@@ -278,6 +300,42 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 );
             }
             Ok(())
+        }
+        Command::Guide {
+            expert,
+            network,
+            prefer_margin,
+            replan_at_hit_steps,
+            out,
+        } => {
+            let read = |path: &Path| {
+                policy::load_file(path)
+                    .with_context(|| format!("--expert/--network {}", path.display()))
+            };
+            let PolicyFile::Expert(mut file) = read(&expert)? else {
+                anyhow::bail!("--expert {}: not an expert policy file", expert.display());
+            };
+            anyhow::ensure!(
+                file.guide.is_none(),
+                "--expert {}: has a guide already",
+                expert.display()
+            );
+            let PolicyFile::Neural(network_file) = read(&network)? else {
+                anyhow::bail!("--network {}: not a neural policy file", network.display());
+            };
+            if let Some(steps) = replan_at_hit_steps {
+                file.planner.replan_at_hit_steps = steps;
+            }
+            file.guide = Some(policy::policy_file::ExpertGuide {
+                prefer_margin,
+                network: network_file,
+            });
+            let file = PolicyFile::Expert(file);
+            // Refused here, with the reason, rather than when it is flown.
+            file.to_policy()
+                .with_context(|| format!("--network {} as the guide", network.display()))?;
+            std::fs::write(&out, file.to_json_string())
+                .with_context(|| format!("writing policy file {}", out.display()))
         }
         Command::BenchSim { steps, json } => {
             let results = trainer::bench::bench_sim(&config.sim(), steps);

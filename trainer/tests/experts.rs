@@ -39,6 +39,15 @@ fn shipped_experts_score_the_readme_table() {
                 (55, 0.0095, 0.1917),
             ],
         ),
+        // The same planner flying with the current-target network (its guide).
+        (
+            "expert-current-guided.json",
+            [
+                (58, 0.00902, 0.32712),
+                (56, 0.00853, 0.32),
+                (58, 0.00864, 0.30854),
+            ],
+        ),
         (
             "expert-next.json",
             [
@@ -104,7 +113,12 @@ fn the_expert_decides_within_its_step_budget() {
         duration_secs: 30.0,
         ..config.eval
     };
-    for name in ["expert.json", "expert-next.json", "expert-current.json"] {
+    for name in [
+        "expert.json",
+        "expert-next.json",
+        "expert-current.json",
+        "expert-current-guided.json",
+    ] {
         let times =
             trainer::bench::time_decisions(load(name).as_mut(), &config.sim(), &targets, &settings);
         eprintln!("{name}: {times:?}");
@@ -123,17 +137,15 @@ fn the_expert_is_deterministic() {
         duration_secs: 20.0,
         ..config.eval
     };
-    let mut expert = load("expert.json");
-    let a = trainer::fly(expert.as_mut(), &config.sim(), &targets, &settings);
-    let b = trainer::fly(
-        load("expert.json").as_mut(),
-        &config.sim(),
-        &targets,
-        &settings,
-    );
-    assert_eq!(a.hit_steps, b.hit_steps);
-    assert_eq!(
-        a.final_state.to_array().map(f64::to_bits),
-        b.final_state.to_array().map(f64::to_bits)
-    );
+    // The planner alone, and flying with a network.
+    for name in ["expert.json", "expert-current-guided.json"] {
+        let a = trainer::fly(load(name).as_mut(), &config.sim(), &targets, &settings);
+        let b = trainer::fly(load(name).as_mut(), &config.sim(), &targets, &settings);
+        assert_eq!(a.hit_steps, b.hit_steps, "{name}");
+        assert_eq!(
+            a.final_state.to_array().map(f64::to_bits),
+            b.final_state.to_array().map(f64::to_bits),
+            "{name}"
+        );
+    }
 }
