@@ -181,8 +181,8 @@ impl ExpertFile {
         }
     }
 
-    /// The expert the file describes.
-    fn to_expert(&self) -> Result<Expert, PolicyFileError> {
+    /// The expert the file describes, its guide included.
+    pub fn to_expert(&self) -> Result<Expert, PolicyFileError> {
         let expert = Expert::new(self.model, self.world, self.planner)?;
         Ok(match &self.guide {
             Some(guide) => expert.with_guide(guide.to_mlp_policy()?, guide.prefer_margin)?,

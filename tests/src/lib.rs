@@ -1054,9 +1054,15 @@ fn sitl_and_replay(
     eval_extra: &[&str],
 ) -> (Vec<u64>, Vec<u64>, String) {
     let log = dir.join("autopilot.log");
-    let stack = Stack::builder(policy).log(&log).start();
-    let text = upload_exact(&stack, targets, upload_extra);
+    let mut stack = Stack::builder(policy).log(&log).start();
+    let mut text = upload_exact(&stack, targets, upload_extra);
+    // Stopped cleanly, so its log ends with its report (states overtaken, retries): what a
+    // failed comparison is read with.
+    stack.stop_autopilot();
     let (sitl_steps, offline_steps) = replay_mission(policy, &log, targets, &text, eval_extra);
+    let log_text = std::fs::read_to_string(&log).expect("read the autopilot's log");
+    text.push_str("autopilot log:\n");
+    text.push_str(&log_text);
     (sitl_steps, offline_steps, text)
 }
 

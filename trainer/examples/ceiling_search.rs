@@ -95,7 +95,8 @@ fn main() -> anyhow::Result<()> {
     let PolicyFile::Expert(expert_file) = file else {
         anyhow::bail!("{}: not an expert policy file", args.policy.display());
     };
-    let mut expert = Expert::new(expert_file.model, expert_file.world, expert_file.planner)
+    let mut expert = expert_file
+        .to_expert()
         .with_context(|| args.policy.display().to_string())?;
     let text = std::fs::read_to_string(&args.targets)
         .with_context(|| format!("reading {}", args.targets.display()))?;
