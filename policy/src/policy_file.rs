@@ -660,6 +660,30 @@ mod tests {
         assert!(error.to_string().contains("observation"), "{error}");
     }
 
+    /// Each `(from, to, named)`: `text` with `from` replaced by `to` is refused, the message
+    /// naming `named`.
+    fn refuses_each_damage_by_name(text: &str, damages: &[(&str, &str, &str)]) {
+        for (from, to, named) in damages {
+            let damaged = text.replacen(from, to, 1);
+            assert_ne!(damaged, text, "{from} not in the file");
+            let message = PolicyFile::from_json_str(&damaged).unwrap_err().to_string();
+            assert!(message.contains(named), "{from} -> {to}: {message}");
+        }
+    }
+
+    /// [`expert_file`] flying with the network of `network` (a neural file).
+    fn guided_expert_file(network: PolicyFile, prefer_margin: f64) -> PolicyFile {
+        let (PolicyFile::Expert(mut file), PolicyFile::Neural(network)) = (expert_file(), network)
+        else {
+            unreachable!()
+        };
+        file.guide = Some(ExpertGuide {
+            prefer_margin,
+            network,
+        });
+        PolicyFile::Expert(file)
+    }
+
     fn expert_file() -> PolicyFile {
         PolicyFile::Expert(ExpertFile::new(PlannerConfig {
             look_ahead: 2,
@@ -691,7 +715,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(message.contains("planner.replan_at_hit_steps"), "{message}");
-        for (from, to, named) in [
+        let damages = [
             ("\"look_ahead\": 2", "\"look_ahead\": 3", "observation"),
             (
                 "\"look_ahead\": 2",
@@ -702,33 +726,19 @@ mod tests {
             ("\"mass_kg\": 1.0", "\"mass_kg\": -1.0", "model"),
             ("\"horizon_knots\"", "\"horizon\"", "horizon"),
             ("\"thrust_right\"", "\"thrust_r\"", "action"),
-        ] {
-            let damaged = text.replacen(from, to, 1);
-            assert_ne!(damaged, text, "{from} not in the file");
-            let message = PolicyFile::from_json_str(&damaged).unwrap_err().to_string();
-            assert!(message.contains(named), "{from} -> {to}: {message}");
-        }
+        ];
+        refuses_each_damage_by_name(&text, &damages);
     }
 
     #[test]
     fn guided_expert_files_round_trip_and_refuse_a_damaged_guide_by_name() {
-        let PolicyFile::Expert(mut file) = expert_file() else {
-            unreachable!()
-        };
         // No guide: none written.
         assert!(!expert_file().to_json_string().contains("guide"));
-        let PolicyFile::Neural(network) = mlp_file() else {
-            unreachable!()
-        };
-        file.guide = Some(ExpertGuide {
-            prefer_margin: 8.0,
-            network,
-        });
-        let guided = PolicyFile::Expert(file);
+        let guided = guided_expert_file(mlp_file(), 8.0);
         let text = guided.to_json_string();
         assert!(PolicyFile::from_json_str(&text).unwrap() == guided);
         assert!(text.contains("\"prefer_margin\": 8.0"), "{text:.400}");
-        for (from, to, named) in [
+        let damages = [
             (
                 "\"y_m\",\n        \"last",
                 "\"altitude_m\",\n        \"last",
@@ -747,24 +757,10 @@ mod tests {
                 "prefer_margin",
             ),
             ("\"prefer_margin\"", "\"margin\"", "margin"),
-        ] {
-            let damaged = text.replacen(from, to, 1);
-            assert_ne!(damaged, text, "{from} not in the file");
-            let message = PolicyFile::from_json_str(&damaged).unwrap_err().to_string();
-            assert!(message.contains(named), "{from} -> {to}: {message}");
-        }
+        ];
+        refuses_each_damage_by_name(&text, &damages);
         // The report's 8-64-2 form is no guide.
-        let PolicyFile::Expert(mut file) = expert_file() else {
-            unreachable!()
-        };
-        let PolicyFile::Neural(network) = neural_file() else {
-            unreachable!()
-        };
-        file.guide = Some(ExpertGuide {
-            prefer_margin: 0.0,
-            network,
-        });
-        let text = PolicyFile::Expert(file).to_json_string();
+        let text = guided_expert_file(neural_file(), 0.0).to_json_string();
         let message = PolicyFile::from_json_str(&text).unwrap_err().to_string();
         assert!(
             message.contains("guide.network") && message.contains("layers"),
@@ -777,7 +773,7 @@ mod tests {
         let text = mlp_file().to_json_string();
         assert!(text.contains("\"layers\": [\n      3,"), "{text}");
         assert!(PolicyFile::from_json_str(&text).unwrap() == mlp_file());
-        for (from, to, named) in [
+        let damages = [
             ("\"y_m\"", "\"altitude_m\"", "altitude_m"),
             ("\"clip\"", "\"softmax\"", "output_activation"),
             ("\"relu\"", "\"gelu\"", "gelu"),
@@ -789,13 +785,8 @@ mod tests {
                 "observation",
             ),
             ("\"layers\"", "\"layer\"", "topology"),
-        ] {
-            let damaged = text.replacen(from, to, 1);
-            assert_ne!(damaged, text, "{from} not in the file");
-            let error = PolicyFile::from_json_str(&damaged).unwrap_err();
-            let message = format!("{error}");
-            assert!(message.contains(named), "{from} -> {to}: {message}");
-        }
+        ];
+        refuses_each_damage_by_name(&text, &damages);
         // The report's form keeps its strict names: an MLP's observation list is refused there.
         let report = neural_file().to_json_string();
         let err =
