@@ -14,6 +14,20 @@ pub struct Observation {
     pub upcoming: Upcoming,
 }
 
+/// The columns of [`Observation::decision_text`].
+pub const DECISION_COLUMNS: [&str; 10] = [
+    "x_m",
+    "y_m",
+    "velocity_x_mps",
+    "velocity_y_mps",
+    "pitch_rad",
+    "pitch_velocity_radps",
+    "target_x_m",
+    "target_y_m",
+    "thrust_left",
+    "thrust_right",
+];
+
 /// How many targets after the current one an observation can carry.
 pub const MAX_LOOK_AHEAD: usize = 8;
 
@@ -119,6 +133,28 @@ impl Observation {
             .unwrap_or(self.target)
     }
 
+    /// This observation and the command answering it as one line of exact text (each `f64`
+    /// as the shortest decimal that parses back to it), columns [`DECISION_COLUMNS`]: what
+    /// `trainer eval --decisions-csv` writes and the autopilot traces, so a SITL flight and its
+    /// replay can be compared decision by decision. The upcoming targets are not in it (they
+    /// come from the mission, as the target does).
+    pub fn decision_text(&self, thrusts: Thrusts) -> String {
+        let s = self.state;
+        let values = [
+            s.x_m,
+            s.y_m,
+            s.velocity_x_mps,
+            s.velocity_y_mps,
+            s.pitch_rad,
+            s.pitch_velocity_radps,
+            self.target.x_m,
+            self.target.y_m,
+            thrusts.left,
+            thrusts.right,
+        ];
+        values.map(|v| v.to_string()).join(",")
+    }
+
     /// Target minus position, m: the `dx`, `dy` every policy of the report starts from.
     pub fn offset_to_target_m(&self) -> (f64, f64) {
         (
@@ -156,6 +192,42 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_decision_reads_back_exactly_in_its_columns() {
+        let observation = Observation::new(
+            State {
+                x_m: 0.1 + 0.2,
+                y_m: -1e-9,
+                velocity_x_mps: std::f64::consts::PI,
+                velocity_y_mps: -0.0,
+                pitch_rad: 1.0 / 3.0,
+                pitch_velocity_radps: 12.5,
+            },
+            Target::new(-0.4369, 0.229),
+        );
+        let text = observation.decision_text(Thrusts::new(0.999_999_9, 0.0));
+        let values: Vec<f64> = text.split(',').map(|v| v.parse().unwrap()).collect();
+        assert_eq!(values.len(), DECISION_COLUMNS.len());
+        let s = observation.state;
+        let expected = [
+            s.x_m,
+            s.y_m,
+            s.velocity_x_mps,
+            s.velocity_y_mps,
+            s.pitch_rad,
+            s.pitch_velocity_radps,
+            -0.4369,
+            0.229,
+            0.999_999_9,
+            0.0,
+        ];
+        assert_eq!(
+            values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+            expected.map(f64::to_bits).to_vec(),
+            "{text}"
+        );
+    }
 
     #[test]
     fn upcoming_targets_end_with_the_hold_point() {

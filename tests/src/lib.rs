@@ -192,6 +192,7 @@ pub struct StackBuilder {
     sim_args: Vec<String>,
     autopilot_args: Vec<String>,
     log: Option<PathBuf>,
+    trace_decisions: bool,
 }
 
 impl StackBuilder {
@@ -219,6 +220,13 @@ impl StackBuilder {
         self
     }
 
+    /// Adds every decision to the log (`autopilot::decisions` at trace level: the state, the
+    /// target and the thrusts, exactly), for [`first_difference`].
+    pub fn trace_decisions(mut self) -> Self {
+        self.trace_decisions = true;
+        self
+    }
+
     pub fn start(self) -> Stack {
         let sim_args: Vec<&str> = self.sim_args.iter().map(String::as_str).collect();
         let (sim, sim_port) = start_sim(&sim_args);
@@ -238,6 +246,9 @@ impl StackBuilder {
             autopilot.args(state_dir_args(&state));
         }
         autopilot.args(&self.autopilot_args);
+        if self.trace_decisions {
+            autopilot.env("RUST_LOG", "info,autopilot::decisions=trace");
+        }
         let stderr = match &self.log {
             Some(path) => Stdio::from(std::fs::File::create(path).expect("create the log file")),
             None => Stdio::null(),
@@ -268,6 +279,7 @@ impl Stack {
             sim_args: Vec::new(),
             autopilot_args: Vec::new(),
             log: None,
+            trace_decisions: false,
         }
     }
 
@@ -960,21 +972,25 @@ impl SimClient {
     }
 }
 
-/// Generated set `seed` with every coordinate at what a LOCAL_NED mission item carries (whole
-/// 0.1 mm), so `trainer eval` chases exactly the waypoints the autopilot flies.
+/// Generated set `seed` with every coordinate at what a LOCAL_NED mission item carries, so
+/// `trainer eval` chases exactly the waypoints the autopilot flies: north in whole 0.1 mm (the
+/// item's int32 `x`), up as an `f32` (its `z` is a float: 0.2193 flies as 0.21930000185966492).
+/// Within 2e-9 m of the set, and a sampling planner still turns that into another plan
+/// seconds later (it once moved the guided expert's 9th hit two steps).
 pub fn mission_exact_set(dir: &Path, seed: u64, count: usize) -> PathBuf {
+    use sitl_link::frames::int;
     let generated = target_set(dir, seed, count);
     let text = std::fs::read_to_string(&generated).expect("read the target set");
     let mut exact = String::from("x,y\n");
     for line in text.lines().skip(1) {
-        let e4 = |v: &str| {
-            use sitl_link::frames::int;
-            int::local_from_e4(int::local_e4(v.parse().expect("a coordinate")))
-        };
         let (x, y) = line.split_once(',').expect("x,y");
-        exact.push_str(&format!("{},{}\n", e4(x), e4(y)));
+        let coordinate = |v: &str| -> f64 { v.parse().expect("a coordinate") };
+        let north_m = int::local_from_e4(int::local_e4(coordinate(x)));
+        // Rounded as the upload script's `z = -up` is (to nearest, so the sign does not matter).
+        let up_m = f64::from(coordinate(y) as f32);
+        exact.push_str(&format!("{north_m},{up_m}\n"));
     }
-    let path = dir.join(format!("targets-{seed}-e4.csv"));
+    let path = dir.join(format!("targets-{seed}-mission.csv"));
     std::fs::write(&path, exact).expect("write the target set");
     path
 }
@@ -1054,15 +1070,22 @@ fn sitl_and_replay(
     eval_extra: &[&str],
 ) -> (Vec<u64>, Vec<u64>, String) {
     let log = dir.join("autopilot.log");
-    let mut stack = Stack::builder(policy).log(&log).start();
+    let mut stack = Stack::builder(policy).log(&log).trace_decisions().start();
     let mut text = upload_exact(&stack, targets, upload_extra);
     // Stopped cleanly, so its log ends with its report (states overtaken, retries): what a
     // failed comparison is read with.
     stack.stop_autopilot();
     let (sitl_steps, offline_steps) = replay_mission(policy, &log, targets, &text, eval_extra);
     let log_text = std::fs::read_to_string(&log).expect("read the autopilot's log");
-    text.push_str("autopilot log:\n");
-    text.push_str(&log_text);
+    if sitl_steps != offline_steps {
+        let replay = std::fs::read_to_string(decisions_csv(&log)).expect("read the replay's CSV");
+        text.push_str(&first_difference(&log_text, &replay));
+    }
+    text.push_str("autopilot log (its decisions left out):\n");
+    for line in log_text.lines().filter(|l| !l.contains(DECISIONS_TARGET)) {
+        text.push_str(line);
+        text.push('\n');
+    }
     (sitl_steps, offline_steps, text)
 }
 
@@ -1091,7 +1114,13 @@ pub fn replay_mission(
 ) -> (Vec<u64>, Vec<u64>) {
     let log_text = std::fs::read_to_string(log).expect("read the autopilot's log");
     let (start_usec, start_state) = mission_start(&log_text);
-    let mut eval = vec!["--start-state", &start_state];
+    let csv = decisions_csv(log);
+    let mut eval = vec![
+        "--start-state",
+        &start_state,
+        "--decisions-csv",
+        csv.to_str().expect("UTF-8 path"),
+    ];
     eval.extend_from_slice(eval_extra);
     let offline = trainer_eval_with(policy, targets, &eval);
     let steps = offline["steps"].as_u64().expect("steps");
@@ -1113,6 +1142,57 @@ pub fn replay_mission(
         .filter(|&step| step < steps)
         .collect();
     (sitl_steps, offline_steps)
+}
+
+/// Where [`replay_mission`] has the replay write its decisions: beside the autopilot's log.
+fn decisions_csv(log: &Path) -> PathBuf {
+    log.with_file_name("replay-decisions.csv")
+}
+
+/// The tracing target of the autopilot's decision lines.
+const DECISIONS_TARGET: &str = "autopilot::decisions: ";
+
+/// The first decision at which a SITL flight (`log`, an autopilot log with
+/// [`StackBuilder::trace_decisions`]) and its replay (`replay`, `trainer eval --decisions-csv`)
+/// part, as text naming the columns that differ: a state that differs after equal decisions
+/// means the sim flew something else, equal states with other thrusts that the policy decided
+/// otherwise, another target that the mission moved on differently.
+pub fn first_difference(log: &str, replay: &str) -> String {
+    let (start_usec, _) = mission_start(log);
+    let sitl: std::collections::BTreeMap<u64, &str> = log
+        .lines()
+        .filter_map(|l| l.split(DECISIONS_TARGET).nth(1)?.trim().split_once(','))
+        .filter_map(|(time, rest)| Some((time.parse().ok()?, rest)))
+        .collect();
+    let columns = policy::observation::DECISION_COLUMNS;
+    for line in replay.lines().skip(1) {
+        let Some((step, offline)) = line.split_once(',') else {
+            continue;
+        };
+        let step: u64 = step.parse().expect("a step number");
+        let time_usec = start_usec + step * 10_000;
+        let Some(&online) = sitl.get(&time_usec) else {
+            return format!(
+                "first difference at mission step {step} (sim time {time_usec} us): the \
+                 autopilot traced no decision (the state was not answered)\n  replay {offline}\n"
+            );
+        };
+        if online != offline {
+            let differ: Vec<&str> = columns
+                .iter()
+                .zip(online.split(',').zip(offline.split(',')))
+                .filter(|(_, (a, b))| a != b)
+                .map(|(name, _)| *name)
+                .collect();
+            return format!(
+                "first difference at mission step {step} (sim time {time_usec} us) in {}\n  \
+                 columns {}\n  SITL   {online}\n  replay {offline}\n",
+                differ.join(", "),
+                columns.join(",")
+            );
+        }
+    }
+    "every decision the replay made, the autopilot made alike\n".to_owned()
 }
 
 /// Parity to a short mission's end: the first `count` targets of generated set `seed` flown
@@ -1172,4 +1252,52 @@ pub fn assert_sitl_parity_for(policy: &str, seed: u64, secs: u32) -> usize {
         offline_steps.len()
     );
     offline_steps.len()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An autopilot log with a mission started at sim time 1 s and `decisions` traced from
+    /// there (one per 10 ms step).
+    fn log_with(decisions: &[&str]) -> String {
+        let mut log = String::from(
+            "INFO autopilot::service::autopilot: mission flown from sim time 1000000 us, \
+             state: --start-state 0,0,0,0,0,0\n",
+        );
+        for (i, decision) in decisions.iter().enumerate() {
+            let time_usec = 1_000_000 + i * 10_000;
+            log.push_str(&format!("TRACE {DECISIONS_TARGET}{time_usec},{decision}\n"));
+        }
+        log
+    }
+
+    fn csv_with(decisions: &[&str]) -> String {
+        let mut csv = format!("step,{}\n", policy::observation::DECISION_COLUMNS.join(","));
+        for (i, decision) in decisions.iter().enumerate() {
+            csv.push_str(&format!("{i},{decision}\n"));
+        }
+        csv
+    }
+
+    #[test]
+    fn the_first_difference_names_its_step_and_columns() {
+        let a = "0,0,0,0,0,0,0.3,0.2,0.5,0.5";
+        let b = "0.001,0,0.1,0,0,0,0.3,0.2,0.6,0.4";
+        let b_other_thrust = "0.001,0,0.1,0,0,0,0.3,0.2,0.6,0.41";
+        let same = first_difference(&log_with(&[a, b]), &csv_with(&[a, b]));
+        assert!(same.starts_with("every decision"), "{same}");
+        let thrust = first_difference(&log_with(&[a, b]), &csv_with(&[a, b_other_thrust]));
+        assert!(
+            thrust.starts_with(
+                "first difference at mission step 1 (sim time 1010000 us) in thrust_right\n"
+            ),
+            "{thrust}"
+        );
+        let missing = first_difference(&log_with(&[a]), &csv_with(&[a, b]));
+        assert!(
+            missing.contains("step 1") && missing.contains("no decision"),
+            "{missing}"
+        );
+    }
 }

@@ -1,7 +1,7 @@
 //! The benchmark: 120 s of flight (12,000 steps at the seed's dt), targets consumed in order,
 //! score = targets hit.
 
-use policy::Policy;
+use policy::{Observation, Policy};
 use serde::{Deserialize, Serialize};
 use vehicle_sim::{SimConfig, State, Target};
 
@@ -124,6 +124,30 @@ pub fn fly<P: Policy + ?Sized>(
     settings: &EvalSettings,
 ) -> FlightReport {
     fly_observed(policy, sim, targets, settings, |_| {})
+}
+
+/// [`fly`], and every decision as CSV: a `step` column (0-based) and
+/// [`policy::observation::DECISION_COLUMNS`], one line per step, each number exact
+/// ([`Observation::decision_text`]; the autopilot traces the same text per sim state).
+pub fn fly_with_decisions<P: Policy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    targets: &[Target],
+    settings: &EvalSettings,
+) -> (FlightReport, String) {
+    let mut csv = format!("step,{}\n", policy::observation::DECISION_COLUMNS.join(","));
+    // Each record holds the state after its step; the policy acted on the one before.
+    let mut acted_on = settings.start_state.unwrap_or(State::START);
+    let report = fly_observed(policy, sim, targets, settings, |record| {
+        let seen = Observation::new(acted_on, record.target);
+        csv.push_str(&format!(
+            "{},{}\n",
+            record.index,
+            seen.decision_text(record.thrusts)
+        ));
+        acted_on = record.state;
+    });
+    (report, csv)
 }
 
 /// One step of a benchmark flight, for observers (telemetry, plots).

@@ -73,6 +73,12 @@ enum Command {
         /// Also record the flight to this rerun file (.rrd).
         #[arg(long)]
         rerun_save: Option<PathBuf>,
+        /// Also write every decision to this CSV: `step` (0-based) and the state the policy
+        /// acted on, its target and the thrusts, each number exact (the autopilot traces the
+        /// same line with RUST_LOG=autopilot::decisions=trace), to find where a SITL flight
+        /// and its replay part.
+        #[arg(long, conflicts_with = "rerun_save")]
+        decisions_csv: Option<PathBuf>,
     },
     /// Time every decision of a policy over a benchmark flight (p50, p99, max per 10 ms step).
     BenchPolicy {
@@ -179,6 +185,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             hold_at_last,
             json,
             rerun_save,
+            decisions_csv,
         } => {
             let set = read_targets(&targets)?;
             let mut settings = config.eval;
@@ -200,8 +207,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             settings.start_state = start_state.or(settings.start_state);
             settings.hold_at_last |= hold_at_last;
             let mut flier = load_policy(&policy, &config)?;
-            let report = match &rerun_save {
-                Some(path) => {
+            let report = match (&rerun_save, &decisions_csv) {
+                (_, Some(path)) => {
+                    let (report, csv) =
+                        eval::fly_with_decisions(flier.as_mut(), &config.sim(), &set, &settings);
+                    write_output(Some(path), &csv)?;
+                    report
+                }
+                (Some(path), None) => {
                     let mut log = open_log(path, &config)?;
                     trainer::telemetry::fly_logged(
                         &mut log,
@@ -211,7 +224,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                         &settings,
                     )
                 }
-                None => eval::fly(flier.as_mut(), &config.sim(), &set, &settings),
+                (None, None) => eval::fly(flier.as_mut(), &config.sim(), &set, &settings),
             };
             if json {
                 let mut out = report.to_json(

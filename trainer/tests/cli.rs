@@ -241,6 +241,62 @@ fn eval_starts_from_the_state_given() {
     }
 }
 
+/// `--decisions-csv`: one line per step, the state acted on, the target and the thrusts, each
+/// exact: the model steps each line's state with its thrusts to the next line's state bit for
+/// bit, the first is the start state, and the targets change where the JSON has its hits.
+#[test]
+fn eval_writes_every_decision_exactly() {
+    let set = temp_file("short.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.1,-0.3\n");
+    let csv = missing_file("decisions.csv");
+    let start = "-0.2,0.1,0.3,-0.1,0.05,-0.2";
+    let report = eval_json(
+        "heuristic",
+        &set,
+        "20",
+        &[
+            "--start-state",
+            start,
+            "--decisions-csv",
+            csv.to_str().unwrap(),
+        ],
+    );
+    let text = std::fs::read_to_string(&*csv).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next(),
+        Some(format!("step,{}", policy::observation::DECISION_COLUMNS.join(",")).as_str())
+    );
+    let rows: Vec<Vec<f64>> = lines
+        .enumerate()
+        .map(|(i, line)| {
+            let (step, rest) = line.split_once(',').unwrap();
+            assert_eq!(step, i.to_string());
+            rest.split(',').map(|v| v.parse().unwrap()).collect()
+        })
+        .collect();
+    assert_eq!(rows.len() as u64, report["steps"].as_u64().unwrap());
+    let state = |row: &[f64]| vehicle_sim::State::from_array(row[..6].try_into().unwrap());
+    let expected_start: Vec<f64> = start.split(',').map(|v| v.parse().unwrap()).collect();
+    assert_eq!(rows[0][..6], expected_start[..]);
+    let model = vehicle_sim::ModelParams::default();
+    let mut target_changes = Vec::new();
+    for (i, pair) in rows.windows(2).enumerate() {
+        let thrusts = vehicle_sim::Thrusts::new(pair[0][8], pair[0][9]);
+        let next = vehicle_sim::step(&model, &state(&pair[0]), thrusts);
+        assert_eq!(
+            next.to_array().map(f64::to_bits),
+            state(&pair[1]).to_array().map(f64::to_bits),
+            "step {i}"
+        );
+        if pair[0][6..8] != pair[1][6..8] {
+            target_changes.push(serde_json::json!(i));
+        }
+    }
+    let hits = report["hit_steps"].as_array().unwrap();
+    assert!(!hits.is_empty());
+    assert_eq!(&target_changes[..], &hits[..target_changes.len()]);
+}
+
 /// `--hold-at-last`: once the set is used up the policy holds at its last target (as the
 /// autopilot at a mission's last waypoint) instead of going to the origin (the seed's rule).
 #[test]

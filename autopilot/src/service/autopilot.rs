@@ -300,11 +300,20 @@ impl Autopilot {
                     "mission flown from sim time {time_usec} us, state: --start-state {values}"
                 );
             }
-            self.policy.act(&Observation {
+            let observation = Observation {
                 state,
                 target,
                 upcoming: self.upcoming(),
-            })
+            };
+            let thrusts = self.policy.act(&observation);
+            // Off unless asked (RUST_LOG=autopilot::decisions=trace): every decision exactly,
+            // to compare with `trainer eval --decisions-csv` line by line.
+            tracing::trace!(
+                target: "autopilot::decisions",
+                "{time_usec},{}",
+                observation.decision_text(thrusts)
+            );
+            thrusts
         } else {
             Thrusts::new(0.0, 0.0)
         };
