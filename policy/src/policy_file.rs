@@ -410,7 +410,9 @@ pub struct ExpertGuide {
 }
 
 impl ExpertGuide {
-    fn to_mlp_policy(&self) -> Result<MlpPolicy, PolicyFileError> {
+    /// The network as the policy that guides an expert (refused, naming `guide.network`, when
+    /// it is not an MLP of `layers` or its file is damaged).
+    pub fn to_mlp_policy(&self) -> Result<MlpPolicy, PolicyFileError> {
         let guide_error = |error| PolicyFileError::Guide(Box::new(error));
         self.network.check_names().map_err(guide_error)?;
         match &self.network.topology {

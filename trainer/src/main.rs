@@ -508,7 +508,24 @@ fn train(algorithm: Algorithm, config: &TrainerConfig) -> anyhow::Result<()> {
                 )
             };
             let bar = progress_bar(d.rounds as u64, "rounds");
-            let outcome = distill::train(&d, &sim, config.targets, &bar)?;
+            let guide = match &d.teacher_guide {
+                Some(path) => {
+                    let file = policy::load_file(path)
+                        .with_context(|| format!("[distill] teacher_guide {}", path.display()))?;
+                    let PolicyFile::Neural(network) = file else {
+                        anyhow::bail!(
+                            "[distill] teacher_guide {}: not a neural policy file",
+                            path.display()
+                        );
+                    };
+                    Some(policy::policy_file::ExpertGuide {
+                        prefer_margin: 0.0,
+                        network,
+                    })
+                }
+                None => None,
+            };
+            let outcome = distill::train(&d, guide.as_ref(), &sim, config.targets, &bar)?;
             bar.0.finish();
             tracing::info!(
                 selection_hits = ?outcome.round_selection_hits,

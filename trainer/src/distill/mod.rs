@@ -18,6 +18,7 @@
 pub mod regress;
 
 use policy::neural::Activation;
+use policy::policy_file::ExpertGuide;
 use policy::{Expert, Feature, MlpPolicy, Observation, PlannerConfig, Policy};
 use rand::Rng;
 use rayon::prelude::*;
@@ -152,6 +153,13 @@ pub struct DistillConfig {
     pub selection_flights: usize,
     /// `[distill.finetune]`: the evolution strategy after the rounds (off by default).
     pub finetune: Finetune,
+    /// A network file (an MLP of `layers` reading at most `teacher.look_ahead` upcoming
+    /// targets) the teacher plans with as its guide: its closed-loop flight competes among each
+    /// plan's samples (README, "An expert guided by the network"). Given the student's own
+    /// earlier network, the student learns from a teacher that starts from what it flies.
+    /// Default none; the trainer reads the file, `train` takes it as [`ExpertGuide`].
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub teacher_guide: Option<std::path::PathBuf>,
 }
 
 /// Fine-tuning of the kept round's network by the evolution strategy of [`crate::neuro`]
@@ -264,6 +272,7 @@ impl Default for DistillConfig {
             learning_rate_end: 1e-4,
             selection_flights: 8,
             finetune: Finetune::default(),
+            teacher_guide: None,
         }
     }
 }
@@ -367,9 +376,11 @@ struct Labelled {
     teacher_steps: u64,
 }
 
-/// Runs DAgger; see the module docs.
+/// Runs DAgger; see the module docs. `teacher_guide`: the network of
+/// `config.teacher_guide`, read (the teacher plans without one when `None`).
 pub fn train(
     config: &DistillConfig,
+    teacher_guide: Option<&ExpertGuide>,
     sim: &SimConfig,
     area: TargetArea,
     progress: &dyn Progress,
@@ -382,6 +393,15 @@ pub fn train(
     let width = features.len();
     let teacher = Expert::new(sim.model, sim.world, config.teacher)
         .map_err(|e| ConfigError::Invalid(format!("distill.teacher: {e}")))?;
+    let teacher = match teacher_guide {
+        // The margin only matters where the expert flies; a teacher answers with its best plan.
+        Some(guide) => guide
+            .to_mlp_policy()
+            .map_err(|e| e.to_string())
+            .and_then(|network| teacher.with_guide(network, 0.0).map_err(|e| e.to_string()))
+            .map_err(|e| ConfigError::Invalid(format!("distill.teacher_guide: {e}")))?,
+        None => teacher,
+    };
     let mut targets_rng = streams::rng(config.seed, streams::TRAINING);
     let mut fit_rng = streams::rng(config.seed, streams::DISTILL_FIT);
     let flight_steps = crate::eval::step_count(config.flight_secs, sim.model.dt_secs);
@@ -764,7 +784,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| train(&tiny(), &sim, TargetArea::default(), &Silent).unwrap())
+                .install(|| train(&tiny(), None, &sim, TargetArea::default(), &Silent).unwrap())
         };
         let (a, b) = (run(1), run(2));
         let bits = |o: &DistillOutcome| {
@@ -921,7 +941,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| train(config, &sim, TargetArea::default(), &Silent).unwrap());
+                .install(|| train(config, None, &sim, TargetArea::default(), &Silent).unwrap());
             let bits: Vec<u32> = outcome
                 .policy
                 .mlp()
@@ -948,6 +968,64 @@ mod tests {
         );
     }
 
+    /// A teacher guided by a network teaches other lessons, as deterministically, and one that
+    /// would read more of the mission than the teacher sees is refused by name.
+    #[test]
+    fn a_teacher_guide_changes_the_lessons_and_must_see_no_more_than_the_teacher() {
+        let sim = SimConfig::default();
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../policies/distilled.json");
+        let text = std::fs::read_to_string(path).unwrap();
+        let policy::PolicyFile::Neural(network) = policy::PolicyFile::from_json_str(&text).unwrap()
+        else {
+            panic!("{path}: not a neural policy file");
+        };
+        let guide = ExpertGuide {
+            prefer_margin: 0.0,
+            network,
+        };
+        let run = |config: &DistillConfig, guide| {
+            train(config, guide, &sim, TargetArea::default(), &Silent)
+        };
+        let bits = |o: &DistillOutcome| {
+            o.policy
+                .mlp()
+                .parameters()
+                .iter()
+                .map(|p| p.to_bits())
+                .collect::<Vec<_>>()
+        };
+        let plain = run(&tiny(), None).unwrap();
+        let guided = run(&tiny(), Some(&guide)).unwrap();
+        assert_eq!(bits(&guided), bits(&run(&tiny(), Some(&guide)).unwrap()));
+        assert_ne!(bits(&plain), bits(&guided));
+        // The network reads the next target; a teacher seeing the current one only may not.
+        let blind = DistillConfig {
+            teacher: PlannerConfig {
+                look_ahead: 0,
+                ..tiny().teacher
+            },
+            features: [
+                "dx_m",
+                "dy_m",
+                "velocity_x_mps",
+                "velocity_y_mps",
+                "x_m",
+                "y_m",
+            ]
+            .map(String::from)
+            .to_vec(),
+            ..tiny()
+        };
+        let Err(error) = run(&blind, Some(&guide)) else {
+            panic!("a guide reading the next target accepted by a teacher that does not");
+        };
+        let error = error.to_string();
+        assert!(
+            error.contains("distill.teacher_guide") && error.contains("planner.look_ahead"),
+            "{error}"
+        );
+    }
+
     #[test]
     fn bad_edge_targets_are_refused_by_name() {
         let sim = SimConfig::default();
@@ -962,7 +1040,7 @@ mod tests {
                 edge_targets: Some(EdgeTargets { share, band_m }),
                 ..tiny()
             };
-            let Err(error) = train(&config, &sim, TargetArea::default(), &Silent) else {
+            let Err(error) = train(&config, None, &sim, TargetArea::default(), &Silent) else {
                 panic!("{field}: {share}, {band_m} accepted");
             };
             let error = error.to_string();
