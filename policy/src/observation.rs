@@ -139,20 +139,20 @@ impl Observation {
     /// replay can be compared decision by decision. The upcoming targets are not in it (they
     /// come from the mission, as the target does).
     pub fn decision_text(&self, thrusts: Thrusts) -> String {
-        let s = self.state;
-        let values = [
-            s.x_m,
-            s.y_m,
-            s.velocity_x_mps,
-            s.velocity_y_mps,
-            s.pitch_rad,
-            s.pitch_velocity_radps,
+        let rest = [
             self.target.x_m,
             self.target.y_m,
             thrusts.left,
             thrusts.right,
         ];
-        values.map(|v| v.to_string()).join(",")
+        let values: Vec<String> = self
+            .state
+            .to_array()
+            .into_iter()
+            .chain(rest)
+            .map(|v| v.to_string())
+            .collect();
+        values.join(",")
     }
 
     /// Target minus position, m: the `dx`, `dy` every policy of the report starts from.
@@ -209,22 +209,11 @@ mod tests {
         let text = observation.decision_text(Thrusts::new(0.999_999_9, 0.0));
         let values: Vec<f64> = text.split(',').map(|v| v.parse().unwrap()).collect();
         assert_eq!(values.len(), DECISION_COLUMNS.len());
-        let s = observation.state;
-        let expected = [
-            s.x_m,
-            s.y_m,
-            s.velocity_x_mps,
-            s.velocity_y_mps,
-            s.pitch_rad,
-            s.pitch_velocity_radps,
-            -0.4369,
-            0.229,
-            0.999_999_9,
-            0.0,
-        ];
+        let mut expected = observation.state.to_array().to_vec();
+        expected.extend([-0.4369, 0.229, 0.999_999_9, 0.0]);
         assert_eq!(
             values.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
-            expected.map(f64::to_bits).to_vec(),
+            expected.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
             "{text}"
         );
     }

@@ -192,16 +192,8 @@ impl ExpertFile {
 
     /// The observation an expert with `look_ahead` reads.
     pub fn observation_names(look_ahead: usize) -> Vec<String> {
-        let mut list = names(&[
-            "x_m",
-            "y_m",
-            "velocity_x_mps",
-            "velocity_y_mps",
-            "pitch_rad",
-            "pitch_velocity_radps",
-            "target_x_m",
-            "target_y_m",
-        ]);
+        // The state and the target: a decision's first columns.
+        let mut list = names(&crate::observation::DECISION_COLUMNS[..8]);
         for i in 1..=look_ahead {
             list.push(format!("upcoming_{i}_x_m"));
             list.push(format!("upcoming_{i}_y_m"));

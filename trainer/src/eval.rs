@@ -1,6 +1,8 @@
 //! The benchmark: 120 s of flight (12,000 steps at the seed's dt), targets consumed in order,
 //! score = targets hit.
 
+use std::fmt::Write as _;
+
 use policy::{Observation, Policy};
 use serde::{Deserialize, Serialize};
 use vehicle_sim::{SimConfig, State, Target};
@@ -140,11 +142,13 @@ pub fn fly_with_decisions<P: Policy + ?Sized>(
     let mut acted_on = settings.start_state.unwrap_or(State::START);
     let report = fly_observed(policy, sim, targets, settings, |record| {
         let seen = Observation::new(acted_on, record.target);
-        csv.push_str(&format!(
-            "{},{}\n",
+        // Writing to a String cannot fail.
+        let _ = writeln!(
+            csv,
+            "{},{}",
             record.index,
             seen.decision_text(record.thrusts)
-        ));
+        );
         acted_on = record.state;
     });
     (report, csv)

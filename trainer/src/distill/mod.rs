@@ -747,6 +747,12 @@ mod tests {
     use crate::progress::Silent;
 
     /// A run small enough for a debug build: a weak teacher, two rounds, a little ES.
+    /// The kept network's parameters, bit for bit.
+    fn parameter_bits(outcome: &DistillOutcome) -> Vec<u32> {
+        let parameters = outcome.policy.mlp().parameters();
+        parameters.iter().map(|p| p.to_bits()).collect()
+    }
+
     fn tiny() -> DistillConfig {
         DistillConfig {
             teacher: PlannerConfig {
@@ -787,15 +793,7 @@ mod tests {
                 .install(|| train(&tiny(), None, &sim, TargetArea::default(), &Silent).unwrap())
         };
         let (a, b) = (run(1), run(2));
-        let bits = |o: &DistillOutcome| {
-            o.policy
-                .mlp()
-                .parameters()
-                .iter()
-                .map(|p| p.to_bits())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(&a), bits(&b));
+        assert_eq!(parameter_bits(&a), parameter_bits(&b));
         assert_eq!(
             (a.steps, a.labels, a.kept_round, a.kept_generation),
             (b.steps, b.labels, b.kept_round, b.kept_generation)
@@ -942,14 +940,7 @@ mod tests {
                 .build()
                 .unwrap()
                 .install(|| train(config, None, &sim, TargetArea::default(), &Silent).unwrap());
-            let bits: Vec<u32> = outcome
-                .policy
-                .mlp()
-                .parameters()
-                .iter()
-                .map(|p| p.to_bits())
-                .collect();
-            bits
+            parameter_bits(&outcome)
         };
         let edges = run(&with_edges, 1);
         assert_eq!(edges, run(&with_edges, 2));
@@ -986,18 +977,11 @@ mod tests {
         let run = |config: &DistillConfig, guide| {
             train(config, guide, &sim, TargetArea::default(), &Silent)
         };
-        let bits = |o: &DistillOutcome| {
-            o.policy
-                .mlp()
-                .parameters()
-                .iter()
-                .map(|p| p.to_bits())
-                .collect::<Vec<_>>()
-        };
         let plain = run(&tiny(), None).unwrap();
         let guided = run(&tiny(), Some(&guide)).unwrap();
-        assert_eq!(bits(&guided), bits(&run(&tiny(), Some(&guide)).unwrap()));
-        assert_ne!(bits(&plain), bits(&guided));
+        let again = run(&tiny(), Some(&guide)).unwrap();
+        assert_eq!(parameter_bits(&guided), parameter_bits(&again));
+        assert_ne!(parameter_bits(&plain), parameter_bits(&guided));
         // The network reads the next target; a teacher seeing the current one only may not.
         let blind = DistillConfig {
             teacher: PlannerConfig {
