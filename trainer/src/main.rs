@@ -386,11 +386,16 @@ fn open_log(path: &Path, config: &TrainerConfig) -> anyhow::Result<trainer::tele
     Ok(trainer::telemetry::open(path, &config.world)?)
 }
 
-/// A progress bar on stderr (hidden when stderr is not a terminal).
+/// A progress bar on stderr (hidden when stderr is not a terminal). A run without one (a
+/// log file, CI) keeps the messages as `trainer::progress` events at info level
+/// (`RUST_LOG=trainer::progress=info`): a round's or checkpoint's figures are not lost.
 struct Bar(indicatif::ProgressBar);
 
 impl Progress for Bar {
     fn update(&self, done: u64, message: &str) {
+        if self.0.is_hidden() {
+            tracing::info!(target: "trainer::progress", done, "{message}");
+        }
         self.0.set_position(done);
         self.0.set_message(message.to_owned());
     }

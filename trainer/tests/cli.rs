@@ -127,9 +127,9 @@ fn shipped_policies_score_the_readme_table() {
         (
             path("distilled-current.json"),
             [
-                (57, 0.56, 0.0076, 0.3006),
-                (55, 0.0, 0.0072, 0.3140),
-                (58, 0.0, 0.0077, 0.3051),
+                (58, 0.0, 0.00755, 0.31279),
+                (55, 0.0, 0.00729, 0.31417),
+                (58, 0.0, 0.00753, 0.31121),
             ],
         ),
         // Exported from Python (scripts/train-ppo): an MLP policy file.
@@ -344,7 +344,7 @@ fn shipped_policies_hold_still_at_home() {
 /// No shipped learned policy gets stuck at a target: on twelve sets beyond the benchmark's
 /// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
 /// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.4 s
-/// (distilled), 4.3 s (distilled, current target only). The distilled network trained on uniform targets alone circled a corner
+/// (distilled), 3.5 s (distilled, current target only). The distilled network trained on uniform targets alone circled a corner
 /// target for 66 s on set 303 (README, "Border targets"); PPO waits 56 s on set 311 and is
 /// left out (README, "PPO with Stable-Baselines3").
 #[test]
@@ -530,4 +530,43 @@ fn training_twice_with_the_same_seed_gives_the_same_policy_and_eval_flies_it() {
         assert!(!eval.status.success());
         assert!(stderr(&eval).contains("broken.json"), "{}", stderr(&eval));
     }
+}
+
+/// Without a terminal (here: stderr a pipe) the progress bar is hidden, and its messages are
+/// `trainer::progress` events: a training run's log keeps every round's and checkpoint's line.
+#[test]
+fn training_without_a_terminal_logs_its_progress_when_asked() {
+    let config = temp_file(
+        "tiny.toml",
+        "[distill]\nhidden = [8]\nrounds = 2\nflights_per_round = 1\nflight_secs = 1.0\nepochs = 1\nselection_flights = 1\n\
+         [distill.teacher]\nsamples = 8\niterations = 1\nelites = 2\nhorizon_knots = 5\n\
+         [distill.finetune]\ngenerations = 2\npairs = 1\nflights = 1\nflight_secs = 1.0\ncheckpoint_every = 1\n",
+    );
+    let out = missing_file("d.json");
+    let run = |rust_log: &str| {
+        Command::new(env!("CARGO_BIN_EXE_trainer"))
+            .args(["--config", config.to_str().unwrap(), "train", "distill"])
+            .args(["--out", out.to_str().unwrap()])
+            .env("RUST_LOG", rust_log)
+            .output()
+            .expect("trainer runs")
+    };
+    let logged = run("warn,trainer::progress=info");
+    assert!(logged.status.success(), "{}", stderr(&logged));
+    let text = stderr(&logged);
+    let lines = |prefix: &str| {
+        text.lines()
+            .filter(|l| l.contains("trainer::progress") && l.contains(prefix))
+            .count()
+    };
+    assert_eq!(lines(": round "), 2, "{text}");
+    assert_eq!(lines(": ES generation "), 2, "{text}");
+    assert_eq!(lines("selection hits"), 4, "{text}");
+    let quiet = run("warn");
+    assert!(quiet.status.success(), "{}", stderr(&quiet));
+    assert!(
+        !stderr(&quiet).contains("trainer::progress"),
+        "{}",
+        stderr(&quiet)
+    );
 }

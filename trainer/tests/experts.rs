@@ -30,6 +30,10 @@ fn load(name: &str) -> Box<dyn policy::Policy> {
 #[test]
 #[ignore = "release only (scripts/test runs it with --release)"]
 fn shipped_experts_score_the_readme_table() {
+    #[expect(
+        clippy::approx_constant,
+        reason = "a measured share (3,816 of 12,000 steps) that happens to read as 1/pi"
+    )]
     let table = [
         (
             "expert-current.json",
@@ -43,9 +47,9 @@ fn shipped_experts_score_the_readme_table() {
         (
             "expert-current-guided.json",
             [
-                (58, 0.00902, 0.32712),
-                (56, 0.00853, 0.32),
-                (58, 0.00864, 0.30854),
+                (59, 0.00845, 0.318),
+                (56, 0.00822, 0.31425),
+                (59, 0.00813, 0.31896),
             ],
         ),
         (
