@@ -8,8 +8,13 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 
 fn trainer(args: &[&str]) -> Output {
+    trainer_with_env(args, &[])
+}
+
+fn trainer_with_env(args: &[&str], env: &[(&str, &str)]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_trainer"))
         .args(args)
+        .envs(env.iter().copied())
         .output()
         .expect("trainer runs")
 }
@@ -543,14 +548,15 @@ fn training_without_a_terminal_logs_its_progress_when_asked() {
          [distill.finetune]\ngenerations = 2\npairs = 1\nflights = 1\nflight_secs = 1.0\ncheckpoint_every = 1\n",
     );
     let out = missing_file("d.json");
-    let run = |rust_log: &str| {
-        Command::new(env!("CARGO_BIN_EXE_trainer"))
-            .args(["--config", config.to_str().unwrap(), "train", "distill"])
-            .args(["--out", out.to_str().unwrap()])
-            .env("RUST_LOG", rust_log)
-            .output()
-            .expect("trainer runs")
-    };
+    let args = [
+        "--config",
+        config.to_str().unwrap(),
+        "train",
+        "distill",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let run = |rust_log: &str| trainer_with_env(&args, &[("RUST_LOG", rust_log)]);
     let logged = run("warn,trainer::progress=info");
     assert!(logged.status.success(), "{}", stderr(&logged));
     let text = stderr(&logged);
@@ -563,10 +569,7 @@ fn training_without_a_terminal_logs_its_progress_when_asked() {
     assert_eq!(lines(": ES generation "), 2, "{text}");
     assert_eq!(lines("selection hits"), 4, "{text}");
     let quiet = run("warn");
-    assert!(quiet.status.success(), "{}", stderr(&quiet));
-    assert!(
-        !stderr(&quiet).contains("trainer::progress"),
-        "{}",
-        stderr(&quiet)
-    );
+    let quiet_text = stderr(&quiet);
+    assert!(quiet.status.success(), "{quiet_text}");
+    assert!(!quiet_text.contains("trainer::progress"), "{quiet_text}");
 }
