@@ -473,7 +473,7 @@ impl Expert {
 
     /// A copy whose next plans draw from RNG streams `branch` apart from this one's (branch 0
     /// is the same planner): for an offline search over what other samples would have flown
-    /// (`trainer/examples/ceiling_search.rs`). As deterministic as the rest.
+    /// (`trainer::ceiling`, `trainer ceiling`). As deterministic as the rest.
     pub fn branched(&self, branch: u64) -> Self {
         let mut other = self.clone();
         // Plans count up from 0 per flight; a branch's streams start 2^40 plans apart.

@@ -167,6 +167,22 @@ pub struct StepRecord {
     pub hits: usize,
 }
 
+/// The flight [`fly`] flies: its look-ahead, its end and its start from `settings`.
+pub(crate) fn flight_for<'a>(
+    sim: &'a SimConfig,
+    targets: &'a [Target],
+    settings: &EvalSettings,
+) -> Flight<'a> {
+    let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
+    if settings.hold_at_last {
+        flight = flight.holding_at_last();
+    }
+    if let Some(start) = settings.start_state {
+        flight = flight.starting_from(start, DelayLine::new(0, start));
+    }
+    flight
+}
+
 /// [`fly`], calling `observe` after every step.
 pub fn fly_observed<P: Policy + ?Sized>(
     policy: &mut P,
@@ -179,13 +195,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let dt_secs = sim.model.dt_secs;
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
     policy.reset();
-    let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
-    if settings.hold_at_last {
-        flight = flight.holding_at_last();
-    }
-    if let Some(start) = settings.start_state {
-        flight = flight.starting_from(start, DelayLine::new(0, start));
-    }
+    let mut flight = flight_for(sim, targets, settings);
     let mut out_of_bounds_steps = 0u64;
     let mut diverged = false;
     let mut hit_steps = Vec::new();
@@ -245,8 +255,8 @@ pub const THRUST_CHANGE_BOUND: f64 = 0.01;
 
 /// Running sums for [`FlightReport::thrust_change_per_step`] and
 /// [`FlightReport::saturated_share`], over the commands as flown (clamped to [0, 1]).
-#[derive(Debug, Default)]
-struct ThrustActivity {
+#[derive(Debug, Default, Clone)]
+pub(crate) struct ThrustActivity {
     last: Option<[f64; 2]>,
     change_sum: f64,
     changes: u64,
@@ -255,7 +265,7 @@ struct ThrustActivity {
 }
 
 impl ThrustActivity {
-    fn add(&mut self, thrusts: vehicle_sim::Thrusts) {
+    pub(crate) fn add(&mut self, thrusts: vehicle_sim::Thrusts) {
         let (flown, _) = thrusts.clamped();
         let now = [flown.left, flown.right];
         if let Some(last) = self.last {
@@ -270,7 +280,7 @@ impl ThrustActivity {
         self.last = Some(now);
     }
 
-    fn change_per_step(&self) -> f64 {
+    pub(crate) fn change_per_step(&self) -> f64 {
         if self.changes == 0 {
             0.0
         } else {
@@ -278,7 +288,7 @@ impl ThrustActivity {
         }
     }
 
-    fn saturated_share(&self) -> f64 {
+    pub(crate) fn saturated_share(&self) -> f64 {
         if self.commands == 0 {
             0.0
         } else {

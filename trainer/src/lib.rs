@@ -6,6 +6,7 @@
 //!   set and count hits, seconds off screen and divergence.
 //! - [`env`]: the reinforcement-learning environment of the Python package (single and vector).
 //! - [`benchmark`]: the evaluation sets trained policies are scored on.
+//! - [`ceiling`]: the ceiling searched: the best of an expert's branched futures on a set.
 //! - [`qlearn`]: Q-learning of the report's table policy.
 //! - [`distill`]: behaviour cloning with DAgger from the expert into an MLP.
 //! - [`neuro`]: neuroevolution of the report's network (random search or ES, rayon).
@@ -19,6 +20,7 @@
 
 pub mod bench;
 pub mod benchmark;
+pub mod ceiling;
 pub mod config;
 pub mod curve;
 pub mod distill;

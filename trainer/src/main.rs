@@ -94,6 +94,33 @@ enum Command {
         #[arg(long)]
         json: bool,
     },
+    /// The ceiling, searched: from the start and after each hit, several copies of an expert's
+    /// planner fly on and the quickest is kept (an offline lower bound on the best
+    /// achievable; README, "The ceiling").
+    Ceiling {
+        /// Expert policy file (kind "expert"; a guided one flies with its network).
+        #[arg(long)]
+        policy: PathBuf,
+        /// Target set CSV (`x,y` header).
+        #[arg(long)]
+        targets: PathBuf,
+        /// Planner copies tried from each hit (1: the planner's own flight, as `eval`).
+        #[arg(long, default_value_t = 4)]
+        branches: u64,
+        /// Hits each copy flies to before they are compared (1: the choice never sees a
+        /// target before it is current).
+        #[arg(long, default_value_t = 2)]
+        legs: usize,
+        /// Flight length, s (default: [eval] duration_secs, 120).
+        #[arg(long)]
+        duration_secs: Option<f64>,
+        /// Upcoming targets the planner may see, 0-8 (default: [eval] look_ahead, 8).
+        #[arg(long)]
+        look_ahead: Option<usize>,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write an expert policy file that flies with a network (its `guide`; README, "An expert
     /// guided by the network"): the expert file's planner and model, the network file's
     /// network and provenance.
@@ -188,22 +215,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             decisions_csv,
         } => {
             let set = read_targets(&targets)?;
-            let mut settings = config.eval;
-            if let Some(secs) = duration_secs {
-                anyhow::ensure!(
-                    secs.is_finite() && secs > 0.0,
-                    "--duration-secs {secs}: must be > 0"
-                );
-                settings.duration_secs = secs;
-            }
-            if let Some(n) = look_ahead {
-                anyhow::ensure!(
-                    n <= policy::MAX_LOOK_AHEAD,
-                    "--look-ahead {n}: at most {}",
-                    policy::MAX_LOOK_AHEAD
-                );
-                settings.look_ahead = n;
-            }
+            let mut settings = eval_settings(&config, duration_secs, look_ahead)?;
             settings.start_state = start_state.or(settings.start_state);
             settings.hold_at_last |= hold_at_last;
             let mut flier = load_policy(&policy, &config)?;
@@ -289,11 +301,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             json,
         } => {
             let set = read_targets(&targets)?;
-            let mut settings = config.eval;
-            if let Some(n) = look_ahead {
-                anyhow::ensure!(n <= policy::MAX_LOOK_AHEAD, "--look-ahead {n}: at most 8");
-                settings.look_ahead = n;
-            }
+            let settings = eval_settings(&config, None, look_ahead)?;
             let mut flier = load_policy(&policy, &config)?;
             let times =
                 trainer::bench::time_decisions(flier.as_mut(), &config.sim(), &set, &settings);
@@ -310,6 +318,58 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     times.p99_us,
                     times.max_us,
                     times.budget_us
+                );
+            }
+            Ok(())
+        }
+        Command::Ceiling {
+            policy,
+            targets,
+            branches,
+            legs,
+            duration_secs,
+            look_ahead,
+            json,
+        } => {
+            let set = read_targets(&targets)?;
+            let eval = eval_settings(&config, duration_secs, look_ahead)?;
+            let PolicyFile::Expert(file) = policy::load_file(&policy)
+                .with_context(|| format!("--policy {}", policy.display()))?
+            else {
+                anyhow::bail!("--policy {}: not an expert policy file", policy.display());
+            };
+            let expert = file
+                .to_expert()
+                .with_context(|| format!("--policy {}", policy.display()))?;
+            let settings = trainer::ceiling::SearchSettings {
+                branches,
+                legs,
+                eval,
+            };
+            let started = std::time::Instant::now();
+            let report = trainer::ceiling::search(&expert, &config.sim(), &set, &settings)
+                .context("--branches/--legs")?;
+            let wall_secs = started.elapsed().as_secs_f64();
+            if json {
+                let mut out = serde_json::to_value(&report)?;
+                out["policy"] = policy.display().to_string().into();
+                out["targets"] = targets.display().to_string().into();
+                out["branches"] = branches.into();
+                out["legs"] = legs.into();
+                out["look_ahead"] = eval.look_ahead.into();
+                out["wall_secs"] = wall_secs.into();
+                println!("{out}");
+            } else {
+                println!(
+                    "{}, {}: {} hits, {:.2} s off screen, {:.4} change per step, {:.1}% at a limit ({branches} branches, {legs} legs, look-ahead {}; kept {:?}; {wall_secs:.0} s)",
+                    policy.display(),
+                    targets.display(),
+                    report.hits,
+                    report.out_of_bounds_secs,
+                    report.thrust_change_per_step,
+                    report.saturated_share * 100.0,
+                    eval.look_ahead,
+                    report.kept_branches,
                 );
             }
             Ok(())
@@ -634,6 +694,31 @@ fn parse_start_state(text: &str) -> Result<State, String> {
         .try_into()
         .map_err(|_| format!("{count} values, expected 6: X,Y,VX,VY,PITCH,PITCH_RATE"))?;
     Ok(State::from_array(values))
+}
+
+/// The config's [eval] with `--duration-secs` and `--look-ahead` applied.
+fn eval_settings(
+    config: &TrainerConfig,
+    duration_secs: Option<f64>,
+    look_ahead: Option<usize>,
+) -> anyhow::Result<eval::EvalSettings> {
+    let mut settings = config.eval;
+    if let Some(secs) = duration_secs {
+        anyhow::ensure!(
+            secs.is_finite() && secs > 0.0,
+            "--duration-secs {secs}: must be > 0"
+        );
+        settings.duration_secs = secs;
+    }
+    if let Some(n) = look_ahead {
+        anyhow::ensure!(
+            n <= policy::MAX_LOOK_AHEAD,
+            "--look-ahead {n}: at most {}",
+            policy::MAX_LOOK_AHEAD
+        );
+        settings.look_ahead = n;
+    }
+    Ok(settings)
 }
 
 fn read_targets(path: &Path) -> anyhow::Result<Vec<vehicle_sim::Target>> {

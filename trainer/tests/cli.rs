@@ -45,6 +45,13 @@ fn temp_file(name: &str, contents: &str) -> TempFile {
     file
 }
 
+/// A shipped policy file, `policies/<name>`.
+fn shipped(name: &str) -> PathBuf {
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../policies")
+        .join(name)
+}
+
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
@@ -90,8 +97,7 @@ fn eval_on_set(policy: &str, seed: u64) -> serde_json::Value {
 /// benchmark shows here.
 #[test]
 fn shipped_policies_score_the_readme_table() {
-    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
-    let path = |name: &str| policies.join(name).to_str().unwrap().to_owned();
+    let path = |name: &str| shipped(name).to_str().unwrap().to_owned();
     // Per set: hits, seconds off screen, thrust change per step, share of saturated commands.
     let table = [
         (
@@ -307,8 +313,7 @@ fn eval_writes_every_decision_exactly() {
 #[test]
 fn eval_holds_at_the_last_target_when_asked() {
     let set = temp_file("hold.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.4,-0.3\n");
-    let distilled =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies/distilled.json");
+    let distilled = shipped("distilled.json");
     let eval = |extra: &[&str]| eval_json(distilled.to_str().unwrap(), &set, "30", extra);
     let distance_to = |report: &serde_json::Value, (x, y): (f64, f64)| {
         let state = &report["final_state"];
@@ -334,9 +339,8 @@ fn eval_holds_at_the_last_target_when_asked() {
 #[test]
 fn shipped_policies_hold_still_at_home() {
     let set = temp_file("home.csv", "x,y\n0.0,0.0\n");
-    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
     for name in ["qtable", "neural", "distilled", "distilled-current", "ppo"] {
-        let path = policies.join(format!("{name}.json"));
+        let path = shipped(&format!("{name}.json"));
         let report = eval_json(path.to_str().unwrap(), &set, "30", &["--hold-at-last"]);
         let state = &report["final_state"];
         let f = |field: &str| state[field].as_f64().unwrap();
@@ -354,9 +358,8 @@ fn shipped_policies_hold_still_at_home() {
 /// left out (README, "PPO with Stable-Baselines3").
 #[test]
 fn shipped_learned_policies_never_wait_long_for_one_target() {
-    let policies = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
     for name in ["qtable", "neural", "distilled", "distilled-current"] {
-        let path = policies.join(format!("{name}.json"));
+        let path = shipped(&format!("{name}.json"));
         for seed in 301..=312 {
             let report = eval_on_set(path.to_str().unwrap(), seed);
             let mut ends: Vec<u64> = report["hit_steps"]
@@ -572,4 +575,74 @@ fn training_without_a_terminal_logs_its_progress_when_asked() {
     let quiet_text = stderr(&quiet);
     assert!(quiet.status.success(), "{quiet_text}");
     assert!(!quiet_text.contains("trainer::progress"), "{quiet_text}");
+}
+
+/// `trainer ceiling`: with one branch it is `trainer eval`'s flight hit for hit; it refuses a
+/// policy that is not an expert and zero branches, by name.
+#[test]
+fn ceiling_with_one_branch_flies_the_eval_flight_and_refuses_bad_input() {
+    // The shipped next-target expert's file with a planner small enough for a debug build.
+    let text = std::fs::read_to_string(shipped("expert-next.json")).unwrap();
+    let mut file: serde_json::Value = serde_json::from_str(&text).unwrap();
+    file["planner"]["samples"] = 16.into();
+    file["planner"]["iterations"] = 2.into();
+    file["planner"]["elites"] = 4.into();
+    let expert = temp_file("small-expert.json", &file.to_string());
+    let set = missing_file("set.csv");
+    let out = trainer(&["targets", "--seed", "7", "--out", set.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+
+    let secs = "6";
+    let flown = eval_json(expert.to_str().unwrap(), &set, secs, &["--look-ahead", "1"]);
+    let out = trainer(&[
+        "ceiling",
+        "--policy",
+        expert.to_str().unwrap(),
+        "--targets",
+        set.to_str().unwrap(),
+        "--duration-secs",
+        secs,
+        "--look-ahead",
+        "1",
+        "--branches",
+        "1",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let searched: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(flown["hits"].as_u64().unwrap() > 0, "{flown}");
+    for field in [
+        "hits",
+        "hit_steps",
+        "out_of_bounds_secs",
+        "thrust_change_per_step",
+    ] {
+        assert_eq!(
+            searched[field], flown[field],
+            "{field}: {searched} vs {flown}"
+        );
+    }
+    assert_eq!(searched["look_ahead"], 1);
+
+    let refused = |policy: &str, branches: &str| {
+        let out = trainer(&[
+            "ceiling",
+            "--policy",
+            policy,
+            "--targets",
+            set.to_str().unwrap(),
+            "--branches",
+            branches,
+        ]);
+        assert!(!out.status.success());
+        stderr(&out)
+    };
+    let neural = shipped("neural.json");
+    let message = refused(neural.to_str().unwrap(), "2");
+    assert!(
+        message.contains("neural.json: not an expert policy file"),
+        "{message}"
+    );
+    let message = refused(expert.to_str().unwrap(), "0");
+    assert!(message.contains("branches"), "{message}");
 }
