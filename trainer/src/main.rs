@@ -96,7 +96,7 @@ enum Command {
     },
     /// The ceiling, searched: from the start and after each hit, several copies of an expert's
     /// planner fly on and the quickest is kept (an offline lower bound on the best
-    /// achievable; README, "The ceiling").
+    /// achievable; README, "The ceiling per setting").
     Ceiling {
         /// Expert policy file (kind "expert"; a guided one flies with its network).
         #[arg(long)]
