@@ -50,10 +50,9 @@ pub struct SearchReport {
     pub saturated_share: f64,
 }
 
-/// Where a branch got: its hits and steps, and everything as it was at its first hit.
+/// Where a branch got: everything as it was at its first hit, and at its end (every branch
+/// starts from the same point, so their ends compare by hits and steps as they are).
 struct Branch<'a> {
-    hits: usize,
-    steps: u64,
     at_first_hit: Option<Kept<'a>>,
     at_end: Kept<'a>,
 }
@@ -70,10 +69,12 @@ struct Kept<'a> {
 
 fn fly_branch<'a>(from: &Kept<'a>, branch: u64, legs: usize, total_steps: u64) -> Branch<'a> {
     let mut now = Kept {
+        flight: from.flight.clone(),
         expert: from.expert.branched(branch),
-        ..from.clone()
+        steps: from.steps,
+        off_screen_steps: from.off_screen_steps,
+        activity: from.activity.clone(),
     };
-    let started = now.steps;
     let mut hits = 0;
     let mut at_first_hit = None;
     while now.steps < total_steps && hits < legs && !now.flight.is_exhausted() {
@@ -90,8 +91,6 @@ fn fly_branch<'a>(from: &Kept<'a>, branch: u64, legs: usize, total_steps: u64) -
         }
     }
     Branch {
-        hits,
-        steps: now.steps - started,
         at_first_hit,
         at_end: now,
     }
@@ -127,7 +126,7 @@ pub fn search(
         let (k, best) = branches
             .into_iter()
             .enumerate()
-            .min_by_key(|(_, b)| (std::cmp::Reverse(b.hits), b.steps))
+            .min_by_key(|(_, b)| (std::cmp::Reverse(b.at_end.flight.hits()), b.at_end.steps))
             .expect("branches >= 1");
         kept_branches[k] += 1;
         now = match best.at_first_hit {
