@@ -6,14 +6,53 @@ global items as `seq,frame,lat,lon,alt`. Skipped commands print their command nu
 Exit 0 when printed, 3 when the autopilot does not answer.
 
     python3 download_mission.py --connect udpin:0.0.0.0:14550
+
+`--csv FILE` also writes the waypoints as a target set (`x,y`, the sim plane) with every
+coordinate the f64 the autopilot flies, for `trainer eval --targets FILE`: a SITL mission
+then replays exactly, whatever decimals its own CSV had (README, "Replaying a SITL mission
+offline"). A local item's north is its int32 / 1e4 and its up minus its f32 z, as the
+autopilot reads them; a global item is placed north of the home the autopilot reports
+(HOME_POSITION, degrees x 1e7: exact when the configured home latitude has at most 7
+decimals, as the default's), its up the f32 relative altitude.
 """
 
 import argparse
 import sys
 
-from sitl_link import Link, degrees_from_e7, local_from_e4, mavlink
+from sitl_link import Link, degrees_from_e7, local_from_e4, mavlink, north_of
 
 MAV = mavlink()
+
+
+def home_latitude_deg(link):
+    """The home latitude the autopilot reports (it streams HOME_POSITION; asked for too)."""
+    link.command(MAV.MAV_CMD_GET_HOME_POSITION)
+    home = link.recv({"HOME_POSITION"}, 5.0)
+    if home is None:
+        raise TimeoutError("no HOME_POSITION")
+    return degrees_from_e7(home.latitude)
+
+
+def flown_points(link, items):
+    """(x, y) of each waypoint as the autopilot flies it, and a warning for each item
+    `trainer eval` flies otherwise (a hold, an acceptance radius of its own)."""
+    points, warnings, home_lat = [], [], None
+    for item in items:
+        if item.command != MAV.MAV_CMD_NAV_WAYPOINT:
+            continue  # the autopilot skips it too
+        if item.frame == MAV.MAV_FRAME_LOCAL_NED:
+            points.append((local_from_e4(item.x), -item.z))
+        else:
+            if home_lat is None:
+                home_lat = home_latitude_deg(link)
+            points.append((north_of(home_lat, degrees_from_e7(item.x)), item.z))
+        if item.param1 > 0:
+            warnings.append(f"item {item.seq}: a hold of {item.param1} s, which trainer eval does not fly")
+        if item.param2 > 0:
+            warnings.append(
+                f"item {item.seq}: an acceptance radius of {item.param2} m; trainer eval hits at "
+                "its [world] hit_radius_m")
+    return points, warnings
 
 
 def main() -> int:
@@ -21,10 +60,14 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--connect", default="udpin:0.0.0.0:14550")
     parser.add_argument("--signing-key", default=None, help="MAVLink 2 signing key file (as the autopilot's)")
+    parser.add_argument("--csv", default=None, metavar="FILE",
+                        help="also write the waypoints as a target set (x,y) exactly as flown, "
+                             "for trainer eval --targets")
     args = parser.parse_args()
     try:
         link = Link(args.connect, timeout=30.0, signing_key=args.signing_key)
         items = link.download()
+        flown = flown_points(link, items) if args.csv is not None else None
     except TimeoutError as e:
         print(f"timed out: {e}", flush=True)
         return 3
@@ -37,6 +80,15 @@ def main() -> int:
         else:
             lat, lon = degrees_from_e7(item.x), degrees_from_e7(item.y)
             print(f"{item.seq},{item.frame},{lat:.7f},{lon:.7f},{item.z:.4f}")
+    if flown is not None:
+        points, warnings = flown
+        # repr: the shortest decimal that parses back to the same f64.
+        with open(args.csv, "w") as f:
+            f.write("x,y\n")
+            f.writelines(f"{x!r},{y!r}\n" for x, y in points)
+        for warning in warnings:
+            print(f"warning: {warning}", file=sys.stderr)
+        print(f"wrote {len(points)} waypoints to {args.csv}", file=sys.stderr)
     return 0
 
 

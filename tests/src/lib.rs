@@ -454,6 +454,10 @@ pub fn stdout(out: &Output) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+pub fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// stdout and stderr, for assertion messages.
 pub fn describe(out: &Output) -> String {
     format!(
@@ -976,7 +980,8 @@ impl SimClient {
 /// `trainer eval` chases exactly the waypoints the autopilot flies: north in whole 0.1 mm (the
 /// item's int32 `x`), up as an `f32` (its `z` is a float: 0.2193 flies as 0.21930000185966492).
 /// Within 2e-9 m of the set, and a sampling planner still turns that into another plan
-/// seconds later (it once moved the guided expert's 9th hit two steps).
+/// seconds later (it once moved the guided expert's 9th hit two steps). The same file as
+/// `download_mission.py --csv` writes once the set is uploaded (tests/tests/scripts.rs).
 pub fn mission_exact_set(dir: &Path, seed: u64, count: usize) -> PathBuf {
     use sitl_link::frames::int;
     let generated = target_set(dir, seed, count);

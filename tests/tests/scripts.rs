@@ -1,5 +1,6 @@
 //! The gcs-scripts' options and CSV forms, against the real binaries: a `lat,lon,alt` CSV,
-//! `--radius` (and its default, the vehicle's own) and `--download` of upload_mission.py, and what download_mission.py prints.
+//! `--radius` (and its default, the vehicle's own) and `--download` of upload_mission.py, and what
+//! download_mission.py prints and writes (`--csv`: the waypoints as the autopilot flies them).
 
 #![allow(
     clippy::unwrap_used,
@@ -10,11 +11,13 @@
     reason = "frame 6 (GLOBAL_RELATIVE_ALT_INT) is deprecated but what pymavlink scripts send"
 )]
 
+use std::path::Path;
 use std::time::Duration;
 
 use mavlink::dialects::common::{MISSION_ITEM_INT_DATA, MavFrame};
 use sitl_link::frames::{Home, NedVector, int};
 use sitl_tests::*;
+use vehicle_sim::{Target, World, targets};
 
 const SCRIPT_TIMEOUT: Duration = Duration::from_secs(90);
 
@@ -104,10 +107,101 @@ fn a_lat_lon_csv_uploads_global_items_with_the_radius_asked_for() {
         "{lines:?}"
     );
 
+    // --csv writes where the autopilot flies each item, to the bit; with a warning that
+    // trainer eval hits at its own radius, not the items' 0.25 m.
+    let flown = dir.join("flown-global.csv");
+    let down = download_csv(&stack, &flown);
+    assert!(
+        stderr(&down).contains("item 1: an acceptance radius of 0.25 m"),
+        "{}",
+        describe(&down)
+    );
+    assert_flown_as_the_autopilot_reads(&flown, &stored_mission(&stack).1);
+
     // Without --radius the items ask for the vehicle's own (param2 0, NAV_ACC_RAD), not an f32 0.1.
     let out = stack.upload(0, &path, &["--no-start", "--timeout", "30"], SCRIPT_TIMEOUT);
     assert!(out.status.success(), "{}", describe(&out));
     let (_gcs, stored) = stored_mission(&stack);
     assert_eq!(stored.len(), 2);
     assert!(stored.iter().all(|item| item.param2 == 0.0), "{stored:?}");
+}
+
+#[test]
+fn download_csv_writes_a_plain_decimal_mission_as_the_autopilot_flies_it() {
+    let dir = temp_dir("scripts-flown");
+    // Plain decimals, as a user writes a mission: the items round them (north to 0.1 mm, up
+    // to an f32), so trainer eval on this file chases points up to 2e-9 m off.
+    let plain = target_set(&dir, 102, 40);
+    let stack = Stack::start("heuristic", 1);
+    let out = stack.upload(
+        0,
+        &plain,
+        &["--no-start", "--timeout", "30"],
+        SCRIPT_TIMEOUT,
+    );
+    assert!(out.status.success(), "{}", describe(&out));
+    let flown = dir.join("flown.csv");
+    let down = download_csv(&stack, &flown);
+    assert!(
+        !stderr(&down).contains("warning"),
+        "no holds, the vehicle's radius: {}",
+        describe(&down)
+    );
+    let (_gcs, stored) = stored_mission(&stack);
+    assert_eq!(stored.len(), 40);
+    assert_flown_as_the_autopilot_reads(&flown, &stored);
+    // The file differs from the plain one (else this proves nothing) and is the set the parity
+    // tests write by hand (sitl_tests::mission_exact_set).
+    assert_ne!(bits(&read_set(&plain)), bits(&read_set(&flown)));
+    assert_eq!(
+        bits(&read_set(&mission_exact_set(&dir, 102, 40))),
+        bits(&read_set(&flown))
+    );
+}
+
+fn read_set(path: &Path) -> Vec<Target> {
+    targets::parse_csv(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+/// Each target's coordinates as bits: equal only when every f64 is the same.
+fn bits(set: &[Target]) -> Vec<(u64, u64)> {
+    set.iter()
+        .map(|t| (t.x_m.to_bits(), t.y_m.to_bits()))
+        .collect()
+}
+
+/// download_mission.py --csv `path` on GCS link 0; asserts it succeeded.
+fn download_csv(stack: &Stack, path: &Path) -> std::process::Output {
+    let down = script(
+        "download_mission.py",
+        &[
+            "--connect",
+            &stack.connect(0),
+            "--csv",
+            path.to_str().unwrap(),
+        ],
+        SCRIPT_TIMEOUT,
+    );
+    assert!(down.status.success(), "{}", describe(&down));
+    down
+}
+
+/// The target set at `path` is, bit for bit, where the autopilot's own reading of `stored`
+/// (`autopilot::mission::interpret`, with the default home and fence) puts each waypoint.
+fn assert_flown_as_the_autopilot_reads(path: &Path, stored: &[MISSION_ITEM_INT_DATA]) {
+    let flown: Vec<Target> = stored
+        .iter()
+        .map(|item| {
+            autopilot::mission::interpret(item, &Home::default(), &World::default())
+                .unwrap()
+                .unwrap()
+                .target
+        })
+        .collect();
+    let written = read_set(path);
+    assert_eq!(
+        bits(&written),
+        bits(&flown),
+        "written {written:?}\nflown {flown:?}"
+    );
 }
