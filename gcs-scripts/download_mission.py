@@ -25,12 +25,15 @@ MAV = mavlink()
 
 
 def home_latitude_deg(link):
-    """The home latitude the autopilot reports (it streams HOME_POSITION; asked for too)."""
-    link.command(MAV.MAV_CMD_GET_HOME_POSITION)
-    home = link.recv({"HOME_POSITION"}, 5.0)
-    if home is None:
-        raise TimeoutError("no HOME_POSITION")
-    return degrees_from_e7(home.latitude)
+    """The home latitude the autopilot reports: asked for with GET_HOME_POSITION, which it
+    answers before its COMMAND_ACK (and streams besides)."""
+    ts, tc = link.target
+    for _ in range(3):
+        link.m.mav.command_long_send(ts, tc, MAV.MAV_CMD_GET_HOME_POSITION, 0, 0, 0, 0, 0, 0, 0, 0)
+        home = link.recv({"HOME_POSITION"}, 2.0)
+        if home is not None:
+            return degrees_from_e7(home.latitude)
+    raise TimeoutError("no HOME_POSITION")
 
 
 def flown_points(link, items):
