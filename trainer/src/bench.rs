@@ -1,7 +1,7 @@
 //! Raw speed of the flight model and of a policy on it, single-threaded.
 
 use std::hint::black_box;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use policy::{Heuristic, Network, NeuralPolicy, Policy, Topology};
 use serde::Serialize;
@@ -76,7 +76,9 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
 }
 
 /// How long one policy decision takes, over a benchmark flight: what a real-time autopilot
-/// must fit in its 10 ms step.
+/// must fit in its 10 ms step. Wall time is what the step sees; the thread's CPU time is the
+/// decision's compute, which other processes on the machine leave alone (policies are
+/// single-threaded), so it is the figure a loaded machine can still check.
 #[derive(Debug, Clone, Serialize)]
 pub struct DecisionTimes {
     pub decisions: u64,
@@ -85,12 +87,46 @@ pub struct DecisionTimes {
     pub p50_us: f64,
     pub p99_us: f64,
     pub max_us: f64,
+    /// The same figures in the deciding thread's CPU time (on a platform without a thread
+    /// CPU clock, not unix, the wall time again).
+    pub cpu_mean_us: f64,
+    pub cpu_p50_us: f64,
+    pub cpu_p99_us: f64,
+    pub cpu_max_us: f64,
     /// The step period of the model, us (10,000 at the seed's dt).
     pub budget_us: f64,
 }
 
+/// CPU time the calling thread has used so far.
+#[cfg(unix)]
+fn thread_cpu_time() -> Option<Duration> {
+    let now = rustix::time::clock_gettime(rustix::time::ClockId::ThreadCPUTime);
+    Some(Duration::new(
+        u64::try_from(now.tv_sec).ok()?,
+        u32::try_from(now.tv_nsec).ok()?,
+    ))
+}
+
+#[cfg(not(unix))]
+fn thread_cpu_time() -> Option<Duration> {
+    None
+}
+
+/// Mean, p50, p99 and max of `times_us` (sorted in place).
+fn summary(times_us: &mut [f64]) -> [f64; 4] {
+    let mean_us = times_us.iter().sum::<f64>() / times_us.len().max(1) as f64;
+    times_us.sort_by(f64::total_cmp);
+    let at = |q: f64| {
+        times_us
+            .get(((times_us.len() as f64 - 1.0) * q).round() as usize)
+            .copied()
+            .unwrap_or(0.0)
+    };
+    [mean_us, at(0.5), at(0.99), at(1.0)]
+}
+
 /// Times every `policy.act` of the benchmark flight through `targets` (the model step, hit
-/// test and bounds are outside the timing).
+/// test and bounds are outside the timing), in wall and in thread CPU time.
 pub fn time_decisions(
     policy: &mut dyn Policy,
     sim: &SimConfig,
@@ -100,30 +136,76 @@ pub fn time_decisions(
     let steps = crate::eval::step_count(settings.duration_secs, sim.model.dt_secs);
     policy.reset();
     let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
-    let mut times_us = Vec::with_capacity(steps as usize);
+    let mut wall_us = Vec::with_capacity(steps as usize);
+    let mut cpu_us = Vec::with_capacity(steps as usize);
     for _ in 0..steps {
         flight.step(|observation| {
+            let cpu_start = thread_cpu_time();
             let start = Instant::now();
             let thrusts = policy.act(observation);
-            times_us.push(start.elapsed().as_secs_f64() * 1e6);
+            let wall = start.elapsed();
+            let cpu = cpu_start
+                .zip(thread_cpu_time())
+                .map_or(wall, |(before, after)| after.saturating_sub(before));
+            wall_us.push(wall.as_secs_f64() * 1e6);
+            cpu_us.push(cpu.as_secs_f64() * 1e6);
             thrusts
         });
     }
-    let mean_us = times_us.iter().sum::<f64>() / times_us.len().max(1) as f64;
-    times_us.sort_by(f64::total_cmp);
-    let at = |q: f64| {
-        times_us
-            .get(((times_us.len() as f64 - 1.0) * q).round() as usize)
-            .copied()
-            .unwrap_or(0.0)
-    };
+    let [mean_us, p50_us, p99_us, max_us] = summary(&mut wall_us);
+    let [cpu_mean_us, cpu_p50_us, cpu_p99_us, cpu_max_us] = summary(&mut cpu_us);
     DecisionTimes {
         decisions: steps,
         hits: flight.hits(),
         mean_us,
-        p50_us: at(0.5),
-        p99_us: at(0.99),
-        max_us: at(1.0),
+        p50_us,
+        p99_us,
+        max_us,
+        cpu_mean_us,
+        cpu_p50_us,
+        cpu_p99_us,
+        cpu_max_us,
         budget_us: sim.model.dt_secs * 1e6,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use policy::Observation;
+
+    /// Waits 1 ms per decision without computing.
+    #[derive(Debug)]
+    struct Sleeper;
+
+    impl Policy for Sleeper {
+        fn name(&self) -> &str {
+            "sleeper"
+        }
+        fn reset(&mut self) {}
+        fn act(&mut self, _observation: &Observation) -> Thrusts {
+            std::thread::sleep(Duration::from_millis(1));
+            Thrusts::new(0.5, 0.5)
+        }
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn decisions_are_timed_in_wall_and_in_cpu_time_apart() {
+        let sim = SimConfig::default();
+        let targets = generate(1, 10, TargetArea::default());
+        let settings = crate::EvalSettings {
+            duration_secs: 0.2,
+            ..crate::EvalSettings::default()
+        };
+        let times = time_decisions(&mut Sleeper, &sim, &targets, &settings);
+        assert_eq!(times.decisions, 20);
+        assert!(
+            times.p50_us >= 1000.0 && times.max_us >= times.p99_us,
+            "{times:?}"
+        );
+        // A sleep costs the thread microseconds of CPU, not the millisecond it waits.
+        assert!(times.cpu_p50_us < 500.0, "{times:?}");
+        assert!(times.cpu_max_us >= times.cpu_p99_us, "{times:?}");
     }
 }

@@ -80,7 +80,8 @@ enum Command {
         #[arg(long, conflicts_with = "rerun_save")]
         decisions_csv: Option<PathBuf>,
     },
-    /// Time every decision of a policy over a benchmark flight (p50, p99, max per 10 ms step).
+    /// Time every decision of a policy over a benchmark flight (p50, p99, max per 10 ms step),
+    /// in wall time and in the thread's CPU time.
     BenchPolicy {
         /// `heuristic` or a policy file.
         #[arg(long)]
@@ -309,7 +310,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string(&times)?);
             } else {
                 println!(
-                    "{policy} ({}): {} decisions, {} hits; per decision mean {:.0} us, p50 {:.0} us, p99 {:.0} us, max {:.0} us of a {:.0} us step (one core)",
+                    "{policy} ({}): {} decisions, {} hits; per decision mean {:.0} us, p50 {:.0} us, p99 {:.0} us, max {:.0} us of a {:.0} us step (one core); in the thread's CPU time mean {:.0} us, p50 {:.0} us, p99 {:.0} us, max {:.0} us",
                     flier.name(),
                     times.decisions,
                     times.hits,
@@ -317,7 +318,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     times.p50_us,
                     times.p99_us,
                     times.max_us,
-                    times.budget_us
+                    times.budget_us,
+                    times.cpu_mean_us,
+                    times.cpu_p50_us,
+                    times.cpu_p99_us,
+                    times.cpu_max_us,
                 );
             }
             Ok(())
