@@ -169,7 +169,8 @@ pub fn time_decisions(
     }
 }
 
-#[cfg(test)]
+// The test reads the thread CPU clock, which only unix has here.
+#[cfg(all(test, unix))]
 mod tests {
     use super::*;
     use policy::Observation;
@@ -189,7 +190,6 @@ mod tests {
         }
     }
 
-    #[cfg(unix)]
     #[test]
     fn decisions_are_timed_in_wall_and_in_cpu_time_apart() {
         let sim = SimConfig::default();
