@@ -43,6 +43,10 @@ use crate::error::PolicyError;
 use crate::mlp::MlpPolicy;
 use crate::observation::{MAX_LOOK_AHEAD, Observation, Policy, Upcoming};
 
+/// Rollouts a plan scores side by side (`Expert::rollouts`): enough independent chains of
+/// model steps to keep a core busy.
+const ROLLOUT_LANES: usize = 8;
+
 /// The weights of a rollout's cost.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -267,11 +271,6 @@ impl Chase {
     }
 }
 
-fn distance(state: &State, target: Target) -> f64 {
-    let (dx, dy) = (target.x_m - state.x_m, target.y_m - state.y_m);
-    (dx * dx + dy * dy).sqrt()
-}
-
 /// The running cost of one rollout (the terms of the module docs), shared by the plans'
 /// rollouts and the guide's.
 struct Tally<'a> {
@@ -309,11 +308,14 @@ impl<'a> Tally<'a> {
         let w = self.weights;
         let dt = self.dt_secs;
         self.steps += 1;
-        if self.hits < self.chase.len && self.world.is_hit(state, self.chase.at(self.hits)) {
+        // The hit test's distance is the cost's too, unless the target is hit: one square root.
+        let mut distance_m = World::distance_m(state, self.chase.at(self.hits));
+        if self.hits < self.chase.len && distance_m < self.world.hit_radius_m {
             self.hits += 1;
             self.cost += -w.hit + w.hit_time_per_s * self.steps as f64 * dt;
+            distance_m = World::distance_m(state, self.chase.at(self.hits));
         }
-        self.cost += w.distance_per_m_s * distance(state, self.chase.at(self.hits)) * dt;
+        self.cost += w.distance_per_m_s * distance_m * dt;
         if !self.world.in_bounds(state) {
             self.cost += w.off_screen_per_s * dt;
         }
@@ -327,7 +329,7 @@ impl<'a> Tally<'a> {
         let w = self.weights;
         let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
         self.cost
-            + w.end_distance_per_m * distance(state, self.chase.at(self.hits))
+            + w.end_distance_per_m * World::distance_m(state, self.chase.at(self.hits))
             + w.end_speed * speed_sq
             + w.end_pitch * state.pitch_rad.powi(2)
             + w.end_pitch_rate * state.pitch_velocity_radps.powi(2)
@@ -483,19 +485,48 @@ impl Expert {
 
     /// The cost of flying `plan` from `start` after `previous`, chasing `chase`.
     fn rollout(&self, start: State, previous: Knot, chase: &Chase, plan: &[Knot]) -> f64 {
-        let mut tally = Tally::new(self, chase);
-        let mut state = start;
-        let mut before = previous;
-        for knot in plan {
-            tally.thrust_change(before, *knot);
-            before = *knot;
-            let thrusts = Thrusts::new(knot[0], knot[1]);
+        let [cost] = self.rollouts(start, previous, chase, [plan]);
+        cost
+    }
+
+    /// The costs of `N` plans from the same start, rolled side by side: each is the same
+    /// arithmetic as alone, but `N` independent chains of model steps let the core overlap
+    /// them where one chain leaves it waiting on each step's latency.
+    fn rollouts<const N: usize>(
+        &self,
+        start: State,
+        previous: Knot,
+        chase: &Chase,
+        plans: [&[Knot]; N],
+    ) -> [f64; N] {
+        let mut tallies: [Tally; N] = std::array::from_fn(|_| Tally::new(self, chase));
+        let mut states = [start; N];
+        let mut before = [previous; N];
+        let knots = plans.iter().map(|plan| plan.len()).min().unwrap_or(0);
+        debug_assert!(plans.iter().all(|plan| plan.len() == knots));
+        #[allow(
+            clippy::needless_range_loop,
+            reason = "one knot index into all N plans"
+        )]
+        for knot in 0..knots {
+            let thrusts: [Thrusts; N] = std::array::from_fn(|lane| {
+                let after = plans[lane][knot];
+                tallies[lane].thrust_change(before[lane], after);
+                before[lane] = after;
+                Thrusts::new(after[0], after[1])
+            });
             for _ in 0..self.config.knot_steps {
-                state = step(&self.model, &state, thrusts);
-                tally.stepped(&state);
+                for lane in 0..N {
+                    states[lane] = step(&self.model, &states[lane], thrusts[lane]);
+                    tallies[lane].stepped(&states[lane]);
+                }
             }
         }
-        tally.finish(&state)
+        let mut costs = [0.0; N];
+        for ((cost, tally), state) in costs.iter_mut().zip(tallies).zip(&states) {
+            *cost = tally.finish(state);
+        }
+        costs
     }
 
     /// Rolls the guide's closed-loop flight from the plan's start over the horizon into
@@ -585,66 +616,76 @@ impl Expert {
     }
 
     /// Runs `count` rollouts of the plan in the making (fitting the distribution after each
-    /// full iteration).
+    /// full iteration), [`ROLLOUT_LANES`] at a time where the iteration and `count` leave room:
+    /// samples are drawn and scored in the same order as one by one, so the plan is too.
     fn plan_some(&mut self, count: usize) {
         let Some(mut planning) = self.planning.take() else {
             return;
         };
         let h = self.config.horizon_knots;
-        for _ in 0..count {
-            if planning.iteration >= self.config.iterations {
-                break;
-            }
+        let mut done = 0;
+        while done < count && planning.iteration < self.config.iterations {
+            let batch = ROLLOUT_LANES
+                .min(count - done)
+                .min(self.config.samples - planning.count());
             let at = planning.samples.len();
-            if planning.count() == 0 && planning.iteration == 0 {
-                // The warm start itself competes as the first sample.
-                let Planning { samples, mean, .. } = &mut planning;
-                samples.extend_from_slice(mean);
-            } else if planning.count() == 1
-                && planning.iteration == 0
-                && !planning.guide_plan.is_empty()
-            {
-                // So does the guide's flight.
-                let Planning {
-                    samples,
-                    guide_plan,
-                    ..
-                } = &mut planning;
-                samples.extend_from_slice(guide_plan);
+            for index in planning.count()..planning.count() + batch {
+                Self::draw(&mut planning, index);
+            }
+            let plans = &planning.samples[at..at + batch * h];
+            let mut costs = [0.0; ROLLOUT_LANES];
+            if batch == ROLLOUT_LANES {
+                let plans: [&[Knot]; ROLLOUT_LANES] =
+                    std::array::from_fn(|lane| &plans[lane * h..(lane + 1) * h]);
+                costs = self.rollouts(planning.start, planning.previous, &planning.chase, plans);
             } else {
-                let Planning {
-                    samples,
-                    mean,
-                    std,
-                    rng,
-                    ..
-                } = &mut planning;
-                for (m, s) in mean.iter().zip(std.iter()) {
-                    let mut knot = [0.0; 2];
-                    for k in 0..2 {
-                        let z: f64 = StandardNormal.sample(rng);
-                        knot[k] = (m[k] + s[k] * z).clamp(0.0, 1.0);
-                    }
-                    samples.push(knot);
+                for (cost, plan) in costs.iter_mut().zip(plans.chunks_exact(h)) {
+                    *cost = self.rollout(planning.start, planning.previous, &planning.chase, plan);
                 }
             }
-            let cost = self.rollout(
-                planning.start,
-                planning.previous,
-                &planning.chase,
-                &planning.samples[at..at + h],
-            );
-            if cost < planning.best_cost {
-                planning.best_cost = cost;
-                let Planning { samples, best, .. } = &mut planning;
-                best.copy_from_slice(&samples[at..at + h]);
+            for (lane, &cost) in costs[..batch].iter().enumerate() {
+                if cost < planning.best_cost {
+                    planning.best_cost = cost;
+                    let from = at + lane * h;
+                    let Planning { samples, best, .. } = &mut planning;
+                    best.copy_from_slice(&samples[from..from + h]);
+                }
+                planning.costs.push(cost);
             }
-            planning.costs.push(cost);
+            done += batch;
             if planning.count() == self.config.samples {
                 self.refit(&mut planning);
             }
         }
         self.planning = Some(planning);
+    }
+
+    /// Appends the iteration's sample `index`: the warm start first, then the guide's flight
+    /// (with a guide), then draws from the distribution.
+    fn draw(planning: &mut Planning, index: usize) {
+        let Planning {
+            samples,
+            mean,
+            std,
+            rng,
+            guide_plan,
+            iteration,
+            ..
+        } = planning;
+        if *iteration == 0 && index == 0 {
+            samples.extend_from_slice(mean);
+        } else if *iteration == 0 && index == 1 && !guide_plan.is_empty() {
+            samples.extend_from_slice(guide_plan);
+        } else {
+            for (m, s) in mean.iter().zip(std.iter()) {
+                let mut knot = [0.0; 2];
+                for k in 0..2 {
+                    let z: f64 = StandardNormal.sample(rng);
+                    knot[k] = (m[k] + s[k] * z).clamp(0.0, 1.0);
+                }
+                samples.push(knot);
+            }
+        }
     }
 
     /// Fits mean and spread to the elites; ties are broken by sample index.
@@ -1125,6 +1166,45 @@ mod tests {
         let cost = |e: &Expert| e.rollout(State::START, HOVER, &chase, &zigzag);
         // Nine changes of 0.1 between knots plus none from hover into the first.
         assert!((cost(&smooth) - cost(&plain) - 3.0 * 0.1 * 9.0).abs() < 1e-9);
+    }
+
+    /// Rolled side by side, each plan costs what it costs alone, to the bit: hits along the
+    /// chase, the edge and the end terms included.
+    #[test]
+    fn rollouts_side_by_side_cost_what_each_costs_alone() {
+        use rand::Rng;
+        let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let observation = Observation {
+            state: State::START,
+            target: Target::new(0.0, 0.15),
+            upcoming: Upcoming::from_slice(&[Target::new(0.05, 0.3), Target::new(-0.4, 0.2)]),
+        };
+        let chase = Chase::new(&observation, 2);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut plans: Vec<Vec<Knot>> = (0..ROLLOUT_LANES)
+            .map(|_| {
+                (0..10)
+                    .map(|_| [rng.random_range(0.3..0.8), rng.random_range(0.3..0.8)])
+                    .collect()
+            })
+            .collect();
+        plans[0] = vec![[0.6, 0.6]; 10];
+        plans[1] = vec![[1.0, 1.0]; 10];
+        let alone: Vec<u64> = plans
+            .iter()
+            .map(|plan| expert.rollout(State::START, HOVER, &chase, plan).to_bits())
+            .collect();
+        let together = expert.rollouts(
+            State::START,
+            HOVER,
+            &chase,
+            std::array::from_fn::<_, ROLLOUT_LANES, _>(|lane| plans[lane].as_slice()),
+        );
+        assert_eq!(together.map(f64::to_bits).to_vec(), alone);
+        // The climb hits the first target (its cost has the reward); full thrust leaves the
+        // screen (its cost has the edge's).
+        assert!(f64::from_bits(alone[0]) < f64::from_bits(alone[2]).min(0.0));
+        assert!(f64::from_bits(alone[1]) > 1000.0 * 0.5);
     }
 
     #[test]

@@ -126,11 +126,13 @@ impl Thrusts {
         right: 0.5,
     };
 
+    #[inline]
     pub fn new(left: f64, right: f64) -> Self {
         Self { left, right }
     }
 
     /// Each command clamped to [0, 1], NaN read as 0 (no thrust), and whether anything changed.
+    #[inline]
     pub fn clamped(self) -> (Thrusts, bool) {
         let left = clamp_fraction(self.left);
         let right = clamp_fraction(self.right);
@@ -140,6 +142,7 @@ impl Thrusts {
     }
 }
 
+#[inline]
 fn clamp_fraction(value: f64) -> f64 {
     if value.is_nan() {
         0.0

@@ -36,24 +36,37 @@ impl Default for World {
 
 impl World {
     /// True while the drone is on the screen (edges included).
+    // `#[inline]` on these small tests: the planners call them after every model step of
+    // every rollout, from another crate.
+    #[inline]
     pub fn in_bounds(&self, state: &State) -> bool {
         self.contains(state.x_m, state.y_m)
     }
 
     /// True when the point lies on the screen (edges included).
+    #[inline]
     pub fn contains(&self, x_m: f64, y_m: f64) -> bool {
         (self.x_min_m..=self.x_max_m).contains(&x_m) && (self.y_min_m..=self.y_max_m).contains(&y_m)
     }
 
     /// The seed's hit test: Euclidean distance strictly below `radius_m`.
+    #[inline]
     pub fn is_within(state: &State, target: Target, radius_m: f64) -> bool {
+        Self::distance_m(state, target) < radius_m
+    }
+
+    /// The distance the hit test measures, m: the one definition, so a planner's cost that
+    /// also needs it computes it once.
+    #[inline]
+    pub fn distance_m(state: &State, target: Target) -> f64 {
         let dx = state.x_m - target.x_m;
         let dy = state.y_m - target.y_m;
         // sqrt(dx²+dy²) rather than hypot: the same rounding as the seed at the boundary.
-        (dx * dx + dy * dy).sqrt() < radius_m
+        (dx * dx + dy * dy).sqrt()
     }
 
     /// The seed's hit test with this world's radius.
+    #[inline]
     pub fn is_hit(&self, state: &State, target: Target) -> bool {
         Self::is_within(state, target, self.hit_radius_m)
     }
