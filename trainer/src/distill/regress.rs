@@ -143,8 +143,36 @@ impl Regressor {
         }
     }
 
-    /// Forward pass keeping every layer's output (`outputs[0]` is the standardised input).
+    /// Forward pass keeping every layer's output (`outputs[0]` is the standardised input); the
+    /// epochs lay the weights out once per minibatch instead.
+    #[cfg(test)]
     fn forward(&self, input: &[f32], outputs: &mut [Vec<f32>]) {
+        self.forward_by_input(&self.weights_by_input(), input, outputs);
+    }
+
+    /// The parameters with each layer's weights input-major (`[input][output]`; the biases
+    /// where they were), for [`Self::forward_by_input`].
+    fn weights_by_input(&self) -> Vec<f32> {
+        let mut by_input = self.parameters.clone();
+        let mut offset = 0;
+        for w in self.layers.windows(2) {
+            let (n_in, n_out) = (w[0], w[1]);
+            for o in 0..n_out {
+                for i in 0..n_in {
+                    by_input[offset + i * n_out + o] = self.parameters[offset + o * n_in + i];
+                }
+            }
+            offset += n_in * n_out + n_out;
+        }
+        by_input
+    }
+
+    /// [`Self::forward`] with the weights as [`Self::weights_by_input`] gives them. Each output
+    /// sums its row over the inputs in order from -0.0, as `Iterator::sum` does, but all of a
+    /// layer's outputs advance together, input by input: independent sums the core vectorises
+    /// where one chain per output was scalar (the same bits; the regression is the serial
+    /// part of a DAgger round).
+    fn forward_by_input(&self, by_input: &[f32], input: &[f32], outputs: &mut [Vec<f32>]) {
         self.normalizer.apply(input, &mut outputs[0]);
         let last = self.layers.len() - 2;
         let mut offset = 0;
@@ -152,10 +180,16 @@ impl Regressor {
             let (n_in, n_out) = (w[0], w[1]);
             let (before, after) = outputs.split_at_mut(index + 1);
             let (x, y) = (&before[index], &mut after[0]);
-            let weights = &self.parameters[offset..offset + n_in * n_out];
-            let biases = &self.parameters[offset + n_in * n_out..offset + n_in * n_out + n_out];
-            for ((out, row), &b) in y.iter_mut().zip(weights.chunks_exact(n_in)).zip(biases) {
-                let z = b + row.iter().zip(x).map(|(w, x)| w * x).sum::<f32>();
+            let columns = &by_input[offset..offset + n_in * n_out];
+            let biases = &by_input[offset + n_in * n_out..offset + n_in * n_out + n_out];
+            y.iter_mut().for_each(|v| *v = -0.0);
+            for (column, &xi) in columns.chunks_exact(n_out).zip(x.iter()) {
+                for (sum, &w) in y.iter_mut().zip(column) {
+                    *sum += w * xi;
+                }
+            }
+            for (out, &b) in y.iter_mut().zip(biases) {
+                let z = b + *out;
                 *out = if index < last {
                     activate(self.activation, z)
                 } else {
@@ -186,8 +220,11 @@ impl Regressor {
         let mut squared_error = 0.0f64;
         for chunk in order.chunks(batch) {
             gradient.iter_mut().for_each(|g| *g = 0.0);
+            // The weights change once per minibatch: laid out for the forward pass once too.
+            let by_input = self.weights_by_input();
             for &row in chunk {
-                self.forward(&inputs[row * width..(row + 1) * width], &mut outputs);
+                let input = &inputs[row * width..(row + 1) * width];
+                self.forward_by_input(&by_input, input, &mut outputs);
                 squared_error += self.backward(
                     &outputs,
                     &labels[row * 2..row * 2 + 2],
@@ -359,6 +396,50 @@ mod tests {
             for k in 0..2 {
                 let expected = outputs[2][k].clamp(0.0, 1.0);
                 assert!((flown[k] - expected).abs() < 1e-4, "{flown:?} {expected}");
+            }
+        }
+    }
+
+    /// The forward pass is each layer's `b + row . x` summed over the inputs in order by
+    /// `Iterator::sum`, to the bit: what the shipped networks were trained with.
+    #[test]
+    fn the_forward_pass_sums_each_row_in_order_to_the_bit() {
+        let layers = vec![10, 64, 64, 2];
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let rows: Vec<f32> = (0..10 * 20)
+            .map(|_| rng.random_range(-2.0..2.0f32))
+            .collect();
+        let net = Regressor::new(
+            layers.clone(),
+            Activation::Tanh,
+            Normalizer::fit(&rows, 10),
+            &mut rng,
+        );
+        let mut outputs: Vec<Vec<f32>> = layers.iter().map(|&n| vec![0.0; n]).collect();
+        for row in rows.chunks_exact(10) {
+            net.forward(row, &mut outputs);
+            let mut x = vec![0.0; 10];
+            net.normalizer.apply(row, &mut x);
+            let mut offset = 0;
+            for (index, w) in layers.windows(2).enumerate() {
+                let (n_in, n_out) = (w[0], w[1]);
+                let weights = &net.parameters[offset..offset + n_in * n_out];
+                let biases = &net.parameters[offset + n_in * n_out..offset + n_in * n_out + n_out];
+                x = weights
+                    .chunks_exact(n_in)
+                    .zip(biases)
+                    .map(|(row, &b)| {
+                        let z = b + row.iter().zip(&x).map(|(w, x)| w * x).sum::<f32>();
+                        if index < 2 {
+                            activate(net.activation, z)
+                        } else {
+                            z
+                        }
+                    })
+                    .collect();
+                offset += n_in * n_out + n_out;
+                let bits = |v: &[f32]| v.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&outputs[index + 1]), bits(&x), "layer {index}");
             }
         }
     }
