@@ -12,6 +12,7 @@ use policy::{Mlp, MlpTopology, OutputActivation};
 use rand::Rng;
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 
 /// Per-feature mean and spread of the inputs.
 #[derive(Debug, Clone, PartialEq)]
@@ -143,17 +144,37 @@ impl Regressor {
         }
     }
 
+    /// Where each layer's values lie in a sample's flat buffer of all layers' values (the
+    /// input's first): `offsets[layer]..offsets[layer] + layers[layer]`.
+    fn value_offsets(&self) -> Vec<usize> {
+        self.layers
+            .iter()
+            .scan(0, |next, &n| {
+                let at = *next;
+                *next += n;
+                Some(at)
+            })
+            .collect()
+    }
+
     /// Forward pass keeping every layer's output (`outputs[0]` is the standardised input); the
-    /// epochs lay the weights out once per minibatch instead.
+    /// epochs lay the weights out once per minibatch and keep the values flat instead.
     #[cfg(test)]
     fn forward(&self, input: &[f32], outputs: &mut [Vec<f32>]) {
-        self.forward_by_input(&self.weights_by_input(), input, outputs);
+        let mut by_input = Vec::new();
+        self.weights_by_input(&mut by_input);
+        let offsets = self.value_offsets();
+        let mut values = vec![0.0; self.layers.iter().sum()];
+        self.forward_by_input(&by_input, &offsets, input, &mut values);
+        for ((out, &at), &n) in outputs.iter_mut().zip(&offsets).zip(&self.layers) {
+            out.copy_from_slice(&values[at..at + n]);
+        }
     }
 
     /// The parameters with each layer's weights input-major (`[input][output]`; the biases
-    /// where they were), for [`Self::forward_by_input`].
-    fn weights_by_input(&self) -> Vec<f32> {
-        let mut by_input = self.parameters.clone();
+    /// where they were), for [`Self::forward_by_input`], into `by_input`.
+    fn weights_by_input(&self, by_input: &mut Vec<f32>) {
+        by_input.clone_from(&self.parameters);
         let mut offset = 0;
         for w in self.layers.windows(2) {
             let (n_in, n_out) = (w[0], w[1]);
@@ -164,22 +185,27 @@ impl Regressor {
             }
             offset += n_in * n_out + n_out;
         }
-        by_input
     }
 
-    /// [`Self::forward`] with the weights as [`Self::weights_by_input`] gives them. Each output
-    /// sums its row over the inputs in order from -0.0, as `Iterator::sum` does, but all of a
-    /// layer's outputs advance together, input by input: independent sums the core vectorises
-    /// where one chain per output was scalar (the same bits; the regression is the serial
-    /// part of a DAgger round).
-    fn forward_by_input(&self, by_input: &[f32], input: &[f32], outputs: &mut [Vec<f32>]) {
-        self.normalizer.apply(input, &mut outputs[0]);
+    /// The forward pass into `values` (all layers' values, flat at `offsets`), with the weights
+    /// as [`Self::weights_by_input`] gives them. Each output sums its row over the inputs in
+    /// order from -0.0, as `Iterator::sum` does, but all of a layer's outputs advance
+    /// together, input by input: independent sums the core vectorises where one chain per
+    /// output was scalar (the same bits).
+    fn forward_by_input(
+        &self,
+        by_input: &[f32],
+        offsets: &[usize],
+        input: &[f32],
+        values: &mut [f32],
+    ) {
+        self.normalizer.apply(input, &mut values[..self.layers[0]]);
         let last = self.layers.len() - 2;
         let mut offset = 0;
         for (index, w) in self.layers.windows(2).enumerate() {
             let (n_in, n_out) = (w[0], w[1]);
-            let (before, after) = outputs.split_at_mut(index + 1);
-            let (x, y) = (&before[index], &mut after[0]);
+            let (before, after) = values.split_at_mut(offsets[index + 1]);
+            let (x, y) = (&before[offsets[index]..], &mut after[..n_out]);
             let columns = &by_input[offset..offset + n_in * n_out];
             let biases = &by_input[offset + n_in * n_out..offset + n_in * n_out + n_out];
             y.iter_mut().for_each(|v| *v = -0.0);
@@ -202,6 +228,11 @@ impl Regressor {
 
     /// One pass over `inputs` (`width` per row) and `labels` (2 per row) in a seeded order, in
     /// minibatches of `batch`; returns the mean squared error per output seen during the pass.
+    ///
+    /// A minibatch is spread over the rayon pool with the bits of one sample after another:
+    /// the weights are fixed within it, so each sample's forward pass and deltas are its own
+    /// (one task per sample), and each parameter's gradient adds the samples' terms in
+    /// their order (one task per layer row). The thread count changes nothing.
     pub fn epoch(
         &mut self,
         inputs: &[f32],
@@ -214,24 +245,34 @@ impl Regressor {
         let rows = inputs.len() / width;
         let mut order: Vec<usize> = (0..rows).collect();
         order.shuffle(rng);
-        let mut outputs: Vec<Vec<f32>> = self.layers.iter().map(|&n| vec![0.0; n]).collect();
-        let mut deltas: Vec<Vec<f32>> = self.layers.iter().map(|&n| vec![0.0; n]).collect();
+        let offsets = self.value_offsets();
+        // Per sample: every layer's values, then every layer's deltas (the same layout).
+        let values_len: usize = self.layers.iter().sum();
+        let stride = 2 * values_len;
+        let mut work = vec![0.0f32; batch.min(rows) * stride];
+        let mut errors = Vec::with_capacity(batch);
+        let mut by_input = Vec::new();
         let mut gradient = vec![0.0f32; self.parameters.len()];
         let mut squared_error = 0.0f64;
         for chunk in order.chunks(batch) {
-            gradient.iter_mut().for_each(|g| *g = 0.0);
             // The weights change once per minibatch: laid out for the forward pass once too.
-            let by_input = self.weights_by_input();
-            for &row in chunk {
-                let input = &inputs[row * width..(row + 1) * width];
-                self.forward_by_input(&by_input, input, &mut outputs);
-                squared_error += self.backward(
-                    &outputs,
-                    &labels[row * 2..row * 2 + 2],
-                    &mut deltas,
-                    &mut gradient,
-                );
+            self.weights_by_input(&mut by_input);
+            let samples = &mut work[..chunk.len() * stride];
+            samples
+                .par_chunks_mut(stride)
+                .zip(chunk.par_iter())
+                .map(|(sample, &row)| {
+                    let (values, deltas) = sample.split_at_mut(values_len);
+                    let input = &inputs[row * width..(row + 1) * width];
+                    self.forward_by_input(&by_input, &offsets, input, values);
+                    self.deltas(&offsets, values, &labels[row * 2..row * 2 + 2], deltas)
+                })
+                .collect_into_vec(&mut errors);
+            // Added one by one, as the samples came.
+            for error in &errors {
+                squared_error += error;
             }
+            self.accumulate(&offsets, samples, stride, &mut gradient);
             let scale = 1.0 / chunk.len() as f32;
             gradient.iter_mut().for_each(|g| *g *= scale);
             self.adam_step(&gradient, learning_rate);
@@ -239,7 +280,71 @@ impl Regressor {
         squared_error / (2 * rows.max(1)) as f64
     }
 
-    /// Adds one sample's gradient of 1/2 squared error; returns its squared error.
+    /// One sample's deltas of 1/2 squared error (d loss / d pre-activation) into `deltas`
+    /// (laid out as `values`); returns its squared error.
+    fn deltas(&self, offsets: &[usize], values: &[f32], label: &[f32], deltas: &mut [f32]) -> f64 {
+        let depth = self.layers.len() - 1;
+        let mut error = 0.0f64;
+        for k in 0..2 {
+            let d = values[offsets[depth] + k] - label[k];
+            deltas[offsets[depth] + k] = d;
+            error += f64::from(d * d);
+        }
+        let mut base = self.parameters.len();
+        for index in (1..depth).rev() {
+            let (n_in, n_out) = (self.layers[index], self.layers[index + 1]);
+            base -= n_in * n_out + n_out;
+            let weights = &self.parameters[base..base + n_in * n_out];
+            let (lower, upper) = deltas.split_at_mut(offsets[index + 1]);
+            let delta = &upper[..n_out];
+            let below = &mut lower[offsets[index]..];
+            below.iter_mut().for_each(|v| *v = 0.0);
+            for (row, &d) in weights.chunks_exact(n_in).zip(delta.iter()) {
+                for (b, &w) in below.iter_mut().zip(row) {
+                    *b += w * d;
+                }
+            }
+            let x = &values[offsets[index]..offsets[index] + n_in];
+            for (b, &y) in below.iter_mut().zip(x) {
+                *b *= derivative(self.activation, y);
+            }
+        }
+        error
+    }
+
+    /// The minibatch's gradient (summed, not yet averaged) into `gradient`: each parameter adds
+    /// the samples' terms from 0.0 in the samples' order, one layer row per task.
+    fn accumulate(&self, offsets: &[usize], samples: &[f32], stride: usize, gradient: &mut [f32]) {
+        let values_len = stride / 2;
+        let mut rows: Vec<(usize, usize, &mut [f32], &mut f32)> = Vec::new();
+        let mut rest = gradient;
+        for (index, w) in self.layers.windows(2).enumerate() {
+            let (n_in, n_out) = (w[0], w[1]);
+            let (layer, tail) = std::mem::take(&mut rest).split_at_mut(n_in * n_out + n_out);
+            rest = tail;
+            let (weights, biases) = layer.split_at_mut(n_in * n_out);
+            for (o, (row, bias)) in weights.chunks_exact_mut(n_in).zip(biases).enumerate() {
+                rows.push((index, o, row, bias));
+            }
+        }
+        rows.into_par_iter().for_each(|(index, o, row, bias)| {
+            row.iter_mut().for_each(|g| *g = 0.0);
+            *bias = 0.0;
+            let (x_at, d_at) = (offsets[index], values_len + offsets[index + 1] + o);
+            let n_in = row.len();
+            for sample in samples.chunks_exact(stride) {
+                let d = sample[d_at];
+                for (g, &xi) in row.iter_mut().zip(&sample[x_at..x_at + n_in]) {
+                    *g += d * xi;
+                }
+                *bias += d;
+            }
+        });
+    }
+
+    /// Adds one sample's gradient of 1/2 squared error to `gradient` and returns its squared
+    /// error, the way the epochs did one sample after another (their reference in tests).
+    #[cfg(test)]
     fn backward(
         &self,
         outputs: &[Vec<f32>],
@@ -442,6 +547,70 @@ mod tests {
                 assert_eq!(bits(&outputs[index + 1]), bits(&x), "layer {index}");
             }
         }
+    }
+
+    /// The old epoch: one sample after another, each adding its gradient to the minibatch's.
+    fn epoch_one_by_one(
+        net: &mut Regressor,
+        inputs: &[f32],
+        labels: &[f32],
+        batch: usize,
+        learning_rate: f32,
+        rng: &mut ChaCha8Rng,
+    ) -> f64 {
+        let width = net.layers[0];
+        let rows = inputs.len() / width;
+        let mut order: Vec<usize> = (0..rows).collect();
+        order.shuffle(rng);
+        let mut outputs: Vec<Vec<f32>> = net.layers.iter().map(|&n| vec![0.0; n]).collect();
+        let mut deltas = outputs.clone();
+        let mut gradient = vec![0.0f32; net.parameters.len()];
+        let mut squared_error = 0.0f64;
+        for chunk in order.chunks(batch) {
+            gradient.iter_mut().for_each(|g| *g = 0.0);
+            for &row in chunk {
+                net.forward(&inputs[row * width..(row + 1) * width], &mut outputs);
+                squared_error += net.backward(
+                    &outputs,
+                    &labels[row * 2..row * 2 + 2],
+                    &mut deltas,
+                    &mut gradient,
+                );
+            }
+            let scale = 1.0 / chunk.len() as f32;
+            gradient.iter_mut().for_each(|g| *g *= scale);
+            net.adam_step(&gradient, learning_rate);
+        }
+        squared_error / (2 * rows.max(1)) as f64
+    }
+
+    /// Spreading a minibatch over threads keeps the bits of one sample after another, on any
+    /// thread count (a last minibatch shorter than the rest included).
+    #[test]
+    fn epochs_on_threads_fit_the_bits_of_one_sample_after_another() {
+        let (inputs, labels) = data(333);
+        let fit = |threads: Option<usize>| {
+            let mut rng = ChaCha8Rng::seed_from_u64(5);
+            let normalizer = Normalizer::fit(&inputs, 3);
+            let mut net =
+                Regressor::new(vec![3, 24, 16, 2], Activation::Tanh, normalizer, &mut rng);
+            let mut errors = Vec::new();
+            for _ in 0..3 {
+                errors.push(match threads {
+                    None => epoch_one_by_one(&mut net, &inputs, &labels, 64, 1e-2, &mut rng),
+                    Some(threads) => rayon::ThreadPoolBuilder::new()
+                        .num_threads(threads)
+                        .build()
+                        .unwrap()
+                        .install(|| net.epoch(&inputs, &labels, 64, 1e-2, &mut rng)),
+                });
+            }
+            let bits: Vec<u32> = net.parameters.iter().map(|p| p.to_bits()).collect();
+            (bits, errors.iter().map(|e| e.to_bits()).collect::<Vec<_>>())
+        };
+        let reference = fit(None);
+        assert_eq!(fit(Some(1)), reference);
+        assert_eq!(fit(Some(3)), reference);
     }
 
     #[test]
