@@ -343,55 +343,27 @@ impl Regressor {
     }
 
     /// Adds one sample's gradient of 1/2 squared error to `gradient` and returns its squared
-    /// error, the way the epochs did one sample after another (their reference in tests).
+    /// error: [`Self::deltas`], then each term added as the epochs did one sample after
+    /// another (their reference in tests).
     #[cfg(test)]
-    fn backward(
-        &self,
-        outputs: &[Vec<f32>],
-        label: &[f32],
-        deltas: &mut [Vec<f32>],
-        gradient: &mut [f32],
-    ) -> f64 {
-        let depth = self.layers.len() - 1;
-        let mut error = 0.0f64;
-        for k in 0..2 {
-            let d = outputs[depth][k] - label[k];
-            deltas[depth][k] = d;
-            error += f64::from(d * d);
-        }
-        // Offsets of each layer's parameters.
-        let mut offsets = Vec::with_capacity(depth);
-        let mut offset = 0;
-        for w in self.layers.windows(2) {
-            offsets.push(offset);
-            offset += w[0] * w[1] + w[1];
-        }
-        for index in (0..depth).rev() {
-            let (n_in, n_out) = (self.layers[index], self.layers[index + 1]);
-            let base = offsets[index];
-            let (lower, upper) = deltas.split_at_mut(index + 1);
-            let delta = &upper[0];
-            let x = &outputs[index];
-            for (o, &d) in delta.iter().enumerate().take(n_out) {
+    fn backward(&self, outputs: &[Vec<f32>], label: &[f32], gradient: &mut [f32]) -> f64 {
+        let offsets = self.value_offsets();
+        let values: Vec<f32> = outputs.concat();
+        let mut deltas = vec![0.0; values.len()];
+        let error = self.deltas(&offsets, &values, label, &mut deltas);
+        let mut base = 0;
+        for (index, w) in self.layers.windows(2).enumerate() {
+            let (n_in, n_out) = (w[0], w[1]);
+            let x = &values[offsets[index]..offsets[index] + n_in];
+            for o in 0..n_out {
+                let d = deltas[offsets[index + 1] + o];
                 let row = &mut gradient[base + o * n_in..base + (o + 1) * n_in];
                 for (g, &xi) in row.iter_mut().zip(x) {
                     *g += d * xi;
                 }
                 gradient[base + n_in * n_out + o] += d;
             }
-            if index > 0 {
-                let weights = &self.parameters[base..base + n_in * n_out];
-                let below = &mut lower[index];
-                below.iter_mut().for_each(|v| *v = 0.0);
-                for (row, &d) in weights.chunks_exact(n_in).zip(delta.iter()) {
-                    for (b, &w) in below.iter_mut().zip(row) {
-                        *b += w * d;
-                    }
-                }
-                for (b, &y) in below.iter_mut().zip(x) {
-                    *b *= derivative(self.activation, y);
-                }
-            }
+            base += n_in * n_out + n_out;
         }
         error
     }
@@ -563,19 +535,14 @@ mod tests {
         let mut order: Vec<usize> = (0..rows).collect();
         order.shuffle(rng);
         let mut outputs: Vec<Vec<f32>> = net.layers.iter().map(|&n| vec![0.0; n]).collect();
-        let mut deltas = outputs.clone();
         let mut gradient = vec![0.0f32; net.parameters.len()];
         let mut squared_error = 0.0f64;
         for chunk in order.chunks(batch) {
             gradient.iter_mut().for_each(|g| *g = 0.0);
             for &row in chunk {
                 net.forward(&inputs[row * width..(row + 1) * width], &mut outputs);
-                squared_error += net.backward(
-                    &outputs,
-                    &labels[row * 2..row * 2 + 2],
-                    &mut deltas,
-                    &mut gradient,
-                );
+                squared_error +=
+                    net.backward(&outputs, &labels[row * 2..row * 2 + 2], &mut gradient);
             }
             let scale = 1.0 / chunk.len() as f32;
             gradient.iter_mut().for_each(|g| *g *= scale);
@@ -624,10 +591,9 @@ mod tests {
             };
             let mut net = Regressor::new(vec![3, 5, 4, 2], activation, normalizer, &mut rng);
             let mut outputs: Vec<Vec<f32>> = [3, 5, 4, 2].iter().map(|&n| vec![0.0; n]).collect();
-            let mut deltas = outputs.clone();
             let mut gradient = vec![0.0; net.parameters.len()];
             net.forward(&inputs, &mut outputs);
-            net.backward(&outputs, &labels, &mut deltas, &mut gradient);
+            net.backward(&outputs, &labels, &mut gradient);
             let mut loss = |net: &Regressor| {
                 net.forward(&inputs, &mut outputs);
                 (0..2)
