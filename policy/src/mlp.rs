@@ -10,7 +10,7 @@ use vehicle_sim::Thrusts;
 
 use crate::error::PolicyError;
 use crate::features::Feature;
-use crate::neural::{Activation, activate, check_finite, dot, sigmoid, tanh};
+use crate::neural::{Activation, activate, check_finite, eight_and_remainder, sigmoid, tanh};
 use crate::observation::{Observation, Policy};
 
 /// How the last layer's two values become thrusts in [0, 1].
@@ -99,6 +99,27 @@ pub struct Mlp {
     topology: MlpTopology,
     output_activation: OutputActivation,
     parameters: Vec<f32>,
+    /// `parameters` with each layer's weights input-major ([`weights_by_input`]), the layout
+    /// [`Mlp::forward`] reads.
+    by_input: Vec<f32>,
+}
+
+/// `parameters` of an MLP of widths `layers` with each layer's weights input-major
+/// (`weight[in][out]`; the biases where they were), into `by_input`: a layer's outputs then
+/// advance together, input by input, in contiguous memory.
+pub fn weights_by_input(layers: &[usize], parameters: &[f32], by_input: &mut Vec<f32>) {
+    by_input.clear();
+    by_input.extend_from_slice(parameters);
+    let mut offset = 0;
+    for w in layers.windows(2) {
+        let (n_in, n_out) = (w[0], w[1]);
+        for o in 0..n_out {
+            for i in 0..n_in {
+                by_input[offset + i * n_out + o] = parameters[offset + o * n_in + i];
+            }
+        }
+        offset += n_in * n_out + n_out;
+    }
 }
 
 impl Mlp {
@@ -120,10 +141,13 @@ impl Mlp {
             });
         }
         check_finite(&parameters)?;
+        let mut by_input = Vec::new();
+        weights_by_input(&topology.layers, &parameters, &mut by_input);
         Ok(Self {
             topology,
             output_activation,
             parameters,
+            by_input,
         })
     }
 
@@ -144,37 +168,100 @@ impl Mlp {
         self.topology.layers[0]
     }
 
-    /// One forward pass; `a` and `b` are scratch of any size (grown to the widest layer).
+    /// One forward pass; `a` and `b` are scratch of any size.
+    ///
+    /// Each output is `bias + dot(row, x)` added as [`crate::neural::dot`] adds it (eight
+    /// partial sums, input `i` into sum `i % 8`, the remainder summed as `Iterator::sum`
+    /// does), but all of a layer's outputs advance together, input by input, from the
+    /// input-major weights: independent sums the core vectorises, where one output's chain of
+    /// additions left it waiting (the same bits; a flight step with a 10-64-64-2 network in
+    /// about three quarters of the time, `trainer bench-sim`).
     pub fn forward(&self, inputs: &[f32], a: &mut Vec<f32>, b: &mut Vec<f32>) -> [f32; 2] {
         let layers = &self.topology.layers;
         let widest = layers.iter().copied().max().unwrap_or(0);
         a.resize(widest, 0.0);
-        b.resize(widest, 0.0);
+        // `b`: a layer's outputs, then its eight partial sums per output.
+        b.resize(9 * widest, 0.0);
         a[..inputs.len()].copy_from_slice(inputs);
         let mut offset = 0;
         let last = layers.len() - 2;
         for (index, widths) in layers.windows(2).enumerate() {
             let (n_in, n_out) = (widths[0], widths[1]);
-            let weights = &self.parameters[offset..offset + n_out * n_in];
-            let biases = &self.parameters[offset + n_out * n_in..offset + n_out * n_in + n_out];
-            offset += n_out * n_in + n_out;
-            let x = &a[..n_in];
-            for ((out, row), &bias) in b[..n_out]
-                .iter_mut()
-                .zip(weights.chunks_exact(n_in))
-                .zip(biases)
-            {
-                *out = bias + dot(row, x);
+            let columns = &self.by_input[offset..offset + n_in * n_out];
+            let biases = &self.by_input[offset + n_in * n_out..offset + n_in * n_out + n_out];
+            offset += n_in * n_out + n_out;
+            let (out, partial) = b.split_at_mut(widest);
+            let (x, out) = (&a[..n_in], &mut out[..n_out]);
+            // The common widths with every length known at compile time (what the compiler
+            // vectorises without checks); the same operations in the same order as the rest.
+            match n_out {
+                2 => layer_sized::<2>(columns, biases, x, out),
+                64 => layer_sized::<64>(columns, biases, x, out),
+                _ => layer_any(columns, biases, x, out, &mut partial[..8 * n_out]),
             }
             if index < last {
-                activate(&mut b[..n_out], self.topology.hidden_activation);
+                activate(out, self.topology.hidden_activation);
             }
-            std::mem::swap(a, b);
+            a[..n_out].copy_from_slice(out);
         }
         [
             self.output_activation.apply(a[0]),
             self.output_activation.apply(a[1]),
         ]
+    }
+}
+
+/// What `Iterator::sum` starts from (-0.0 in today's std, 0.0 in older ones): a dot
+/// product's remainder starts there.
+fn empty_sum() -> f32 {
+    std::iter::empty::<f32>().sum()
+}
+
+/// One layer of `N` outputs from input-major `columns`: `out = biases + W x`.
+#[inline]
+fn layer_sized<const N: usize>(columns: &[f32], biases: &[f32], x: &[f32], out: &mut [f32]) {
+    let (columns, _) = columns.as_chunks::<N>();
+    let biases: &[f32; N] = biases.try_into().expect("N biases");
+    let out: &mut [f32; N] = out.try_into().expect("N outputs");
+    let whole = x.len() / 8 * 8;
+    let mut partial = [[0.0f32; N]; 8];
+    for (columns, x) in columns[..whole].chunks_exact(8).zip(x.chunks_exact(8)) {
+        for k in 0..8 {
+            for o in 0..N {
+                partial[k][o] += columns[k][o] * x[k];
+            }
+        }
+    }
+    let mut remainder = [empty_sum(); N];
+    for (column, &xi) in columns[whole..].iter().zip(&x[whole..]) {
+        for o in 0..N {
+            remainder[o] += column[o] * xi;
+        }
+    }
+    for o in 0..N {
+        out[o] = biases[o] + eight_and_remainder(|k| partial[k][o], remainder[o]);
+    }
+}
+
+/// [`layer_sized`] for any width; `partial` holds eight sums per output.
+fn layer_any(columns: &[f32], biases: &[f32], x: &[f32], out: &mut [f32], partial: &mut [f32]) {
+    let n_out = out.len();
+    let whole = x.len() / 8 * 8;
+    partial.fill(0.0);
+    out.fill(empty_sum());
+    for (i, (column, &xi)) in columns.chunks_exact(n_out).zip(x).enumerate() {
+        // The whole eights into their partial sums; the remainder into `out`.
+        let sums = if i < whole {
+            &mut partial[(i % 8) * n_out..(i % 8 + 1) * n_out]
+        } else {
+            &mut out[..]
+        };
+        for (sum, &w) in sums.iter_mut().zip(column) {
+            *sum += w * xi;
+        }
+    }
+    for (o, (out, &bias)) in out.iter_mut().zip(biases).enumerate() {
+        *out = bias + eight_and_remainder(|k| partial[k * n_out + o], *out);
     }
 }
 
@@ -338,6 +425,69 @@ mod tests {
                 assert!(
                     (f64::from(ours[k]) - reference[k]).abs() < 1e-5,
                     "{layers:?} {hidden:?} {output:?}: {ours:?} vs {reference:?}"
+                );
+            }
+        }
+    }
+
+    /// The forward pass as it was written first, one output's dot product after another
+    /// from the row-major weights: the bits [`Mlp::forward`] must keep.
+    fn forward_by_rows(mlp: &Mlp, inputs: &[f32]) -> [f32; 2] {
+        let layers = &mlp.topology.layers;
+        let mut x = inputs.to_vec();
+        let mut offset = 0;
+        for (index, widths) in layers.windows(2).enumerate() {
+            let (n_in, n_out) = (widths[0], widths[1]);
+            let weights = &mlp.parameters[offset..offset + n_out * n_in];
+            let biases = &mlp.parameters[offset + n_out * n_in..offset + n_out * n_in + n_out];
+            offset += n_out * n_in + n_out;
+            let mut y: Vec<f32> = weights
+                .chunks_exact(n_in)
+                .zip(biases)
+                .map(|(row, &bias)| bias + crate::neural::dot(row, &x))
+                .collect();
+            if index + 2 < layers.len() {
+                activate(&mut y, mlp.topology.hidden_activation);
+            }
+            x = y;
+        }
+        [
+            mlp.output_activation.apply(x[0]),
+            mlp.output_activation.apply(x[1]),
+        ]
+    }
+
+    #[test]
+    fn the_forward_pass_keeps_the_bits_of_one_dot_product_per_output() {
+        for (layers, hidden, output) in [
+            (
+                &[10, 64, 64, 2][..],
+                Activation::Tanh,
+                OutputActivation::Clip,
+            ),
+            (&[8, 64, 2], Activation::Sigmoid, OutputActivation::Sigmoid),
+            (
+                &[13, 5, 19, 2],
+                Activation::Relu,
+                OutputActivation::ScaledTanh,
+            ),
+            (&[3, 16, 2], Activation::Silu, OutputActivation::Sigmoid),
+            (&[17, 2], Activation::Elu, OutputActivation::Clip),
+        ] {
+            let mlp = mlp(layers, hidden, output);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for case in 0..50 {
+                // Inputs beyond the activations' linear range, negative zeros among them.
+                let inputs: Vec<f32> = (0..layers[0])
+                    .map(|i| match (i * 31 + case * 17) % 23 {
+                        0 => -0.0,
+                        v => v as f32 / 7.0 - 1.5,
+                    })
+                    .collect();
+                assert_eq!(
+                    mlp.forward(&inputs, &mut a, &mut b).map(f32::to_bits),
+                    forward_by_rows(&mlp, &inputs).map(f32::to_bits),
+                    "{layers:?}, case {case}"
                 );
             }
         }

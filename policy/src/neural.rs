@@ -270,9 +270,13 @@ pub(crate) fn dot(a: &[f32], b: &[f32]) -> f32 {
         .zip(b.chunks_exact(8).remainder())
         .map(|(x, y)| x * y)
         .sum();
-    ((partial[0] + partial[4]) + (partial[1] + partial[5]))
-        + ((partial[2] + partial[6]) + (partial[3] + partial[7]))
-        + tail
+    eight_and_remainder(|k| partial[k], tail)
+}
+
+/// [`dot`]'s order of additions: its eight partial sums in pairs, then the remainder.
+#[inline(always)]
+pub(crate) fn eight_and_remainder(p: impl Fn(usize) -> f32, remainder: f32) -> f32 {
+    ((p(0) + p(4)) + (p(1) + p(5))) + ((p(2) + p(6)) + (p(3) + p(7))) + remainder
 }
 
 /// A network flying as a [`Policy`], feeding its last outputs back as inputs.

@@ -3,7 +3,11 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
-use policy::{Heuristic, Network, NeuralPolicy, Policy, Topology};
+use policy::neural::Activation;
+use policy::{
+    Feature, Heuristic, Mlp, MlpPolicy, MlpTopology, Network, NeuralPolicy, OutputActivation,
+    Policy, Topology,
+};
 use serde::Serialize;
 use vehicle_sim::targets::{TargetArea, generate};
 use vehicle_sim::{SimConfig, State, Thrusts, step};
@@ -72,7 +76,37 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     let with_neural = measure("model+neural(8-64-2)", steps / 10, |n| {
         chase(&mut NeuralPolicy::new(network.clone()), sim, &targets, n);
     });
-    vec![model_only, with_heuristic, with_neural]
+    // The distilled networks' shape (`Mlp`, input-major), what the fine-tuning flies.
+    let with_mlp = measure("model+mlp(10-64-64-2)", steps / 20, |n| {
+        chase(&mut distilled_shape(), sim, &targets, n);
+    });
+    vec![model_only, with_heuristic, with_neural, with_mlp]
+}
+
+/// A 10-64-64-2 tanh MLP reading the distilled network's features, with fixed parameters of
+/// the size training gives.
+fn distilled_shape() -> MlpPolicy {
+    let topology = MlpTopology {
+        layers: vec![10, 64, 64, 2],
+        hidden_activation: Activation::Tanh,
+    };
+    let parameters = (0..topology.parameter_count())
+        .map(|i| ((i * 7919) % 200) as f32 / 400.0 - 0.25)
+        .collect();
+    let mlp = Mlp::new(topology, OutputActivation::Clip, parameters).expect("finite parameters");
+    let features = [
+        Feature::DxM,
+        Feature::DyM,
+        Feature::NextDxM,
+        Feature::NextDyM,
+        Feature::VelocityXMps,
+        Feature::VelocityYMps,
+        Feature::PitchRad,
+        Feature::PitchVelocityRadps,
+        Feature::XM,
+        Feature::YM,
+    ];
+    MlpPolicy::new(mlp, features.to_vec()).expect("one feature per input")
 }
 
 /// How long one policy decision takes, over a benchmark flight: what a real-time autopilot

@@ -174,17 +174,7 @@ impl Regressor {
     /// The parameters with each layer's weights input-major (`[input][output]`; the biases
     /// where they were), for [`Self::forward_by_input`], into `by_input`.
     fn weights_by_input(&self, by_input: &mut Vec<f32>) {
-        by_input.clone_from(&self.parameters);
-        let mut offset = 0;
-        for w in self.layers.windows(2) {
-            let (n_in, n_out) = (w[0], w[1]);
-            for o in 0..n_out {
-                for i in 0..n_in {
-                    by_input[offset + i * n_out + o] = self.parameters[offset + o * n_in + i];
-                }
-            }
-            offset += n_in * n_out + n_out;
-        }
+        policy::mlp::weights_by_input(&self.layers, &self.parameters, by_input);
     }
 
     /// The forward pass into `values` (all layers' values, flat at `offsets`), with the weights
