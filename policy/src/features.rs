@@ -113,6 +113,15 @@ impl Feature {
         }
     }
 
+    /// How many upcoming targets a list of features reads: the most any of them reads.
+    pub fn look_ahead_of(features: &[Feature]) -> usize {
+        features
+            .iter()
+            .map(|feature| feature.look_ahead())
+            .max()
+            .unwrap_or(0)
+    }
+
     /// The value seen in `observation` by a policy whose last command was `last_thrusts`.
     #[inline]
     pub fn value(self, observation: &Observation, last_thrusts: [f32; 2]) -> f64 {

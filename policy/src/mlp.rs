@@ -312,11 +312,7 @@ impl MlpPolicy {
 
     /// How many upcoming targets its features read (0: the current one only).
     pub fn look_ahead(&self) -> usize {
-        self.features
-            .iter()
-            .map(|feature| feature.look_ahead())
-            .max()
-            .unwrap_or(0)
+        Feature::look_ahead_of(&self.features)
     }
 }
 

@@ -537,6 +537,9 @@ pub fn train(
     let mut adam = Adam::new(mean.len());
     let tune_steps = crate::eval::step_count(tune.flight_secs, sim.model.dt_secs);
     let stream_base = streams::distill_flight(config.rounds, 0, config.flights_per_round);
+    // The fitness flights carry the upcoming targets the student reads and no more: the
+    // features read the same numbers either way, and building eight per step is waste.
+    let student_reads = Feature::look_ahead_of(&features);
     for generation in 0..tune.generations {
         let fraction = generation as f64 / (tune.generations.max(2) - 1) as f64;
         let rate =
@@ -545,7 +548,7 @@ pub fn train(
             .map(|_| FitnessFlight {
                 targets: generate_with(&mut targets_rng, config.targets_per_flight, area),
                 delay_steps: 0,
-                look_ahead: policy::MAX_LOOK_AHEAD,
+                look_ahead: student_reads,
             })
             .collect();
         let fitness = |params: &[f32]| {
@@ -708,7 +711,7 @@ fn label_flight(
     let mut line = DelayLine::new(delay_steps, vehicle_sim::State::START);
     let mut state = vehicle_sim::State::START;
     for _ in 0..hold_steps {
-        let home = vehicle_sim::Target::ORIGIN;
+        let home = Target::ORIGIN;
         let truth = Observation::new(state, home);
         let seen = Observation::new(line.push(state), home);
         let thrusts = labeller.decide(&truth, &seen);
@@ -1030,6 +1033,56 @@ mod tests {
             let error = error.to_string();
             assert!(error.contains(field), "{field}: {error}");
         }
+    }
+
+    #[test]
+    fn fitness_flights_carrying_only_what_the_student_reads_score_the_same_bits() {
+        use policy::{Mlp, MlpTopology, OutputActivation};
+        let sim = SimConfig::default();
+        let features = vec![
+            Feature::DxM,
+            Feature::DyM,
+            Feature::NextDxM,
+            Feature::NextDyM,
+            Feature::VelocityXMps,
+            Feature::VelocityYMps,
+        ];
+        let topology = MlpTopology {
+            layers: vec![features.len(), 16, 2],
+            hidden_activation: Activation::Tanh,
+        };
+        let mut rng = streams::rng(7, 0);
+        let parameters = (0..topology.parameter_count())
+            .map(|_| rng.random_range(-1.0..=1.0))
+            .collect();
+        let mlp = Mlp::new(topology, OutputActivation::Clip, parameters).unwrap();
+        let mut student = MlpPolicy::new(mlp, features.clone()).unwrap();
+        // A set starting where the drone does (hit at once), and one used up in two steps, so
+        // the look-ahead's end (the hold point, then nothing) is read too.
+        let home = Target::ORIGIN;
+        let mut targets = vec![home];
+        targets.extend(generate_with(&mut rng, 30, TargetArea::default()));
+        let sets = [targets, vec![home, home]];
+        let rewards = NeuroRewards::default();
+        let score = |student: &mut MlpPolicy, look_ahead| {
+            let flights: Vec<_> = sets
+                .iter()
+                .map(|targets| FitnessFlight {
+                    targets: targets.clone(),
+                    delay_steps: 0,
+                    look_ahead,
+                })
+                .collect();
+            let fitness = policy_flights_fitness(student, &sim, &flights, 2_000, &rewards);
+            (fitness.reward.to_bits(), fitness.hits, fitness.steps)
+        };
+        let reads = Feature::look_ahead_of(&features);
+        assert_eq!(reads, 1);
+        let all = score(&mut student, policy::MAX_LOOK_AHEAD);
+        assert!(all.1 >= 3, "the sets' first targets are hit: {all:?}");
+        assert_eq!(score(&mut student, reads), all);
+        // It does read the next target: without look-ahead its `next_*` read the current one.
+        assert_ne!(score(&mut student, 0).0, all.0);
     }
 
     #[test]
