@@ -83,8 +83,9 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     vec![model_only, with_heuristic, with_neural, with_mlp]
 }
 
-/// A 10-64-64-2 tanh MLP reading the distilled network's features, with fixed parameters of
-/// the size training gives.
+/// A 10-64-64-2 tanh MLP reading the look-ahead distilled network's features (the two-layer
+/// shape it had before its third hidden layer), with fixed parameters of the size training
+/// gives.
 fn distilled_shape() -> MlpPolicy {
     let topology = MlpTopology {
         layers: vec![10, 64, 64, 2],

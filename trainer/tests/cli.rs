@@ -129,9 +129,9 @@ fn shipped_policies_score_the_readme_table() {
         (
             path("distilled.json"),
             [
-                (69, 0.0, 0.0061, 0.1379),
-                (63, 0.0, 0.0061, 0.1503),
-                (69, 0.0, 0.0061, 0.1288),
+                (69, 0.84, 0.00597, 0.19642),
+                (64, 0.0, 0.00593, 0.18704),
+                (70, 0.0, 0.00610, 0.19096),
             ],
         ),
         // The same recipe reading the current target only, taught by the current-only expert.
