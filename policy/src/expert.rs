@@ -16,8 +16,10 @@
 //!
 //! A rollout's cost: for each target hit, minus `hit` plus `hit_time_per_s` times its time in
 //! the horizon; the distance to the target being chased, integrated; the distance to the first
-//! target not hit at the end; time off screen; and the end state's speed, pitch and pitch
-//! rate (a plan must not end in a state nothing recovers from). The targets a rollout chases
+//! target not hit at the end; time off screen (and, if weighted, the depth into a band along
+//! the edges, integrated: a teacher that keeps clear of the edge leaves its student room for
+//! its errors); and the end state's speed, pitch and pitch rate (a plan must not end in a
+//! state nothing recovers from). The targets a rollout chases
 //! are the current one and `look_ahead` of the upcoming ones the observation carries; after
 //! the known ones it chases the origin (the middle of where targets appear, so the drone waits
 //! where the next one is nearest on average).
@@ -72,6 +74,14 @@ pub struct CostWeights {
     /// files made before it stay byte for byte what they were).
     #[serde(skip_serializing_if = "is_zero")]
     pub thrust_change: f64,
+    /// Per metre into a band `near_edge_band_m` wide inside the screen's edges (and on beyond
+    /// them), per second: plans that keep clear of an edge, so a learner copying them has room
+    /// for its errors. Default 0 (and then not written).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub near_edge_per_m_s: f64,
+    /// Width of that band, m; > 0 when `near_edge_per_m_s` is. Default 0 (not written).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub near_edge_band_m: f64,
 }
 
 fn is_zero(value: &f64) -> bool {
@@ -90,6 +100,8 @@ impl Default for CostWeights {
             end_pitch: 10.0,
             end_pitch_rate: 2.0,
             thrust_change: 0.0,
+            near_edge_per_m_s: 0.0,
+            near_edge_band_m: 0.0,
         }
     }
 }
@@ -199,7 +211,19 @@ impl PlannerConfig {
             ("planner.weights.end_pitch", w.end_pitch),
             ("planner.weights.end_pitch_rate", w.end_pitch_rate),
             ("planner.weights.thrust_change", w.thrust_change),
-        ])
+            ("planner.weights.near_edge_per_m_s", w.near_edge_per_m_s),
+            ("planner.weights.near_edge_band_m", w.near_edge_band_m),
+        ])?;
+        if w.near_edge_per_m_s > 0.0 && w.near_edge_band_m <= 0.0 {
+            return Err(PolicyError::Shape {
+                field: "planner.weights.near_edge_band_m",
+                reason: format!(
+                    "must be > 0 with near_edge_per_m_s = {}, found {}",
+                    w.near_edge_per_m_s, w.near_edge_band_m
+                ),
+            });
+        }
+        Ok(())
     }
 
     /// Rollouts per plan.
@@ -318,6 +342,14 @@ impl<'a> Tally<'a> {
         self.cost += w.distance_per_m_s * distance_m * dt;
         if !self.world.in_bounds(state) {
             self.cost += w.off_screen_per_s * dt;
+        }
+        if w.near_edge_per_m_s > 0.0 {
+            let depth_m = self
+                .world
+                .depth_into_band_m(state.x_m, state.y_m, w.near_edge_band_m);
+            if depth_m > 0.0 {
+                self.cost += w.near_edge_per_m_s * depth_m * dt;
+            }
         }
     }
 
@@ -1166,6 +1198,55 @@ mod tests {
         let cost = |e: &Expert| e.rollout(State::START, HOVER, &chase, &zigzag);
         // Nine changes of 0.1 between knots plus none from hover into the first.
         assert!((cost(&smooth) - cost(&plain) - 3.0 * 0.1 * 9.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_band_along_the_edge_costs_its_depth_per_second_only_when_weighted() {
+        let weighted = |near_edge_per_m_s, near_edge_band_m| PlannerConfig {
+            weights: CostWeights {
+                near_edge_per_m_s,
+                near_edge_band_m,
+                ..CostWeights::default()
+            },
+            ..small()
+        };
+        let plain = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let banded = Expert::new(
+            ModelParams::default(),
+            World::default(),
+            weighted(40.0, 0.1),
+        )
+        .unwrap();
+        // Hovering at rest 0.05 m into the band by the right edge, the target below.
+        let near_edge = State {
+            x_m: 0.7,
+            ..State::START
+        };
+        let chase = Chase::new(&Observation::new(near_edge, Target::new(0.7, -0.3)), 0);
+        let hover = vec![HOVER; 10];
+        let cost = |e: &Expert| e.rollout(near_edge, HOVER, &chase, &hover);
+        let steps = 10 * small().knot_steps;
+        let expected = 40.0 * 0.05 * ModelParams::default().dt_secs * steps as f64;
+        assert!((cost(&banded) - cost(&plain) - expected).abs() < 1e-9);
+        // Well inside, the band costs nothing.
+        let centre = Chase::new(&Observation::new(State::START, Target::new(0.0, -0.3)), 0);
+        assert_eq!(
+            banded
+                .rollout(State::START, HOVER, &centre, &hover)
+                .to_bits(),
+            plain
+                .rollout(State::START, HOVER, &centre, &hover)
+                .to_bits()
+        );
+        // A weight needs a band; neither may be negative.
+        for (config, field) in [
+            (weighted(40.0, 0.0), "planner.weights.near_edge_band_m"),
+            (weighted(-1.0, 0.1), "planner.weights.near_edge_per_m_s"),
+            (weighted(0.0, -0.1), "planner.weights.near_edge_band_m"),
+        ] {
+            let error = Expert::new(ModelParams::default(), World::default(), config).unwrap_err();
+            assert!(error.to_string().contains(field), "{error}");
+        }
     }
 
     /// Rolled side by side, each plan costs what it costs alone, to the bit: hits along the

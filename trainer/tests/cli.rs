@@ -129,9 +129,9 @@ fn shipped_policies_score_the_readme_table() {
         (
             path("distilled.json"),
             [
-                (69, 0.84, 0.00597, 0.19642),
-                (64, 0.0, 0.00593, 0.18704),
-                (70, 0.0, 0.00610, 0.19096),
+                (69, 0.0, 0.00635, 0.17467),
+                (68, 0.0, 0.00637, 0.20596),
+                (69, 0.0, 0.00637, 0.20000),
             ],
         ),
         // The same recipe reading the current target only, taught by the current-only expert.
@@ -352,7 +352,7 @@ fn shipped_policies_hold_still_at_home() {
 
 /// No shipped learned policy gets stuck at a target: on twelve sets beyond the benchmark's
 /// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
-/// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.4 s
+/// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.2 s
 /// (distilled), 3.5 s (distilled, current target only). The distilled network trained on uniform targets alone circled a corner
 /// target for 66 s on set 303 (README, "Border targets"); PPO waits 56 s on set 311 and is
 /// left out (README, "PPO with Stable-Baselines3").

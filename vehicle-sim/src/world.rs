@@ -49,6 +49,26 @@ impl World {
         (self.x_min_m..=self.x_max_m).contains(&x_m) && (self.y_min_m..=self.y_max_m).contains(&y_m)
     }
 
+    /// How far a point lies outside the screen shrunk by `band_m` on every side, m: 0 well
+    /// inside, growing through the band along its edges and on beyond them (the training's
+    /// and the planner's charge for flying close to an edge).
+    #[inline]
+    pub fn depth_into_band_m(&self, x_m: f64, y_m: f64, band_m: f64) -> f64 {
+        let outside =
+            |v: f64, min: f64, max: f64| (min + band_m - v).max(v - (max - band_m)).max(0.0);
+        let dx = outside(x_m, self.x_min_m, self.x_max_m);
+        let dy = outside(y_m, self.y_min_m, self.y_max_m);
+        // Along one edge the depth is that offset (sqrt of its square is exact): a planner
+        // asks after every model step, and a square root there is a tenth of the step's time.
+        if dy == 0.0 {
+            dx
+        } else if dx == 0.0 {
+            dy
+        } else {
+            (dx * dx + dy * dy).sqrt()
+        }
+    }
+
     /// The seed's hit test: Euclidean distance strictly below `radius_m`.
     #[inline]
     pub fn is_within(state: &State, target: Target, radius_m: f64) -> bool {
@@ -196,6 +216,24 @@ mod tests {
             "no hits after the last target"
         );
         assert_eq!(queue.hits(), 2);
+    }
+
+    #[test]
+    fn the_depth_into_a_band_is_the_distance_outside_the_shrunk_screen() {
+        let world = World::default();
+        let depth = |x, y| world.depth_into_band_m(x, y, 0.1);
+        assert_eq!(depth(0.0, 0.0), 0.0);
+        assert_eq!(depth(0.65, 0.4), 0.0, "the band's inner corner");
+        assert!((depth(0.70, 0.0) - 0.05).abs() < 1e-12);
+        assert!((depth(0.0, -0.48) - 0.08).abs() < 1e-12);
+        assert!(
+            (depth(-0.80, 0.0) - 0.15).abs() < 1e-12,
+            "beyond the edge it keeps growing"
+        );
+        assert!(
+            (depth(0.68, 0.44) - 0.05).abs() < 1e-12,
+            "a corner: 0.03 and 0.04 apart"
+        );
     }
 
     #[test]
