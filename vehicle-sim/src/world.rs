@@ -50,16 +50,16 @@ impl World {
     }
 
     /// How far a point lies outside the screen shrunk by `band_m` on every side, m: 0 well
-    /// inside, growing through the band along its edges and on beyond them (the training's
-    /// and the planner's charge for flying close to an edge).
+    /// inside, growing through the band along its edges and on beyond them (what a planner may
+    /// charge for flying close to an edge).
     #[inline]
     pub fn depth_into_band_m(&self, x_m: f64, y_m: f64, band_m: f64) -> f64 {
         let outside =
             |v: f64, min: f64, max: f64| (min + band_m - v).max(v - (max - band_m)).max(0.0);
         let dx = outside(x_m, self.x_min_m, self.x_max_m);
         let dy = outside(y_m, self.y_min_m, self.y_max_m);
-        // Along one edge the depth is that offset (sqrt of its square is exact): a planner
-        // asks after every model step, and a square root there is a tenth of the step's time.
+        // Along one edge the depth is that offset (the square root of its square is exact, so
+        // the same bits): a planner asks after every model step, and rarely at a corner.
         if dy == 0.0 {
             dx
         } else if dx == 0.0 {
