@@ -39,7 +39,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
 use vehicle_sim::model::ModelParams;
-use vehicle_sim::{State, Target, Thrusts, World, step};
+use vehicle_sim::{Band, State, Target, Thrusts, World, step};
 
 use crate::error::PolicyError;
 use crate::mlp::MlpPolicy;
@@ -302,6 +302,8 @@ struct Tally<'a> {
     world: &'a World,
     chase: &'a Chase,
     dt_secs: f64,
+    /// The band along the edges (charged when its weight is > 0), made once per rollout.
+    near_edge: Band,
     hits: usize,
     steps: usize,
     cost: f64,
@@ -309,11 +311,13 @@ struct Tally<'a> {
 
 impl<'a> Tally<'a> {
     fn new(expert: &'a Expert, chase: &'a Chase) -> Self {
+        let weights = &expert.config.weights;
         Self {
-            weights: &expert.config.weights,
+            weights,
             world: &expert.world,
             chase,
             dt_secs: expert.model.dt_secs,
+            near_edge: expert.world.band(weights.near_edge_band_m),
             hits: 0,
             steps: 0,
             cost: 0.0,
@@ -344,9 +348,7 @@ impl<'a> Tally<'a> {
             self.cost += w.off_screen_per_s * dt;
         }
         if w.near_edge_per_m_s > 0.0 {
-            let depth_m = self
-                .world
-                .depth_into_band_m(state.x_m, state.y_m, w.near_edge_band_m);
+            let depth_m = self.near_edge.depth_m(state.x_m, state.y_m);
             if depth_m > 0.0 {
                 self.cost += w.near_edge_per_m_s * depth_m * dt;
             }

@@ -24,4 +24,4 @@ pub mod world;
 pub use config::{ConfigError, SimConfig};
 pub use model::{ModelParams, State, Thrusts, step};
 pub use targets::{Target, TargetSetError};
-pub use world::{TargetQueue, World};
+pub use world::{Band, TargetQueue, World};

@@ -51,24 +51,23 @@ impl World {
 
     /// How far a point lies outside the screen shrunk by `band_m` on every side, m: 0 well
     /// inside, growing through the band along its edges and on beyond them (what a planner may
-    /// charge for flying close to an edge).
+    /// charge for flying close to an edge). A caller asking after every step makes the
+    /// [`Band`] once instead.
     #[inline]
     pub fn depth_into_band_m(&self, x_m: f64, y_m: f64, band_m: f64) -> f64 {
-        let outside =
-            |v: f64, min: f64, max: f64| (min + band_m - v).max(v - (max - band_m)).max(0.0);
-        let dx = outside(x_m, self.x_min_m, self.x_max_m);
-        let dy = outside(y_m, self.y_min_m, self.y_max_m);
-        // Along one edge the depth is that offset (the square root of its square is exact, so
-        // the same bits): a planner asks after every model step, and rarely at a corner.
-        if dy == 0.0 {
-            dx
-        } else if dx == 0.0 {
-            dy
-        } else {
-            (dx * dx + dy * dy).sqrt()
-        }
+        self.band(band_m).depth_m(x_m, y_m)
     }
 
+    /// The screen shrunk by `band_m` on every side, its edges computed once.
+    #[inline]
+    pub fn band(&self, band_m: f64) -> Band {
+        Band {
+            x_min_m: self.x_min_m + band_m,
+            x_max_m: self.x_max_m - band_m,
+            y_min_m: self.y_min_m + band_m,
+            y_max_m: self.y_max_m - band_m,
+        }
+    }
     /// The seed's hit test: Euclidean distance strictly below `radius_m`.
     #[inline]
     pub fn is_within(state: &State, target: Target, radius_m: f64) -> bool {
@@ -89,6 +88,40 @@ impl World {
     #[inline]
     pub fn is_hit(&self, state: &State, target: Target) -> bool {
         Self::is_within(state, target, self.hit_radius_m)
+    }
+}
+
+/// The screen shrunk by a band along its edges ([`World::band`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Band {
+    x_min_m: f64,
+    x_max_m: f64,
+    y_min_m: f64,
+    y_max_m: f64,
+}
+
+impl Band {
+    /// How far the point lies outside the shrunk screen, m (0 inside it).
+    #[inline]
+    pub fn depth_m(&self, x_m: f64, y_m: f64) -> f64 {
+        // Inside, where a planner's rollouts mostly are, four comparisons say 0.
+        if (self.x_min_m..=self.x_max_m).contains(&x_m)
+            && (self.y_min_m..=self.y_max_m).contains(&y_m)
+        {
+            return 0.0;
+        }
+        let outside = |v: f64, min: f64, max: f64| (min - v).max(v - max).max(0.0);
+        let dx = outside(x_m, self.x_min_m, self.x_max_m);
+        let dy = outside(y_m, self.y_min_m, self.y_max_m);
+        // Along one edge the depth is that offset (the square root of its square is exact, so
+        // the same bits): a planner asks after every model step, and rarely at a corner.
+        if dy == 0.0 {
+            dx
+        } else if dx == 0.0 {
+            dy
+        } else {
+            (dx * dx + dy * dy).sqrt()
+        }
     }
 }
 
@@ -224,6 +257,16 @@ mod tests {
         let depth = |x, y| world.depth_into_band_m(x, y, 0.1);
         assert_eq!(depth(0.0, 0.0), 0.0);
         assert_eq!(depth(0.65, 0.4), 0.0, "the band's inner corner");
+        assert_eq!(
+            depth(world.x_max_m - 0.1, 0.0),
+            0.0,
+            "on the band's inner edge"
+        );
+        assert_eq!(
+            depth(f64::NAN, 0.0),
+            0.0,
+            "not a point, no charge (as before the Band)"
+        );
         assert!((depth(0.70, 0.0) - 0.05).abs() < 1e-12);
         assert!((depth(0.0, -0.48) - 0.08).abs() < 1e-12);
         assert!(
