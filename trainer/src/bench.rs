@@ -76,19 +76,33 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     let with_neural = measure("model+neural(8-64-2)", steps / 10, |n| {
         chase(&mut NeuralPolicy::new(network.clone()), sim, &targets, n);
     });
-    // The distilled networks' shape (`Mlp`, input-major), what the fine-tuning flies.
+    // The distilled networks' shapes (`Mlp`, input-major), what their fine-tuning flies: two
+    // hidden layers (the current-target network's depth, and the look-ahead one's before
+    // 2026-12-22) and three (`distilled.json`).
     let with_mlp = measure("model+mlp(10-64-64-2)", steps / 20, |n| {
-        chase(&mut distilled_shape(), sim, &targets, n);
+        chase(&mut distilled_shape(&[64, 64]), sim, &targets, n);
     });
-    vec![model_only, with_heuristic, with_neural, with_mlp]
+    let with_deeper_mlp = measure("model+mlp(10-64-64-64-2)", steps / 20, |n| {
+        chase(&mut distilled_shape(&[64, 64, 64]), sim, &targets, n);
+    });
+    vec![
+        model_only,
+        with_heuristic,
+        with_neural,
+        with_mlp,
+        with_deeper_mlp,
+    ]
 }
 
-/// A 10-64-64-2 tanh MLP reading the look-ahead distilled network's features (the two-layer
-/// shape it had before its third hidden layer), with fixed parameters of the size training
-/// gives.
-fn distilled_shape() -> MlpPolicy {
+/// A tanh MLP with these hidden widths reading the look-ahead distilled network's features,
+/// with fixed parameters of the size training gives.
+fn distilled_shape(hidden: &[usize]) -> MlpPolicy {
+    let layers = std::iter::once(10)
+        .chain(hidden.iter().copied())
+        .chain(std::iter::once(2))
+        .collect();
     let topology = MlpTopology {
-        layers: vec![10, 64, 64, 2],
+        layers,
         hidden_activation: Activation::Tanh,
     };
     let parameters = (0..topology.parameter_count())
