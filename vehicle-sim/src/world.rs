@@ -68,6 +68,7 @@ impl World {
             y_max_m: self.y_max_m - band_m,
         }
     }
+
     /// The seed's hit test: Euclidean distance strictly below `radius_m`.
     #[inline]
     pub fn is_within(state: &State, target: Target, radius_m: f64) -> bool {
