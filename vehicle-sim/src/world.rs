@@ -49,16 +49,8 @@ impl World {
         (self.x_min_m..=self.x_max_m).contains(&x_m) && (self.y_min_m..=self.y_max_m).contains(&y_m)
     }
 
-    /// How far a point lies outside the screen shrunk by `band_m` on every side, m: 0 well
-    /// inside, growing through the band along its edges and on beyond them (what a planner may
-    /// charge for flying close to an edge). A caller asking after every step makes the
-    /// [`Band`] once instead.
-    #[inline]
-    pub fn depth_into_band_m(&self, x_m: f64, y_m: f64, band_m: f64) -> f64 {
-        self.band(band_m).depth_m(x_m, y_m)
-    }
-
-    /// The screen shrunk by `band_m` on every side, its edges computed once.
+    /// The screen shrunk by `band_m` on every side, its edges computed once: its
+    /// [`Band::depth_m`] is what a planner may charge for flying close to an edge.
     #[inline]
     pub fn band(&self, band_m: f64) -> Band {
         Band {
@@ -102,7 +94,8 @@ pub struct Band {
 }
 
 impl Band {
-    /// How far the point lies outside the shrunk screen, m (0 inside it).
+    /// How far the point lies outside the shrunk screen, m: 0 inside it, growing through the
+    /// band along the screen's edges and on beyond them.
     #[inline]
     pub fn depth_m(&self, x_m: f64, y_m: f64) -> f64 {
         // Inside, where a planner's rollouts mostly are, four comparisons say 0.
@@ -255,7 +248,8 @@ mod tests {
     #[test]
     fn the_depth_into_a_band_is_the_distance_outside_the_shrunk_screen() {
         let world = World::default();
-        let depth = |x, y| world.depth_into_band_m(x, y, 0.1);
+        let band = world.band(0.1);
+        let depth = |x, y| band.depth_m(x, y);
         assert_eq!(depth(0.0, 0.0), 0.0);
         assert_eq!(depth(0.65, 0.4), 0.0, "the band's inner corner");
         assert_eq!(
