@@ -963,6 +963,277 @@ mod tests {
             brake.left + brake.right < climb.left + climb.right,
             "{brake:?}"
         );
+        // Planned from that very state, not from one a knot on.
+        assert_eq!(fresh.planning.as_ref().unwrap().start, rising);
+    }
+
+    /// `steps` steps of `knot` from `state`, on the default model.
+    fn flown(mut state: State, knot: Knot, steps: usize) -> State {
+        for _ in 0..steps {
+            state = step(
+                &ModelParams::default(),
+                &state,
+                Thrusts::new(knot[0], knot[1]),
+            );
+        }
+        state
+    }
+
+    #[test]
+    fn a_plan_starts_where_the_knot_in_flight_leaves_the_drone() {
+        let config = PlannerConfig {
+            look_ahead: 1,
+            ..small()
+        };
+        let mut expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        let moving = State {
+            velocity_x_mps: 0.2,
+            ..State::START
+        };
+        // The target just above is hit on the way through the committed knot (hover, on the
+        // first call), so the plan chases the one after it.
+        let next = Target::new(0.3, 0.3);
+        let observation = Observation {
+            state: moving,
+            target: Target::new(0.0, 0.05),
+            upcoming: Upcoming::from_slice(&[next]),
+        };
+        expert.act(&observation);
+        let planning = expert.planning.as_ref().unwrap();
+        assert_eq!(planning.start, flown(moving, HOVER, config.knot_steps));
+        assert_eq!(planning.previous, HOVER);
+        assert_eq!((planning.chase.len, planning.chase.at(0)), (1, next));
+    }
+
+    #[test]
+    fn a_guide_flies_the_prediction_when_it_flies_and_its_plan_costs_what_a_rollout_does() {
+        let config = small();
+        let guided = Expert::new(ModelParams::default(), World::default(), config)
+            .unwrap()
+            .with_guide(constant_guide(0.75, 0.25), 0.0)
+            .unwrap();
+        let moving = State {
+            velocity_x_mps: 0.2,
+            ..State::START
+        };
+        let observation = Observation::new(moving, Target::new(0.5, 0.3));
+        // Not flying, the committed knot (hover on a fresh expert) is predicted; flying, the
+        // guide's commands.
+        for (flying_steps, knot) in [(0, HOVER), (5, [0.75, 0.25])] {
+            let mut expert = guided.clone();
+            expert.guide.as_mut().unwrap().flying_steps = flying_steps;
+            expert.start_planning(&observation, Planning::empty());
+            let planning = expert.planning.take().unwrap();
+            assert_eq!(planning.start, flown(moving, knot, config.knot_steps));
+            assert_eq!(planning.previous, knot);
+            // The guide's flight over the horizon, as knot means, costs what a rollout of
+            // those knots costs.
+            assert_eq!(
+                planning.guide_plan,
+                vec![[0.75, 0.25]; config.horizon_knots]
+            );
+            let rolled = expert.rollout(
+                planning.start,
+                planning.previous,
+                &planning.chase,
+                &planning.guide_plan,
+            );
+            assert_eq!(planning.guide_cost.to_bits(), rolled.to_bits());
+        }
+    }
+
+    #[test]
+    fn a_whole_plan_refits_once_per_iteration_and_keeps_the_elites() {
+        let config = small();
+        let mut expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        assert_eq!(expert.config(), &config);
+        expert.decide_now(&Observation::new(State::START, Target::new(0.2, 0.2)));
+        let planning = expert.planning.as_ref().unwrap();
+        assert_eq!(planning.iteration, config.iterations);
+        // The last refit carried its elites over, the best of them the plan's best.
+        assert_eq!(planning.costs.len(), config.elites);
+        assert_eq!(planning.samples.len(), config.elites * config.horizon_knots);
+        let best_kept = planning.costs.iter().copied().fold(f64::INFINITY, f64::min);
+        assert_eq!(planning.best_cost.to_bits(), best_kept.to_bits());
+        // The plan kept is the one that cost that.
+        let best = expert.rollout(
+            planning.start,
+            planning.previous,
+            &planning.chase,
+            &planning.best,
+        );
+        assert_eq!(best.to_bits(), planning.best_cost.to_bits());
+    }
+
+    #[test]
+    fn a_refit_takes_the_elites_mean_and_spread_and_carries_them_over() {
+        let config = PlannerConfig {
+            samples: 4,
+            elites: 2,
+            horizon_knots: 2,
+            ..small()
+        };
+        let expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        let mut planning = Planning::empty();
+        planning.mean = vec![HOVER; 2];
+        planning.std = vec![[0.3; 2]; 2];
+        let plans = [
+            [[0.1, 0.2], [0.3, 0.4]],
+            [[0.2, 0.6], [0.5, 0.5]],
+            [[0.9, 0.9], [0.9, 0.9]],
+            [[0.4, 0.2], [0.5, 0.5]],
+        ];
+        planning.samples = plans.iter().flatten().copied().collect();
+        // Plans 1 and 3 tie for the best: ties go by index.
+        planning.costs = vec![3.0, 1.0, 2.0, 1.0];
+        expert.refit(&mut planning);
+        assert_eq!(planning.iteration, 1);
+        let close = |a: &[Knot], b: &[Knot]| {
+            a.iter()
+                .flatten()
+                .zip(b.iter().flatten())
+                .all(|(x, y)| (x - y).abs() < 1e-12)
+        };
+        assert!(
+            close(&planning.mean, &[[0.3, 0.4], [0.5, 0.5]]),
+            "{:?}",
+            planning.mean
+        );
+        // The elites' spread, no less than min_std (0.02) where they agree.
+        assert!(
+            close(&planning.std, &[[0.1, 0.2], [0.02, 0.02]]),
+            "{:?}",
+            planning.std
+        );
+        let kept: Vec<Knot> = [plans[1], plans[3]].iter().flatten().copied().collect();
+        assert_eq!(planning.samples, kept);
+        assert_eq!(planning.costs, vec![1.0, 1.0]);
+    }
+
+    #[test]
+    fn the_guide_flies_a_knot_when_its_flight_costs_at_most_the_margin_more() {
+        let config = small();
+        for (guide_cost, flies) in [(-97.0, true), (-94.0, false)] {
+            let mut expert = Expert::new(ModelParams::default(), World::default(), config)
+                .unwrap()
+                .with_guide(constant_guide(0.75, 0.25), 5.0)
+                .unwrap();
+            let observation = Observation::new(State::START, Target::new(0.2, 0.2));
+            for _ in 0..config.knot_steps {
+                expert.act(&observation);
+            }
+            let planning = expert.planning.as_mut().unwrap();
+            planning.best_cost = -100.0;
+            planning.guide_cost = guide_cost;
+            let thrusts = expert.act(&observation);
+            let flying_steps = expert.guide.as_ref().unwrap().flying_steps;
+            if flies {
+                assert_eq!(thrusts, Thrusts::new(0.75, 0.25));
+                assert_eq!(flying_steps, config.knot_steps - 1);
+            } else {
+                assert_ne!(thrusts, Thrusts::new(0.75, 0.25));
+                assert_eq!(flying_steps, 0);
+            }
+        }
+    }
+
+    #[test]
+    fn the_first_iteration_draws_the_warm_start_the_guide_then_the_spread() {
+        let config = PlannerConfig {
+            samples: 200,
+            elites: 10,
+            ..small()
+        };
+        let h = config.horizon_knots;
+        let observation = Observation::new(State::START, Target::new(0.2, 0.2));
+        let mut expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        expert.start_planning(&observation, Planning::empty());
+        // All but the last sample of the iteration (that one refits).
+        expert.plan_some(config.samples - 1);
+        let planning = expert.planning.as_ref().unwrap();
+        assert_eq!(planning.iteration, 0);
+        // First the warm start: the committed plan a knot on, hover on a fresh expert.
+        assert_eq!(planning.mean, vec![HOVER; h]);
+        assert_eq!(&planning.samples[..h], &planning.mean[..]);
+        // Then draws around it with the initial spread (a little less where the clamp to
+        // [0, 1] cuts its tails): 3,960 values.
+        let draws: Vec<f64> = planning.samples[h..].iter().flatten().copied().collect();
+        let n = draws.len() as f64;
+        let mean = draws.iter().sum::<f64>() / n;
+        let std = (draws.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        assert!((mean - 0.5).abs() < 0.02, "mean {mean}");
+        assert!((0.24..0.3).contains(&std), "std {std}");
+        // Exactly: the mean plus the spread times the plan's seeded stream of normals, in order
+        // (the shipped experts' figures are these draws).
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        rng.set_stream(0);
+        for draw in &draws {
+            let z: f64 = StandardNormal.sample(&mut rng);
+            let expected = (0.5 + config.initial_std * z).clamp(0.0, 1.0);
+            assert_eq!(draw.to_bits(), expected.to_bits());
+        }
+        // With a guide, its flight is the second sample.
+        let mut guided = Expert::new(ModelParams::default(), World::default(), config)
+            .unwrap()
+            .with_guide(constant_guide(0.75, 0.25), 0.0)
+            .unwrap();
+        guided.start_planning(&observation, Planning::empty());
+        guided.plan_some(3);
+        let planning = guided.planning.as_ref().unwrap();
+        assert_eq!(&planning.samples[..h], &planning.mean[..]);
+        assert_eq!(&planning.samples[h..2 * h], &planning.guide_plan[..]);
+        assert_ne!(&planning.samples[2 * h..], &planning.guide_plan[..]);
+    }
+
+    #[test]
+    fn when_no_plan_is_finite_the_warm_start_is_kept() {
+        // A lost state (NaN) makes every rollout cost infinity: the plan stays the warm start
+        // (hover on a fresh expert), not the last of the draws.
+        let config = small();
+        let mut expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        let lost = State {
+            velocity_x_mps: f64::NAN,
+            ..State::START
+        };
+        expert.start_planning(
+            &Observation::new(lost, Target::new(0.2, 0.2)),
+            Planning::empty(),
+        );
+        expert.plan_some(config.rollouts_per_plan());
+        let planning = expert.planning.as_ref().unwrap();
+        assert_eq!(planning.iteration, config.iterations);
+        assert_eq!(planning.best_cost, f64::INFINITY);
+        assert_eq!(planning.best, vec![HOVER; config.horizon_knots]);
+    }
+
+    #[test]
+    fn each_call_rolls_out_its_share_and_a_finished_plan_waits_for_its_knot() {
+        // 190 rollouts per plan, 10 per call over a knot of 20: batches of 8 and 2 per call,
+        // and the knot's last calls find the plan done.
+        let config = PlannerConfig {
+            samples: 100,
+            elites: 10,
+            iterations: 2,
+            ..small()
+        };
+        let mut expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        assert_eq!(
+            (config.rollouts_per_plan(), expert.rollouts_per_step()),
+            (190, 10)
+        );
+        let observation = Observation::new(State::START, Target::new(0.2, 0.2));
+        expert.act(&observation);
+        assert_eq!(expert.planning.as_ref().unwrap().costs.len(), 10);
+        for _ in 1..config.knot_steps {
+            expert.act(&observation);
+        }
+        let planning = expert.planning.as_ref().unwrap();
+        assert_eq!(planning.iteration, config.iterations);
+        assert_eq!(planning.costs.len(), config.elites);
+        // Each plan its own RNG stream.
+        assert_eq!(expert.plans, 1);
+        expert.act(&observation);
+        assert_eq!(expert.plans, 2);
     }
 
     #[test]
@@ -1052,11 +1323,23 @@ mod tests {
         };
         let mlp = Mlp::new(topology, OutputActivation::Clip, vec![0.0; 6]).unwrap();
         let next_reader = MlpPolicy::new(mlp, vec![Feature::DxM, Feature::NextDxM]).unwrap();
-        let error = expert.clone().with_guide(next_reader, 0.0).unwrap_err();
+        let error = expert
+            .clone()
+            .with_guide(next_reader.clone(), 0.0)
+            .unwrap_err();
         assert!(
             error.to_string().contains("guide.network.observation"),
             "{error}"
         );
+        // Reading as far as the planner sees is allowed.
+        let sees_next = PlannerConfig {
+            look_ahead: 1,
+            ..small()
+        };
+        Expert::new(ModelParams::default(), World::default(), sees_next)
+            .unwrap()
+            .with_guide(next_reader, 0.0)
+            .unwrap();
         let error = expert
             .with_guide(constant_guide(0.5, 0.5), -1.0)
             .unwrap_err();
@@ -1174,6 +1457,16 @@ mod tests {
             let error = Expert::new(ModelParams::default(), World::default(), config).unwrap_err();
             assert!(error.to_string().contains(field), "{error}");
         }
+        // The largest of each is allowed: every sample an elite, replanning a whole
+        // knot after a hit, the longest look-ahead.
+        let largest = PlannerConfig {
+            elites: 32,
+            replan_at_hit_steps: 20,
+            look_ahead: MAX_LOOK_AHEAD,
+            ..small()
+        };
+        assert_eq!((largest.samples, largest.knot_steps), (32, 20));
+        Expert::new(ModelParams::default(), World::default(), largest).unwrap();
     }
 
     const HOVER: Knot = [0.5, 0.5];
@@ -1195,11 +1488,150 @@ mod tests {
         .unwrap();
         let chase = Chase::new(&Observation::new(State::START, Target::new(0.0, 0.3)), 0);
         let zigzag: Vec<Knot> = (0..10)
-            .map(|i| [0.5 + 0.1 * f64::from(i % 2), 0.5])
+            .map(|i| {
+                let up = f64::from(i % 2);
+                [0.5 + 0.1 * up, 0.5 - 0.05 * up]
+            })
             .collect();
         let cost = |e: &Expert| e.rollout(State::START, HOVER, &chase, &zigzag);
-        // Nine changes of 0.1 between knots plus none from hover into the first.
-        assert!((cost(&smooth) - cost(&plain) - 3.0 * 0.1 * 9.0).abs() < 1e-9);
+        // Nine changes of 0.1 (left) and 0.05 (right) between knots, none from hover into the
+        // first: each propeller's change is paid.
+        assert!((cost(&smooth) - cost(&plain) - 3.0 * (0.1 + 0.05) * 9.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_end_state_and_the_time_off_screen_cost_their_weights() {
+        let cost_with = |weights: CostWeights, start: State, chase: &Chase, plan: &[Knot]| {
+            let config = PlannerConfig { weights, ..small() };
+            Expert::new(ModelParams::default(), World::default(), config)
+                .unwrap()
+                .rollout(start, HOVER, chase, plan)
+        };
+        let no_end = CostWeights {
+            end_distance_per_m: 0.0,
+            end_speed: 0.0,
+            end_pitch: 0.0,
+            end_pitch_rate: 0.0,
+            ..CostWeights::default()
+        };
+        let ends = CostWeights {
+            end_distance_per_m: 3.0,
+            end_speed: 5.0,
+            end_pitch: 7.0,
+            end_pitch_rate: 11.0,
+            ..no_end
+        };
+        // A turn, then a climb: the end has speed, pitch, pitch rate and a distance left.
+        let plan: Vec<Knot> = (0..10)
+            .map(|knot| if knot < 3 { [0.7, 0.6] } else { [0.55, 0.55] })
+            .collect();
+        let target = Target::new(-0.5, -0.3);
+        let chase = Chase::new(&Observation::new(State::START, target), 0);
+        let mut end = State::START;
+        for knot in &plan {
+            for _ in 0..small().knot_steps {
+                end = step(
+                    &ModelParams::default(),
+                    &end,
+                    Thrusts::new(knot[0], knot[1]),
+                );
+            }
+        }
+        let speed_sq = end.velocity_x_mps.powi(2) + end.velocity_y_mps.powi(2);
+        for term in [
+            speed_sq,
+            end.pitch_rad.powi(2),
+            end.pitch_velocity_radps.powi(2),
+        ] {
+            assert!(term > 1e-3 && term < 0.5, "{end:?}");
+        }
+        let expected = 3.0 * World::distance_m(&end, target)
+            + 5.0 * speed_sq
+            + 7.0 * end.pitch_rad.powi(2)
+            + 11.0 * end.pitch_velocity_radps.powi(2);
+        let difference = cost_with(ends, State::START, &chase, &plan)
+            - cost_with(no_end, State::START, &chase, &plan);
+        assert!(
+            (difference - expected).abs() < 1e-9,
+            "{difference} vs {expected}"
+        );
+
+        // Hovering beyond the right edge: its weight for each second there.
+        let outside = State {
+            x_m: World::default().x_max_m + 0.1,
+            ..State::START
+        };
+        let chase = Chase::new(&Observation::new(outside, Target::new(0.0, 0.0)), 0);
+        let hover = vec![HOVER; 10];
+        let off_screen = |off_screen_per_s| {
+            let weights = CostWeights {
+                off_screen_per_s,
+                ..CostWeights::default()
+            };
+            cost_with(weights, outside, &chase, &hover)
+        };
+        let secs = 10.0 * small().knot_steps as f64 * ModelParams::default().dt_secs;
+        assert!((off_screen(1000.0) - off_screen(0.0) - 1000.0 * secs).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_tally_counts_hits_as_the_world_does_and_none_past_the_chase() {
+        let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let target = Target::new(0.0, 0.3);
+        let chase = Chase::new(&Observation::new(State::START, target), 0);
+        let mut tally = Tally::new(&expert, &chase);
+        // On the radius: the world's hit test is strict, and so is the planner's.
+        let on_radius = State {
+            x_m: 0.1,
+            y_m: 0.3,
+            ..State::START
+        };
+        assert_eq!(World::distance_m(&on_radius, target), 0.1);
+        assert!(!World::default().is_hit(&on_radius, target));
+        tally.stepped(&on_radius);
+        assert_eq!(tally.hits, 0);
+        tally.stepped(&State {
+            x_m: 0.0,
+            y_m: 0.3,
+            ..State::START
+        });
+        assert_eq!(tally.hits, 1);
+        // All chased targets hit, the rollout heads for the origin; reaching it is no hit.
+        tally.stepped(&State::START);
+        assert_eq!(tally.hits, 1);
+    }
+
+    #[test]
+    fn a_chase_reads_its_targets_in_order_then_the_origin() {
+        let targets: Vec<Target> = (0..=MAX_LOOK_AHEAD)
+            .map(|i| Target::new(0.05 * i as f64, -0.1))
+            .collect();
+        let observation = Observation {
+            state: State::START,
+            target: targets[0],
+            upcoming: Upcoming::from_slice(&targets[1..]),
+        };
+        // The longest chase: the current target and MAX_LOOK_AHEAD after it.
+        let chase = Chase::new(&observation, MAX_LOOK_AHEAD);
+        assert_eq!(chase.len, MAX_LOOK_AHEAD + 1);
+        for (hits, target) in targets.iter().enumerate() {
+            assert_eq!(chase.at(hits), *target);
+            // A guide sees the chased target and the known ones after it, not the one hit.
+            let seen = chase.observation(State::START, hits);
+            assert_eq!(seen.target, *target);
+            assert_eq!(seen.upcoming.as_slice(), &targets[hits + 1..]);
+            assert_eq!(chase.advanced(hits).at(0), *target);
+        }
+        let done = chase.observation(State::START, chase.len);
+        assert_eq!(
+            (done.target, done.upcoming.as_slice()),
+            (Target::ORIGIN, &[][..])
+        );
+        assert_eq!(chase.at(chase.len), Target::ORIGIN);
+        // Chasing fewer than the observation carries.
+        let short = Chase::new(&observation, 2);
+        assert_eq!(short.len, 3);
+        assert_eq!(short.at(3), Target::ORIGIN);
     }
 
     #[test]

@@ -709,6 +709,27 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(message.contains("planner.replan_at_hit_steps"), "{message}");
+        // The cost's later weights are not written at 0 (the files made before them stay
+        // byte for byte) and round-trip when set.
+        for key in ["thrust_change", "near_edge"] {
+            assert!(!text.contains(key), "{key} written at 0: {text}");
+        }
+        let PolicyFile::Expert(mut weighted) = expert_file() else {
+            unreachable!()
+        };
+        weighted.planner.weights.thrust_change = 0.4;
+        weighted.planner.weights.near_edge_per_m_s = 1000.0;
+        weighted.planner.weights.near_edge_band_m = 0.1;
+        let weighted = PolicyFile::Expert(weighted);
+        let weighted_text = weighted.to_json_string();
+        for key in [
+            "\"thrust_change\": 0.4",
+            "\"near_edge_per_m_s\": 1000.0",
+            "\"near_edge_band_m\": 0.1",
+        ] {
+            assert!(weighted_text.contains(key), "{key}: {weighted_text}");
+        }
+        assert!(PolicyFile::from_json_str(&weighted_text).unwrap() == weighted);
         let damages = [
             ("\"look_ahead\": 2", "\"look_ahead\": 3", "observation"),
             (
