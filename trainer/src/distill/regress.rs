@@ -467,11 +467,105 @@ mod tests {
         }
     }
 
+    #[test]
+    fn a_normalizer_is_each_feature_s_mean_and_spread_and_1_for_a_constant() {
+        let inputs = [1.0, 5.0, 3.0, 5.0, 5.0, 5.0, 7.0, 5.0];
+        let normalizer = Normalizer::fit(&inputs, 2);
+        // The population spread: the mean square of (-3, -1, 1, 3) is 5.
+        assert_eq!(normalizer.mean, vec![4.0, 5.0]);
+        assert!(
+            (normalizer.std[0] - 5f64.sqrt()).abs() < 1e-12,
+            "{normalizer:?}"
+        );
+        assert_eq!(normalizer.std[1], 1.0);
+        let mut out = [0.0; 2];
+        normalizer.apply(&inputs[..2], &mut out);
+        assert!(
+            (out[0] - (-3.0 / 5f64.sqrt()) as f32).abs() < 1e-6,
+            "{out:?}"
+        );
+        assert_eq!(out[1], 0.0);
+    }
+
+    #[test]
+    fn the_activations_are_their_formulas_and_their_slopes() {
+        for activation in TRAINABLE {
+            for z in [-3.0f32, -0.5, 0.25, 0.7, 2.0] {
+                let z64 = f64::from(z);
+                let expected = match activation {
+                    Activation::Tanh => z64.tanh(),
+                    Activation::Relu => z64.max(0.0),
+                    Activation::LeakyRelu => z64.max(0.01 * z64),
+                    Activation::Sigmoid => 1.0 / (1.0 + (-z64).exp()),
+                    _ => z64,
+                };
+                let y = activate(activation, z);
+                assert!(
+                    (f64::from(y) - expected).abs() < 1e-6,
+                    "{activation:?}({z}) = {y}"
+                );
+                // The slope from the output alone, against a central difference.
+                let h = 1e-3f32;
+                let numeric =
+                    (activate(activation, z + h) - activate(activation, z - h)) / (2.0 * h);
+                let slope = derivative(activation, y);
+                assert!(
+                    (slope - numeric).abs() < 1e-3,
+                    "{activation:?}'({z}): {slope} vs {numeric}"
+                );
+            }
+        }
+    }
+
+    /// Adam with bias correction (Kingma and Ba, algorithm 1; beta 0.9 / 0.999, epsilon 1e-8)
+    /// over three steps, a gradient small enough for epsilon to matter among them.
+    #[test]
+    fn adam_steps_are_the_bias_corrected_moments() {
+        let normalizer = Normalizer {
+            mean: vec![0.0],
+            std: vec![1.0],
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(6);
+        let mut net = Regressor::new(vec![1, 1, 2], Activation::Identity, normalizer, &mut rng);
+        let gradients = [
+            [0.5f32, -2.0, 1e-7, 0.0, 3.0, -0.01],
+            [0.1, -2.5, 1e-7, 0.2, -3.0, 0.02],
+            [0.4, 1.0, 2e-7, 0.0, 3.0, -0.03],
+        ];
+        let (beta1, beta2) = (f64::from(0.9f32), f64::from(0.999f32));
+        let mut p: Vec<f64> = net.parameters.iter().map(|&p| f64::from(p)).collect();
+        let mut m = vec![0.0f64; p.len()];
+        let mut v = vec![0.0f64; p.len()];
+        for (t, gradient) in gradients.iter().enumerate() {
+            net.adam_step(gradient, 1.0);
+            let t = t as i32 + 1;
+            for i in 0..p.len() {
+                let g = f64::from(gradient[i]);
+                m[i] = beta1 * m[i] + (1.0 - beta1) * g;
+                v[i] = beta2 * v[i] + (1.0 - beta2) * g * g;
+                let m_hat = m[i] / (1.0 - beta1.powi(t));
+                let v_hat = v[i] / (1.0 - beta2.powi(t));
+                p[i] -= m_hat / (v_hat.sqrt() + 1e-8);
+            }
+            for (i, (&fitted, &expected)) in net.parameters.iter().zip(&p).enumerate() {
+                assert!(
+                    (f64::from(fitted) - expected).abs() < 1e-5,
+                    "step {t}, parameter {i}: {fitted} vs {expected}"
+                );
+            }
+        }
+    }
+
     /// The forward pass is each layer's `b + row . x` summed over the inputs in order by
     /// `Iterator::sum`, to the bit: what the shipped networks were trained with.
     #[test]
     fn the_forward_pass_sums_each_row_in_order_to_the_bit() {
-        let layers = vec![10, 64, 64, 2];
+        for layers in [vec![10, 64, 64, 2], vec![10, 8, 8, 8, 2]] {
+            forward_pass_sums_each_row_in_order_to_the_bit(layers);
+        }
+    }
+
+    fn forward_pass_sums_each_row_in_order_to_the_bit(layers: Vec<usize>) {
         let mut rng = ChaCha8Rng::seed_from_u64(4);
         let rows: Vec<f32> = (0..10 * 20)
             .map(|_| rng.random_range(-2.0..2.0f32))
@@ -497,7 +591,7 @@ mod tests {
                     .zip(biases)
                     .map(|(row, &b)| {
                         let z = b + row.iter().zip(&x).map(|(w, x)| w * x).sum::<f32>();
-                        if index < 2 {
+                        if index < layers.len() - 2 {
                             activate(net.activation, z)
                         } else {
                             z
