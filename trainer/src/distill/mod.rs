@@ -498,9 +498,11 @@ pub fn train(
         });
         let mut error = 0.0;
         for epoch in 0..config.epochs {
-            let fraction = epoch as f64 / (config.epochs.max(2) - 1) as f64;
-            let rate = config.learning_rate
-                * (config.learning_rate_end / config.learning_rate).powf(fraction);
+            let rate = geometric_rate(
+                (config.learning_rate, config.learning_rate_end),
+                epoch as u64,
+                config.epochs as u64,
+            );
             error = net.epoch(&inputs, &labels, config.batch, rate as f32, &mut fit_rng);
         }
         let (selection_hits, hits) = score(net, net.parameters())?;
@@ -541,9 +543,11 @@ pub fn train(
     // features read the same numbers either way, and building eight per step is waste.
     let student_reads = Feature::look_ahead_of(&features);
     for generation in 0..tune.generations {
-        let fraction = generation as f64 / (tune.generations.max(2) - 1) as f64;
-        let rate =
-            tune.learning_rate * (tune.learning_rate_end / tune.learning_rate).powf(fraction);
+        let rate = geometric_rate(
+            (tune.learning_rate, tune.learning_rate_end),
+            generation,
+            tune.generations,
+        );
         let flights: Vec<FitnessFlight> = (0..tune.flights)
             .map(|_| FitnessFlight {
                 targets: generate_with(&mut targets_rng, config.targets_per_flight, area),
@@ -619,6 +623,13 @@ pub fn train(
         steps: steps + teacher_steps,
         teacher_steps,
     })
+}
+
+/// The learning rate of step `index` of `count`: geometric from `start` at the first to `end`
+/// at the last (a single step takes `start`).
+fn geometric_rate((start, end): (f64, f64), index: u64, count: u64) -> f64 {
+    let fraction = index as f64 / (count.max(2) - 1) as f64;
+    start * (end / start).powf(fraction)
 }
 
 /// Who flies a training flight: the teacher alone (no student yet), or per knot the teacher
@@ -785,17 +796,30 @@ mod tests {
         }
     }
 
+    /// The progress reports' counts, in order.
+    #[derive(Default)]
+    struct Counted(std::sync::Mutex<Vec<u64>>);
+
+    impl Progress for Counted {
+        fn update(&self, done: u64, _message: &str) {
+            self.0.lock().unwrap().push(done);
+        }
+    }
+
     #[test]
     fn distillation_is_deterministic_across_thread_counts() {
         let sim = SimConfig::default();
-        let run = |threads| {
+        let counted = Counted::default();
+        let run = |threads, progress: &dyn Progress| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap()
-                .install(|| train(&tiny(), None, &sim, TargetArea::default(), &Silent).unwrap())
+                .install(|| train(&tiny(), None, &sim, TargetArea::default(), progress).unwrap())
         };
-        let (a, b) = (run(1), run(2));
+        let (a, b) = (run(1, &counted), run(2, &Silent));
+        // A report per round, then per generation.
+        assert_eq!(*counted.0.lock().unwrap(), vec![1, 2, 3, 4]);
         assert_eq!(parameter_bits(&a), parameter_bits(&b));
         assert_eq!(
             (a.steps, a.labels, a.kept_round, a.kept_generation),
@@ -823,6 +847,91 @@ mod tests {
             a.features.iter().map(|f| f.name()).collect::<Vec<_>>(),
             tiny().features
         );
+        let config = tiny();
+        // Kept: the first round with the most selection hits, then a checkpoint only where it
+        // beats everything before it.
+        let rounds = &a.round_selection_hits[..config.rounds];
+        let most = *rounds.iter().max().unwrap();
+        assert_eq!(
+            a.kept_round,
+            rounds.iter().position(|&h| h == most).unwrap()
+        );
+        let (mut kept_hits, mut kept_generation) = (most, None);
+        for (generation, &hits) in (1..).zip(&a.round_selection_hits[config.rounds..]) {
+            if hits > kept_hits {
+                (kept_hits, kept_generation) = (hits, Some(generation));
+            }
+        }
+        assert_eq!(a.kept_generation, kept_generation);
+        // The curve: a point per round (its selection hits per flight, minus its fitting error,
+        // the teacher's share of the flying), then per generation at the ES's noise.
+        for (index, point) in a.curve.iter().enumerate() {
+            assert_eq!(point.iteration, index as u64 + 1);
+            if index < config.rounds {
+                let per_flight =
+                    a.round_selection_hits[index] as f64 / config.selection_flights as f64;
+                assert_eq!(point.mean_hits, per_flight);
+                // The linear outputs' error in training is not bounded by the clip's 1.
+                assert!(
+                    point.mean_reward < 0.0 && point.mean_reward.is_finite(),
+                    "{point:?}"
+                );
+                assert_eq!(point.exploration, config.teacher_share.powi(index as i32));
+            } else {
+                assert_eq!(point.exploration, config.finetune.sigma);
+            }
+        }
+        // The teacher's rollouts: a whole plan per label.
+        let per_plan = config.teacher.model_steps_per_plan() as u64;
+        assert_eq!(a.teacher_steps, a.labels as u64 * per_plan);
+        assert!(a.steps > a.teacher_steps);
+    }
+
+    /// What the tiny run trains, as recorded when it was written: a change to the data, the
+    /// fitting, its schedule, the streams or the fine-tuning changes it. A change meant to
+    /// change training updates these numbers (and retrains the shipped files).
+    #[test]
+    fn the_tiny_run_trains_what_it_trained_when_recorded() {
+        let outcome = train(
+            &tiny(),
+            None,
+            &SimConfig::default(),
+            TargetArea::default(),
+            &Silent,
+        )
+        .unwrap();
+        // FNV-1a over the kept parameters' bits.
+        let hash = parameter_bits(&outcome)
+            .iter()
+            .fold(0xcbf2_9ce4_8422_2325u64, |hash, bits| {
+                (hash ^ u64::from(*bits)).wrapping_mul(0x0000_0100_0000_01b3)
+            });
+        assert_eq!(
+            (
+                hash,
+                outcome.labels,
+                outcome.steps,
+                outcome.kept_round,
+                outcome.kept_generation
+            ),
+            (16_272_501_276_435_851_806, 75, 300_943, 0, None),
+            "{:?}",
+            outcome.round_selection_hits
+        );
+    }
+
+    #[test]
+    fn learning_rates_fall_geometrically_from_the_first_step_to_the_last() {
+        let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
+        assert!(close(geometric_rate((1e-2, 1e-4), 0, 3), 1e-2));
+        assert!(close(geometric_rate((1e-2, 1e-4), 1, 3), 1e-3));
+        assert!(close(geometric_rate((1e-2, 1e-4), 2, 3), 1e-4));
+        assert!(close(
+            geometric_rate((1e-2, 1e-4), 1, 5),
+            1e-2 * 0.01f64.powf(0.25)
+        ));
+        // A single step (or none) takes the first rate.
+        assert!(close(geometric_rate((1e-2, 1e-4), 0, 1), 1e-2));
     }
 
     #[test]
@@ -862,6 +971,13 @@ mod tests {
                     ..tiny()
                 },
                 "rounds",
+            ),
+            (
+                DistillConfig {
+                    hold_secs: f64::INFINITY,
+                    ..tiny()
+                },
+                "hold_secs",
             ),
             (
                 DistillConfig {
