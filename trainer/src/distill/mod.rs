@@ -900,11 +900,18 @@ mod tests {
             &Silent,
         )
         .unwrap();
-        // FNV-1a over the kept parameters' bits.
-        let hash = parameter_bits(&outcome)
+        // FNV-1a over the kept parameters' bits and the curve's (every round's fitting error
+        // and every generation's reward: the rounds and generations not kept count too).
+        let curve_bits = outcome
+            .curve
             .iter()
+            .flat_map(|point| [point.mean_hits.to_bits(), point.mean_reward.to_bits()]);
+        let hash = parameter_bits(&outcome)
+            .into_iter()
+            .map(u64::from)
+            .chain(curve_bits)
             .fold(0xcbf2_9ce4_8422_2325u64, |hash, bits| {
-                (hash ^ u64::from(*bits)).wrapping_mul(0x0000_0100_0000_01b3)
+                (hash ^ bits).wrapping_mul(0x0000_0100_0000_01b3)
             });
         assert_eq!(
             (
@@ -914,7 +921,7 @@ mod tests {
                 outcome.kept_round,
                 outcome.kept_generation
             ),
-            (16_272_501_276_435_851_806, 75, 300_943, 0, None),
+            (18_019_141_129_439_763_202, 75, 300_943, 0, None),
             "{:?}",
             outcome.round_selection_hits
         );
@@ -1212,6 +1219,9 @@ mod tests {
         assert_eq!(outside_by(&sim, &at(0.0, 0.0)), 0.0);
         assert!((outside_by(&sim, &at(0.95, 0.0)) - 0.2).abs() < 1e-12);
         assert!((outside_by(&sim, &at(0.0, -0.8)) - 0.3).abs() < 1e-12);
+        // Beyond the other two edges.
+        assert!((outside_by(&sim, &at(-0.95, 0.0)) - 0.2).abs() < 1e-12);
+        assert!((outside_by(&sim, &at(0.0, 0.8)) - 0.3).abs() < 1e-12);
         assert_eq!(outside_by(&sim, &at(f64::NAN, 0.0)), f64::INFINITY);
     }
 }
