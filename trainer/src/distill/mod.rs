@@ -887,9 +887,10 @@ mod tests {
         assert!(a.steps > a.teacher_steps);
     }
 
-    /// What the tiny run trains, as recorded when it was written: a change to the data, the
-    /// fitting, its schedule, the streams or the fine-tuning changes it. A change meant to
-    /// change training updates these numbers (and retrains the shipped files).
+    /// What the tiny run trains, as recorded when it was written: a change to the labelling,
+    /// the fitting or its schedule changes it. (It hits no target, so the fine-tuning's noise
+    /// streams and checkpoints go unseen: docs/testing.md.) A change meant to change training
+    /// updates these numbers (and retrains the shipped files).
     #[test]
     fn the_tiny_run_trains_what_it_trained_when_recorded() {
         let outcome = train(
