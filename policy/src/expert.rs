@@ -1527,16 +1527,9 @@ mod tests {
             .collect();
         let target = Target::new(-0.5, -0.3);
         let chase = Chase::new(&Observation::new(State::START, target), 0);
-        let mut end = State::START;
-        for knot in &plan {
-            for _ in 0..small().knot_steps {
-                end = step(
-                    &ModelParams::default(),
-                    &end,
-                    Thrusts::new(knot[0], knot[1]),
-                );
-            }
-        }
+        let end = plan.iter().fold(State::START, |state, knot| {
+            flown(state, *knot, small().knot_steps)
+        });
         let speed_sq = end.velocity_x_mps.powi(2) + end.velocity_y_mps.powi(2);
         for term in [
             speed_sq,
