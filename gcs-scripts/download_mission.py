@@ -9,8 +9,8 @@ Exit 0 when printed, 3 when the autopilot does not answer.
 
 `--csv FILE` also writes the waypoints as a target set (`x,y`, the sim plane) with every
 coordinate the f64 the autopilot flies, for `trainer eval --targets FILE`: a SITL mission
-then replays exactly, whatever decimals its own CSV had (README, "Replaying a SITL mission
-offline"). A local item's north is its int32 / 1e4 and its up minus its f32 z, as the
+then replays exactly, whatever decimals its own CSV had (docs/sitl.md, "Replaying a SITL
+flight offline"). A local item's north is its int32 / 1e4 and its up minus its f32 z, as the
 autopilot reads them; a global item is placed north of the home the autopilot reports
 (HOME_POSITION, degrees x 1e7: exact when the configured home latitude has at most 7
 decimals, as the default's), its up the f32 relative altitude.

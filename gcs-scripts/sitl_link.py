@@ -1,7 +1,7 @@
 """What the gcs-scripts share: frames and MAVLink's integer encodings, the waypoint CSV, the
 signing key file, and a pymavlink link to the autopilot with the mission and command protocols.
 
-Frames (the autopilot's, see its README "MAVLink decisions"): sim x is local North, sim y is
+Frames (the autopilot's, docs/sitl.md "Missions and frames"): sim x is local North, sim y is
 up (NED z = -y), East is 0; global positions are home plus the north offset on a sphere of
 EARTH_RADIUS_M. MISSION_ITEM_INT carries LOCAL_NED x/y in metres x 1e4 and global lat/lon in
 degrees x 1e7.

@@ -1,7 +1,7 @@
 //! `autopilot`: flies a policy on the sim link and serves GCS links, PX4-SITL style.
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::Context;
@@ -79,30 +79,42 @@ fn default_state_dir(instance: u8) -> anyhow::Result<PathBuf> {
         .join(format!("instance-{instance}")))
 }
 
+/// What the command line and its files say, all checked before a socket opens.
+struct Setup {
+    config: AutopilotConfig,
+    policy: Box<dyn policy::Policy>,
+    policy_path: Option<PathBuf>,
+    signing: Option<SigningKey>,
+    sim_address: SocketAddr,
+    gcs: Vec<Endpoint>,
+    state_dir: service::StateDir,
+    sink: Option<Sink>,
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
-    // Everything that can be wrong with the input is found before a socket opens.
+    let setup = setup(cli)?;
+    // Multi-threaded: rerun's gRPC sink blocks while it flushes, which a current-thread
+    // runtime forbids (it panics).
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(serve(setup))
+}
+
+/// Everything that can be wrong with the input is found here, before a socket opens.
+fn setup(cli: Cli) -> anyhow::Result<Setup> {
     let mut config = match &cli.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading config {}", path.display()))?;
-            AutopilotConfig::from_toml_str(&text)
-                .with_context(|| format!("config {}", path.display()))?
-        }
+        Some(path) => read_config(path)?,
         None => AutopilotConfig::default(),
     };
     let source = PolicySource::parse(&cli.policy);
     let policy = policy::load(&source, config.heuristic)?;
-    let signing = match &cli.signing_key {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading signing key {}", path.display()))?;
-            Some(
-                SigningKey::from_file_text(&text)
-                    .with_context(|| format!("signing key {}", path.display()))?,
-            )
-        }
-        None => None,
-    };
+    let signing = cli
+        .signing_key
+        .as_deref()
+        .map(read_signing_key)
+        .transpose()?;
     let instance = u16::from(cli.instance.unwrap_or(0));
     let sim_spec = cli
         .sim
@@ -130,59 +142,77 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Some(dir) => dir.clone(),
         None => default_state_dir(cli.instance.unwrap_or(0))?,
     };
-    let state = service::StateDir::open(&state_dir)?;
-    let endpoints = gcs_specs
+    let state_dir = service::StateDir::open(&state_dir)?;
+    let gcs = gcs_specs
         .iter()
         .map(|s| s.parse::<Endpoint>().with_context(|| format!("--gcs {s}")))
         .collect::<anyhow::Result<Vec<_>>>()?;
-
-    // Multi-threaded: rerun's gRPC sink blocks while it flushes, which a current-thread
-    // runtime forbids (it panics).
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
-    runtime.block_on(async {
-        let any: SocketAddr = "0.0.0.0:0".parse()?;
-        let sim_socket = UdpSocket::bind(any).await.context("binding the sim link")?;
-        let mut gcs = Vec::new();
-        for endpoint in endpoints {
-            let (bind, default_peer) = match endpoint {
-                Endpoint::In(address) => (address, None),
-                Endpoint::Out(address) => (any, Some(address)),
-            };
-            let socket = UdpSocket::bind(bind)
-                .await
-                .with_context(|| format!("binding {endpoint}"))?;
-            tracing::info!(%endpoint, local = %socket.local_addr()?, "GCS link");
-            gcs.push(GcsLink {
-                socket,
-                default_peer,
-            });
-        }
-        let sim = SimLink {
-            socket: sim_socket,
-            address: sim_address,
-        };
-        let sink = match (cli.rerun_save, cli.rerun_connect) {
-            (Some(path), _) => Some(Sink::Save(path)),
-            (None, Some(url)) => Some(Sink::Connect(url)),
-            (None, None) => None,
-        };
-        let recorder: Box<dyn Recorder> = match sink {
-            Some(sink) => Box::new(
-                FlightLog::open("learning_to_fly_autopilot", &sink, &config.geofence)
-                    .with_context(|| format!("rerun {sink:?}"))?,
-            ),
-            None => Box::new(service::NoRecorder),
-        };
-        let options = service::Options {
-            state: Some(state),
-            policy_path: source.path().map(PathBuf::from),
-            recorder,
-            signing,
-        };
-        service::run(config, options, policy, sim, gcs, shutdown_signal()).await;
-        Ok(())
+    let sink = match (cli.rerun_save, cli.rerun_connect) {
+        (Some(path), _) => Some(Sink::Save(path)),
+        (None, Some(url)) => Some(Sink::Connect(url)),
+        (None, None) => None,
+    };
+    Ok(Setup {
+        config,
+        policy,
+        policy_path: source.path().map(PathBuf::from),
+        signing,
+        sim_address,
+        gcs,
+        state_dir,
+        sink,
     })
+}
+
+fn read_config(path: &Path) -> anyhow::Result<AutopilotConfig> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading config {}", path.display()))?;
+    AutopilotConfig::from_toml_str(&text).with_context(|| format!("config {}", path.display()))
+}
+
+fn read_signing_key(path: &Path) -> anyhow::Result<SigningKey> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading signing key {}", path.display()))?;
+    SigningKey::from_file_text(&text).with_context(|| format!("signing key {}", path.display()))
+}
+
+/// Binds the links, opens the recording, and runs the service until SIGINT or SIGTERM.
+async fn serve(setup: Setup) -> anyhow::Result<()> {
+    let any: SocketAddr = "0.0.0.0:0".parse()?;
+    let sim_socket = UdpSocket::bind(any).await.context("binding the sim link")?;
+    let mut gcs = Vec::new();
+    for endpoint in setup.gcs {
+        let (bind, default_peer) = match endpoint {
+            Endpoint::In(address) => (address, None),
+            Endpoint::Out(address) => (any, Some(address)),
+        };
+        let socket = UdpSocket::bind(bind)
+            .await
+            .with_context(|| format!("binding {endpoint}"))?;
+        tracing::info!(%endpoint, local = %socket.local_addr()?, "GCS link");
+        gcs.push(GcsLink {
+            socket,
+            default_peer,
+        });
+    }
+    let sim = SimLink {
+        socket: sim_socket,
+        address: setup.sim_address,
+    };
+    let recorder: Box<dyn Recorder> = match setup.sink {
+        Some(sink) => Box::new(
+            FlightLog::open("learning_to_fly_autopilot", &sink, &setup.config.geofence)
+                .with_context(|| format!("rerun {sink:?}"))?,
+        ),
+        None => Box::new(service::NoRecorder),
+    };
+    let options = service::Options {
+        state_dir: Some(setup.state_dir),
+        policy_path: setup.policy_path,
+        recorder,
+        signing: setup.signing,
+    };
+    let policy = setup.policy;
+    service::run(setup.config, options, policy, sim, gcs, shutdown_signal()).await;
+    Ok(())
 }

@@ -620,7 +620,7 @@ mod tests {
             "{text:.600}"
         );
         assert!(PolicyFile::from_json_str(&text).unwrap() == file);
-        // The report's table writes neither field, so its files keep their bytes.
+        // The report's table writes neither field.
         assert!(!qtable_file().to_json_string().contains("\"x_edges_m\""));
         let unnamed = text.replacen("    \"x_m\",\n", "", 1);
         let error = PolicyFile::from_json_str(&unnamed).unwrap_err();
@@ -709,8 +709,7 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(message.contains("planner.replan_at_hit_steps"), "{message}");
-        // The cost's later weights are not written at 0 (the files made before them stay
-        // byte for byte) and round-trip when set.
+        // The cost's optional weights are not written at 0, and round-trip when set.
         for key in ["thrust_change", "near_edge"] {
             assert!(!text.contains(key), "{key} written at 0: {text}");
         }

@@ -2,7 +2,7 @@
 
 Each trial runs ``learning_to_fly.train`` (the trainer's own Rust learners, the GIL
 released) on its configuration and seed and reports the hits on validation sets 201-203
-(never the evaluation sets 101-103 of the README). At the end: a results table
+(never the evaluation sets 101-103 of the results table). At the end: a results table
 (``results.csv``, and printed), the best configuration as a trainer TOML (``best.toml``,
 ``trainer train ... --config best.toml`` reads it) and its policy file (``best.json``).
 

@@ -1,13 +1,16 @@
 //! Flight telemetry to rerun: a recording file (`.rrd`) or a live viewer.
 //!
-//! Entity paths, chosen so the viewer's default layout is useful at once (a 2D view of
-//! `world/` and time series of `plots/`):
+//! Every recording carries its layout ([`layout`], a rerun blueprint): the world large, the
+//! thrusts, pitch and distance stacked beside it, the events below; a training recording adds
+//! its learning curve. Entity paths:
 //! - `world/bounds`: the screen (static); `world/drone`: the drone as a box rotated by its
 //!   pitch, with `world/drone/thrust` its thrust vector; `world/trail`: the recent path;
 //!   `world/waypoints`: the mission, reached green / current orange / ahead grey.
 //! - `plots/thrust/left`, `plots/thrust/right`, `plots/pitch_rad`, `plots/pitch_rate_radps`,
 //!   `plots/distance_m` (to the current target).
 //! - `events`: mission events and STATUSTEXTs; `policy`: the policy in use.
+//! - `curve/hits`, `curve/reward`, `curve/exploration` (the trainer's learning curves, on the
+//!   `iteration` timeline).
 //!
 //! Time: the `sim_time` timeline (seconds of sim time).
 //!
@@ -17,6 +20,9 @@
 use std::collections::VecDeque;
 
 use nalgebra::{Isometry2, Point2, Vector2};
+use rerun::blueprint::{
+    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextLogView, TimeSeriesView, Vertical,
+};
 use rerun::{Color, RecordingStream, RecordingStreamBuilder};
 use vehicle_sim::{State, Target, Thrusts, World};
 
@@ -66,6 +72,51 @@ pub enum Sink {
 /// The default address of a local viewer (`rerun` started without arguments).
 pub const DEFAULT_VIEWER: &str = "rerun+http://127.0.0.1:9876/proxy";
 
+/// What a recording shows besides the flight.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// A flight (the autopilot, `trainer eval`).
+    Flight,
+    /// A flight and a learning curve (`trainer train`).
+    Training,
+}
+
+/// The layout a recording opens with: the world view large (drone, trail, waypoints, bounds),
+/// thrusts, pitch and distance to the target stacked beside it, mission events and the policy
+/// below; with [`Layout::Training`] the learning curve beside the world.
+pub fn layout(layout: Layout) -> Blueprint {
+    let world: ContainerLike = Spatial2DView::new("world").with_origin("/world").into();
+    let plots: ContainerLike = Vertical::new([
+        TimeSeriesView::new("thrust")
+            .with_origin("/plots/thrust")
+            .into(),
+        TimeSeriesView::new("distance to the target, m")
+            .with_origin("/plots/distance_m")
+            .into(),
+        TimeSeriesView::new("pitch, rad and rad/s")
+            .with_origin("/plots")
+            .with_contents(["/plots/pitch_rad", "/plots/pitch_rate_radps"])
+            .into(),
+    ])
+    .into();
+    let mut top = vec![world, plots];
+    let mut shares = vec![3.0, 2.0];
+    if layout == Layout::Training {
+        let curve = TimeSeriesView::new("learning curve").with_origin("/curve");
+        top.push(curve.into());
+        shares.push(2.0);
+    }
+    let log = TextLogView::new("events")
+        .with_origin("/")
+        .with_contents(["/events", "/policy"]);
+    let root = Vertical::new([
+        Horizontal::new(top).with_column_shares(shares).into(),
+        log.into(),
+    ])
+    .with_row_shares([4.0, 1.0]);
+    Blueprint::new(root)
+}
+
 /// Status of a waypoint for colouring.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum WaypointStatus {
@@ -91,13 +142,25 @@ fn color(status: WaypointStatus) -> Color {
 }
 
 impl FlightLog {
-    /// Opens the sink; `application_id` names the recording ("learning_to_fly_autopilot").
+    /// Opens the sink with the flight's layout; `application_id` names the recording
+    /// ("learning_to_fly_autopilot").
     pub fn open(
         application_id: &'static str,
         sink: &Sink,
         world: &World,
     ) -> Result<Self, RecordingStreamError> {
-        let builder = RecordingStreamBuilder::new(application_id);
+        Self::open_with(application_id, sink, world, Layout::Flight)
+    }
+
+    /// [`FlightLog::open`] with another layout.
+    pub fn open_with(
+        application_id: &'static str,
+        sink: &Sink,
+        world: &World,
+        layout: Layout,
+    ) -> Result<Self, RecordingStreamError> {
+        let builder =
+            RecordingStreamBuilder::new(application_id).with_blueprint(self::layout(layout));
         let rec = match sink {
             Sink::Save(path) => builder.save(path)?,
             Sink::Connect(url) => builder.connect_grpc_opts(url.clone())?,

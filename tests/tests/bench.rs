@@ -1,7 +1,7 @@
-//! `sitl-bench` runs (so the README's "Measured" commands work), and the paces it measures
+//! `sitl-bench` runs (so docs/results.md's speed commands work), and the paces it measures
 //! hold: paced lockstep and real-time stepping keep to `--speed` times the wall clock. The
 //! bounds are generous for a loaded 2-core machine (a pace may fall behind, never run ahead);
-//! the figures themselves are the benchmark's, in the README.
+//! the figures themselves are the benchmark's, in docs/results.md.
 
 #![allow(
     clippy::unwrap_used,

@@ -3,7 +3,7 @@
 //!
 //! Exact, not within a tolerance. Both ends step the same model with the same commands (the
 //! sim link carries every state and command as three f32s that sum to the f64 bit for bit,
-//! `link/src/sim.rs`), the waypoints are the set as a mission item carries it (north at 0.1
+//! `sitl-link/src/sim.rs`), the waypoints are the set as a mission item carries it (north at 0.1
 //! mm, up as an f32: `sitl_tests::mission_exact_set`) and the acceptance radius the
 //! autopilot's f64 default; where hits differ, the failure shows the first decision that does. What differs is where the mission starts: SITL flies it
 //! from where the hold before it left the drone (the heuristic holds home exactly, a network

@@ -8,7 +8,7 @@ use vehicle_sim::targets::{TargetArea, generate};
 
 use crate::eval::{EvalSettings, fly};
 
-/// Seeds of the evaluation sets in the README table and in policy provenance.
+/// Seeds of the evaluation sets in the results table and in policy provenance.
 pub const EVALUATION_SEEDS: [u64; 3] = [101, 102, 103];
 /// Seeds of the validation sets: what a sweep or a person may choose configurations on, so
 /// the evaluation sets stay unseen.

@@ -50,6 +50,20 @@ pub struct SearchReport {
     pub saturated_share: f64,
 }
 
+/// `H hits, S s off screen, C change per step, P% at a limit`.
+impl std::fmt::Display for SearchReport {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} hits, {:.2} s off screen, {:.4} change per step, {:.1}% at a limit",
+            self.hits,
+            self.out_of_bounds_secs,
+            self.thrust_change_per_step,
+            self.saturated_share * 100.0,
+        )
+    }
+}
+
 /// Where a branch got: everything as it was at its first hit, and at its end (every branch
 /// starts from the same point, so their ends compare by hits and steps as they are).
 struct Branch<'a> {

@@ -111,7 +111,7 @@ pub enum EnvError {
 
 impl EnvConfig {
     /// Checks every field, naming the first bad one.
-    pub fn features(&self) -> Result<Vec<Feature>, EnvError> {
+    pub fn validate(&self) -> Result<(), EnvError> {
         if self.observation.is_empty() {
             return Err(ConfigError::Invalid("field `observation` is empty".into()).into());
         }
@@ -141,7 +141,13 @@ impl EnvConfig {
                 .into());
             }
         }
-        Ok(Feature::parse_list(&self.observation)?)
+        Feature::parse_list(&self.observation)?;
+        Ok(())
+    }
+
+    /// The observation's features, by name.
+    pub fn features(&self) -> Result<Vec<Feature>, UnknownFeature> {
+        Feature::parse_list(&self.observation)
     }
 }
 
@@ -184,6 +190,7 @@ pub struct WaypointEnv {
 
 impl WaypointEnv {
     pub fn new(config: EnvConfig, sim: SimConfig) -> Result<Self, EnvError> {
+        config.validate()?;
         let features = config.features()?;
         sim.validate().map_err(ConfigError::from)?;
         let episode_steps = match config.episode {

@@ -19,7 +19,7 @@ pub enum ConfigError {
     #[error(transparent)]
     Toml(#[from] toml::de::Error),
     #[error(transparent)]
-    Sim(#[from] vehicle_sim::ConfigError),
+    Sim(#[from] vehicle_sim::SimConfigError),
     #[error(transparent)]
     Policy(#[from] policy::PolicyError),
     #[error("{0}")]

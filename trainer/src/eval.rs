@@ -110,6 +110,92 @@ impl FlightReport {
     }
 }
 
+/// A flight's report with what was flown, as `trainer eval` prints it: [`Self::to_json`]
+/// for `--json`, [`std::fmt::Display`] for text.
+#[derive(Debug, Clone, Copy)]
+pub struct EvalSummary<'a> {
+    pub report: &'a FlightReport,
+    /// The policy as given (`heuristic` or a path).
+    pub policy: &'a str,
+    /// The policy's kind, [`Policy::name`].
+    pub policy_kind: &'a str,
+    /// The target set's label (its path).
+    pub targets: &'a str,
+    pub target_count: usize,
+    pub settings: &'a EvalSettings,
+}
+
+impl EvalSummary<'_> {
+    /// [`FlightReport::to_json`], and `start_state` and `hold_at_last` when they were given.
+    pub fn to_json(&self) -> serde_json::Value {
+        let mut out = self.report.to_json(
+            self.policy,
+            self.policy_kind,
+            self.targets,
+            self.target_count,
+        );
+        if let Some(start) = self.settings.start_state {
+            out["start_state"] = serde_json::json!(start);
+        }
+        if self.settings.hold_at_last {
+            out["hold_at_last"] = true.into();
+        }
+        out
+    }
+}
+
+impl std::fmt::Display for EvalSummary<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let report = self.report;
+        writeln!(
+            f,
+            "policy:             {} ({})",
+            self.policy, self.policy_kind
+        )?;
+        writeln!(
+            f,
+            "targets:            {} ({} targets)",
+            self.targets, self.target_count
+        )?;
+        if let Some(start) = self.settings.start_state {
+            let values = start.to_array().map(|v| v.to_string()).join(",");
+            writeln!(
+                f,
+                "start state:        {values} (x, y m; velocity m/s; pitch rad, rad/s)"
+            )?;
+        }
+        if self.settings.hold_at_last {
+            writeln!(f, "after the last:     holds there (--hold-at-last)")?;
+        }
+        writeln!(
+            f,
+            "duration:           {:.2} s ({} steps)",
+            report.duration_secs, report.steps
+        )?;
+        writeln!(f, "hits:               {}", report.hits)?;
+        writeln!(f, "out of bounds:      {:.2} s", report.out_of_bounds_secs)?;
+        match report.mean_secs_per_hit {
+            Some(secs) => writeln!(f, "mean time per hit:  {secs:.2} s")?,
+            None => writeln!(f, "mean time per hit:  - (no hits)")?,
+        }
+        writeln!(
+            f,
+            "diverged:           {}",
+            if report.diverged { "yes" } else { "no" }
+        )?;
+        writeln!(
+            f,
+            "thrust activity:    {:.4} mean |change| per step, {:.1}% of commands at 0 or 1",
+            report.thrust_change_per_step,
+            report.saturated_share * 100.0
+        )?;
+        if report.targets_exhausted {
+            writeln!(f, "note: every target of the set was hit; use a longer set")?;
+        }
+        Ok(())
+    }
+}
+
 /// Number of model steps in `duration_secs` (12,000 for 120 s at dt 0.01).
 pub fn step_count(duration_secs: f64, dt_secs: f64) -> u64 {
     (duration_secs / dt_secs).round().max(0.0) as u64

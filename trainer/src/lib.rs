@@ -13,12 +13,11 @@
 //! - [`streams`]: the layout of every RNG stream the trainer draws from.
 //! - [`config`]: the trainer's TOML (`[model]`, `[world]`, `[heuristic]`, `[eval]`, ...).
 //! - [`error`]: why a configuration was refused.
-//! - [`bench`]: raw-speed measurement of model and policy steps.
+//! - [`speed`]: raw-speed measurement of model and policy steps, and of decisions.
 //! - [`curve`]: learning-curve points and their PNG.
 //! - [`progress`]: the progress-report trait the learners call.
 //! - [`telemetry`]: rerun output of benchmark flights and learning curves (feature `rerun`).
 
-pub mod bench;
 pub mod benchmark;
 pub mod ceiling;
 pub mod config;
@@ -31,6 +30,7 @@ pub mod flight;
 pub mod neuro;
 pub mod progress;
 pub mod qlearn;
+pub mod speed;
 pub mod streams;
 pub mod telemetry;
 

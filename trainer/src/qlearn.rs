@@ -214,74 +214,226 @@ pub fn train(
     area: TargetArea,
     progress: &dyn Progress,
 ) -> QLearnOutcome {
-    let spec = &config.spec;
-    let mut rng = streams::rng(config.seed, streams::TRAINING);
-    let mut q = vec![0.0f64; spec.state_count() * ACTION_COUNT];
-    let decision_steps = u64::from(spec.decision_steps);
-    let decisions = config.episode_steps.div_ceil(decision_steps);
-    let window = (config.episodes / 200).max(1);
-    let mut curve = Vec::new();
-    let (mut window_hits, mut window_reward, mut window_episodes) = (0u64, 0.0f64, 0u64);
-    let mut steps_total = 0u64;
-    let mut pending = Pending::with_capacity(config.n_step);
-    let hold_steps_max = crate::eval::step_count(config.hold_secs, sim.model.dt_secs);
-
+    let mut learner = Learner::new(config, sim);
+    let mut window = CurveWindow::new((config.episodes / 200).max(1));
     for episode in 0..config.episodes {
         let fraction = if config.episodes > 1 {
             episode as f64 / (config.episodes - 1) as f64
         } else {
             1.0
         };
-        let epsilon = config.epsilon_start + (config.epsilon_end - config.epsilon_start) * fraction;
-        let alpha = config.alpha + (config.alpha_end - config.alpha) * fraction;
-        // One decision learnt: at once (one-step, the report's) or once n_step rewards are in.
-        let learn = |q: &mut [f64],
-                     pending: &mut Pending,
-                     s: usize,
-                     a: usize,
-                     reward: f64,
-                     future: f64,
-                     terminal: bool| {
-            if config.n_step == 1 {
-                let cell = &mut q[s * ACTION_COUNT + a];
-                *cell += alpha * (reward + config.gamma * future - *cell);
-            } else {
-                pending.push_back((s, a, reward));
-                if pending.len() == config.n_step || terminal {
-                    update_n_step(q, pending, future, config.gamma, alpha, terminal);
-                }
-            }
+        let schedule = Schedule {
+            epsilon: config.epsilon_start + (config.epsilon_end - config.epsilon_start) * fraction,
+            alpha: config.alpha + (config.alpha_end - config.alpha) * fraction,
         };
-        let targets = generate_with(&mut rng, config.targets_per_episode, area);
-        let mut flight = Flight::new(sim, &targets, 0);
-        // The last n_step - 1 decisions not yet updated: (state, action, reward).
-        pending.clear();
+        let targets = generate_with(&mut learner.rng, config.targets_per_episode, area);
+        let (hits, reward) = learner.episode(&targets, schedule);
+        window.add(hits, reward);
+        if window.is_full() || episode + 1 == config.episodes {
+            let point = window.take(episode + 1, schedule.epsilon);
+            progress.update(
+                episode + 1,
+                &format!(
+                    "hits/episode {:.1}, epsilon {:.2}",
+                    point.mean_hits, schedule.epsilon
+                ),
+            );
+            window.curve.push(point);
+        }
+    }
+    QLearnOutcome {
+        q_values: learner.q,
+        curve: window.curve,
+        steps: learner.steps,
+    }
+}
+
+/// One episode's exploration and learning rate: both move linearly over the episodes.
+#[derive(Debug, Clone, Copy)]
+struct Schedule {
+    epsilon: f64,
+    alpha: f64,
+}
+
+/// The learning curve: a point per window of episodes, their mean hits and reward.
+struct CurveWindow {
+    size: u64,
+    hits: u64,
+    reward: f64,
+    episodes: u64,
+    curve: Vec<CurvePoint>,
+}
+
+impl CurveWindow {
+    fn new(size: u64) -> Self {
+        Self {
+            size,
+            hits: 0,
+            reward: 0.0,
+            episodes: 0,
+            curve: Vec::new(),
+        }
+    }
+
+    fn add(&mut self, hits: usize, reward: f64) {
+        self.hits += hits as u64;
+        self.reward += reward;
+        self.episodes += 1;
+    }
+
+    fn is_full(&self) -> bool {
+        self.episodes == self.size
+    }
+
+    /// The window's point, at `iteration`; the window starts over.
+    fn take(&mut self, iteration: u64, exploration: f64) -> CurvePoint {
+        let point = CurvePoint {
+            iteration,
+            mean_hits: self.hits as f64 / self.episodes as f64,
+            mean_reward: self.reward / self.episodes as f64,
+            exploration,
+        };
+        (self.hits, self.reward, self.episodes) = (0, 0.0, 0);
+        point
+    }
+}
+
+/// The decision in flight: the table's state, the action flown and the one flown before it.
+#[derive(Debug, Clone, Copy)]
+struct Decision {
+    s: usize,
+    a: usize,
+    previous: usize,
+}
+
+/// The table being learnt and what its episodes draw from.
+struct Learner<'a> {
+    config: &'a QLearnConfig,
+    sim: &'a SimConfig,
+    q: Vec<f64>,
+    rng: ChaCha8Rng,
+    /// Decisions not yet learnt from (n-step).
+    pending: Pending,
+    decision_steps: u64,
+    hold_steps_max: u64,
+    /// Model steps flown so far.
+    steps: u64,
+}
+
+impl<'a> Learner<'a> {
+    fn new(config: &'a QLearnConfig, sim: &'a SimConfig) -> Self {
+        let spec = &config.spec;
+        Self {
+            config,
+            sim,
+            q: vec![0.0f64; spec.state_count() * ACTION_COUNT],
+            rng: streams::rng(config.seed, streams::TRAINING),
+            pending: Pending::with_capacity(config.n_step),
+            decision_steps: u64::from(spec.decision_steps),
+            hold_steps_max: crate::eval::step_count(config.hold_secs, sim.model.dt_secs),
+            steps: 0,
+        }
+    }
+
+    fn choose(&mut self, s: usize, epsilon: f64) -> usize {
+        epsilon_greedy(&self.q, s, epsilon, &mut self.rng)
+    }
+
+    /// The table's value of state `s`: its greedy action's.
+    fn value(&self, s: usize) -> f64 {
+        self.q[s * ACTION_COUNT + QTablePolicy::greedy(&self.q, s)]
+    }
+
+    /// One decision learnt: at once (one-step, the report's) or once n_step rewards are in.
+    fn learn(&mut self, alpha: f64, decision: Decision, reward: f64, future: f64, terminal: bool) {
+        let (config, (s, a)) = (self.config, (decision.s, decision.a));
+        if config.n_step == 1 {
+            let cell = &mut self.q[s * ACTION_COUNT + a];
+            *cell += alpha * (reward + config.gamma * future - *cell);
+        } else {
+            self.pending.push_back((s, a, reward));
+            if self.pending.len() == config.n_step || terminal {
+                update_n_step(
+                    &mut self.q,
+                    &mut self.pending,
+                    future,
+                    config.gamma,
+                    alpha,
+                    terminal,
+                );
+            }
+        }
+    }
+
+    /// An episode through `targets` after a hold at home of a drawn length: its hits and its
+    /// summed reward.
+    fn episode(&mut self, targets: &[vehicle_sim::Target], schedule: Schedule) -> (usize, f64) {
+        let mut flight = Flight::new(self.sim, targets, 0);
+        self.pending.clear();
         let mut episode_reward = 0.0;
-        let hold_decisions = if hold_steps_max > 0 {
-            rng.random_range(0..=hold_steps_max)
-                .div_ceil(decision_steps)
+        let hold = self.hold(schedule, &mut episode_reward);
+        let mut previous = 0;
+        if let Some((state, held)) = hold {
+            // The mission starts where the hold left the drone, its first target now in view
+            // (the hold's last decision bootstrapped from the home-target state, as a hit
+            // bootstraps from the next target's).
+            flight = flight.starting_from(state, DelayLine::new(0, state));
+            previous = held;
+        }
+        let s = self.config.spec.state_index(&flight.observation());
+        let a = self.choose(s, schedule.epsilon);
+        if hold.is_none() {
+            previous = a;
+        }
+        self.fly(
+            &mut flight,
+            Decision { s, a, previous },
+            schedule,
+            &mut episode_reward,
+        );
+        // The episode ended on time (or a non-finite state): the decisions still pending
+        // bootstrap from where the drone is, with the returns they have.
+        if !self.pending.is_empty() {
+            let s_last = self.config.spec.state_index(&flight.observation());
+            let future = self.value(s_last);
+            let (gamma, alpha) = (self.config.gamma, schedule.alpha);
+            update_n_step(&mut self.q, &mut self.pending, future, gamma, alpha, true);
+        }
+        (flight.hits(), episode_reward)
+    }
+
+    /// The hold at home before an episode's targets, charged per metre from home: where it
+    /// left the drone and the action it flew last, or `None` for a hold of no decisions.
+    fn hold(&mut self, schedule: Schedule, episode_reward: &mut f64) -> Option<(State, usize)> {
+        let (config, spec) = (self.config, &self.config.spec);
+        let hold_decisions = if self.hold_steps_max > 0 {
+            self.rng
+                .random_range(0..=self.hold_steps_max)
+                .div_ceil(self.decision_steps)
         } else {
             0
         };
+        if hold_decisions == 0 {
+            return None;
+        }
         let mut state = State::START;
         let home = vehicle_sim::Target::ORIGIN;
-        let (mut s, mut a, mut previous_action) = (0, 0, 0);
-        if hold_decisions > 0 && config.hold_start_speed_mps > 0.0 {
+        if config.hold_start_speed_mps > 0.0 {
             let v = config.hold_start_speed_mps;
-            state.velocity_x_mps = rng.random_range(-v..=v);
-            state.velocity_y_mps = rng.random_range(-v..=v);
+            state.velocity_x_mps = self.rng.random_range(-v..=v);
+            state.velocity_y_mps = self.rng.random_range(-v..=v);
         }
-        if hold_decisions > 0 {
-            s = spec.state_index(&Observation::new(state, home));
-            a = epsilon_greedy(&q, s, epsilon, &mut rng);
-            previous_action = a;
-        }
+        let s = spec.state_index(&Observation::new(state, home));
+        let a = self.choose(s, schedule.epsilon);
+        let mut decision = Decision { s, a, previous: a };
         for _ in 0..hold_decisions {
-            for _ in 0..decision_steps {
-                let thrusts = spec.actions.thrusts(a, &Observation::new(state, home));
-                state = vehicle_sim::step(&sim.model, &state, thrusts);
+            for _ in 0..self.decision_steps {
+                let thrusts = spec
+                    .actions
+                    .thrusts(decision.a, &Observation::new(state, home));
+                state = vehicle_sim::step(&self.sim.model, &state, thrusts);
             }
-            steps_total += decision_steps;
+            self.steps += self.decision_steps;
             if !state.is_finite() {
                 break;
             }
@@ -289,117 +441,97 @@ pub fn train(
             let (dx, dy) = observation.offset_to_target_m();
             let reward = -config.rewards.hold_distance_per_m * dx.hypot(dy)
                 - config.rewards.command_change_per_mps
-                    * spec.actions.nominal_command_change_mps(previous_action, a);
-            episode_reward += reward;
+                    * spec
+                        .actions
+                        .nominal_command_change_mps(decision.previous, decision.a);
+            *episode_reward += reward;
             let s_next = spec.state_index(&observation);
-            let future = q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)];
-            learn(&mut q, &mut pending, s, a, reward, future, false);
-            s = s_next;
-            previous_action = a;
-            a = epsilon_greedy(&q, s, epsilon, &mut rng);
+            let future = self.value(s_next);
+            self.learn(schedule.alpha, decision, reward, future, false);
+            decision.s = s_next;
+            decision.previous = decision.a;
+            decision.a = self.choose(decision.s, schedule.epsilon);
         }
-        if hold_decisions > 0 {
-            // The mission starts where the hold left the drone, its first target now in view
-            // (the hold's last decision bootstrapped from the home-target state, as a hit
-            // bootstraps from the next target's).
-            flight = flight.starting_from(state, DelayLine::new(0, state));
-        }
-        s = spec.state_index(&flight.observation());
-        a = epsilon_greedy(&q, s, epsilon, &mut rng);
-        if hold_decisions == 0 {
-            previous_action = a;
-        }
-        let mut steps_left = config.episode_steps;
+        Some((state, decision.previous))
+    }
 
+    /// The episode's decisions through its targets, each learnt from its reward.
+    fn fly(
+        &mut self,
+        flight: &mut Flight,
+        mut decision: Decision,
+        schedule: Schedule,
+        episode_reward: &mut f64,
+    ) {
+        let (config, spec) = (self.config, &self.config.spec);
+        let decisions = config.episode_steps.div_ceil(self.decision_steps);
+        let mut steps_left = config.episode_steps;
         for _ in 0..decisions {
             let target_at_start = flight.target();
             let closing_at_start = closing_speed(&flight.state(), target_at_start);
             let mut hits = 0u32;
-            let steps_now = decision_steps.min(steps_left);
+            let steps_now = self.decision_steps.min(steps_left);
             let mut in_bounds = true;
             for _ in 0..steps_now {
-                let step = flight.step(|observation| spec.actions.thrusts(a, observation));
+                let step = flight.step(|observation| spec.actions.thrusts(decision.a, observation));
                 hits += u32::from(step.hit);
                 in_bounds = step.in_bounds;
             }
             steps_left -= steps_now;
-            steps_total += steps_now;
+            self.steps += steps_now;
             let state = flight.state();
             if !state.is_finite() {
                 break;
             }
             let observation = flight.observation();
             let target = observation.target;
-            let (dx, dy) = observation.offset_to_target_m();
-            let distance = (dx * dx + dy * dy).sqrt();
             let overshot = hits == 0
                 && target == target_at_start
                 && closing_at_start > 0.0
                 && closing_speed(&state, target) < 0.0;
             let off_screen = !in_bounds;
-            let reward = config.rewards.hit * f64::from(hits)
-                - if overshot {
-                    config.rewards.overshoot
-                } else {
-                    0.0
-                }
-                - config.rewards.distance_per_m * distance
-                - config.rewards.command_change_per_mps
-                    * spec.actions.nominal_command_change_mps(previous_action, a)
-                - if off_screen {
-                    config.rewards.out_of_bounds
-                } else {
-                    0.0
-                };
-            episode_reward += reward;
-
+            let reward = self.reward(&observation, hits, overshot, off_screen, decision);
+            *episode_reward += reward;
             let s_next = spec.state_index(&observation);
             let terminal = off_screen && config.end_episode_out_of_bounds;
-            let future = if terminal {
-                0.0
-            } else {
-                q[s_next * ACTION_COUNT + QTablePolicy::greedy(&q, s_next)]
-            };
-            learn(&mut q, &mut pending, s, a, reward, future, terminal);
+            let future = if terminal { 0.0 } else { self.value(s_next) };
+            self.learn(schedule.alpha, decision, reward, future, terminal);
             if terminal {
                 break;
             }
-            s = s_next;
-            previous_action = a;
-            a = epsilon_greedy(&q, s, epsilon, &mut rng);
-        }
-
-        // The episode ended on time (or a non-finite state): the decisions still pending
-        // bootstrap from where the drone is, with the returns they have.
-        if !pending.is_empty() {
-            let s_last = spec.state_index(&flight.observation());
-            let future = q[s_last * ACTION_COUNT + QTablePolicy::greedy(&q, s_last)];
-            update_n_step(&mut q, &mut pending, future, config.gamma, alpha, true);
-        }
-        window_hits += flight.hits() as u64;
-        window_reward += episode_reward;
-        window_episodes += 1;
-        if window_episodes == window || episode + 1 == config.episodes {
-            curve.push(CurvePoint {
-                iteration: episode + 1,
-                mean_hits: window_hits as f64 / window_episodes as f64,
-                mean_reward: window_reward / window_episodes as f64,
-                exploration: epsilon,
-            });
-            progress.update(
-                episode + 1,
-                &format!(
-                    "hits/episode {:.1}, epsilon {epsilon:.2}",
-                    window_hits as f64 / window_episodes as f64
-                ),
-            );
-            (window_hits, window_reward, window_episodes) = (0, 0.0, 0);
+            decision.s = s_next;
+            decision.previous = decision.a;
+            decision.a = self.choose(decision.s, schedule.epsilon);
         }
     }
-    QLearnOutcome {
-        q_values: q,
-        curve,
-        steps: steps_total,
+
+    /// A decision's reward: its hits, less an overshoot, the distance left, the jump in the
+    /// commanded velocity and time off screen.
+    fn reward(
+        &self,
+        observation: &Observation,
+        hits: u32,
+        overshot: bool,
+        off_screen: bool,
+        decision: Decision,
+    ) -> f64 {
+        let rewards = &self.config.rewards;
+        let (dx, dy) = observation.offset_to_target_m();
+        let distance = (dx * dx + dy * dy).sqrt();
+        rewards.hit * f64::from(hits)
+            - if overshot { rewards.overshoot } else { 0.0 }
+            - rewards.distance_per_m * distance
+            - rewards.command_change_per_mps
+                * self
+                    .config
+                    .spec
+                    .actions
+                    .nominal_command_change_mps(decision.previous, decision.a)
+            - if off_screen {
+                rewards.out_of_bounds
+            } else {
+                0.0
+            }
     }
 }
 

@@ -25,19 +25,34 @@ pub use recording::FlightLog as Log;
 #[derive(Debug)]
 pub enum Log {}
 
+/// What a recording holds, which sets the layout it opens with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Contents {
+    /// A benchmark flight (`trainer eval`).
+    Flight,
+    /// A learning curve and a flight (`trainer train`).
+    Training,
+}
+
 /// Opens a `.rrd` recording at `path` of flights in `world`.
-pub fn open(path: &Path, world: &World) -> Result<Log, LogError> {
+pub fn open(path: &Path, world: &World, contents: Contents) -> Result<Log, LogError> {
     #[cfg(feature = "rerun")]
     {
         let sink = recording::Sink::Save(path.to_path_buf());
-        Log::open("learning_to_fly_trainer", &sink, world).map_err(|e| LogError::Open {
-            path: path.to_path_buf(),
-            reason: e.to_string(),
+        let layout = match contents {
+            Contents::Flight => recording::Layout::Flight,
+            Contents::Training => recording::Layout::Training,
+        };
+        Log::open_with("learning_to_fly_trainer", &sink, world, layout).map_err(|e| {
+            LogError::Open {
+                path: path.to_path_buf(),
+                reason: e.to_string(),
+            }
         })
     }
     #[cfg(not(feature = "rerun"))]
     {
-        let _ = world;
+        let _ = (world, contents);
         Err(LogError::Open {
             path: path.to_path_buf(),
             reason:

@@ -92,9 +92,9 @@ fn eval_on_set(policy: &str, seed: u64) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-/// The README's results table, exactly: hits per set, seconds off screen (to the step,
-/// 0.01 s), and the thrust activity (to the README's four decimals). The flights are deterministic, so any change to the model, the policies or the
-/// benchmark shows here.
+/// The results table (README, docs/results.md), exactly: hits per set, seconds off screen
+/// (to the step, 0.01 s), and the thrust activity (to its four decimals). The flights are
+/// deterministic, so any change to the model, the policies or the benchmark shows here.
 #[test]
 fn shipped_policies_score_the_readme_table() {
     let path = |name: &str| shipped(name).to_str().unwrap().to_owned();
@@ -354,8 +354,8 @@ fn shipped_policies_hold_still_at_home() {
 /// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
 /// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.2 s
 /// (distilled), 3.5 s (distilled, current target only). The distilled network trained on uniform targets alone circled a corner
-/// target for 66 s on set 303 (README, "Border targets"); PPO waits 56 s on set 311 and is
-/// left out (README, "PPO with Stable-Baselines3").
+/// target for 66 s on set 303 (docs/experiments.md, "Border targets"); PPO waits 56 s on set
+/// 311 and is left out (docs/results.md, PPO).
 #[test]
 fn shipped_learned_policies_never_wait_long_for_one_target() {
     for name in ["qtable", "neural", "distilled", "distilled-current"] {

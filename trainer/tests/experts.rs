@@ -1,8 +1,7 @@
-//! The shipped model-based experts: the README's rows exactly, and each decision within the
+//! The shipped model-based experts: their rows of the results table exactly, and each decision within the
 //! 10 ms step it must fit in. Planning is heavy in a debug build (tens of times slower), so
-//! these are `#[ignore]`d there and `scripts/test` runs them in release, one at a time (the
-//! time budget is measured with nothing else running):
-//! `cargo test --release -p trainer --test experts -- --ignored --test-threads 1`.
+//! these are ignored there and run in release (`scripts/test`; by hand `cargo test --release
+//! -p trainer --test experts`). nextest runs this binary alone (`.config/nextest.toml`).
 
 #![allow(
     clippy::unwrap_used,
@@ -28,7 +27,10 @@ fn load(name: &str) -> Box<dyn policy::Policy> {
 /// Per set 101-103: hits, thrust change per step, share of saturated commands (never off
 /// screen, never diverged).
 #[test]
-#[ignore = "release only (scripts/test runs it with --release)"]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: planning is slow in a debug build"
+)]
 fn shipped_experts_score_the_readme_table() {
     #[expect(
         clippy::approx_constant,
@@ -109,12 +111,13 @@ fn shipped_experts_score_the_readme_table() {
 /// `trainer bench-policy`'s measurement on the shipped experts: p99 of a decision's compute
 /// (the thread's CPU time) inside the 10 ms step, so the expert keeps up with real time at 1x
 /// on one core of the machine that runs the tests. Wall time is not asserted: a second
-/// process on a 2-core machine preempts the planner (wall p99 7.5-14 ms on 2026-12-21, its
-/// CPU time unchanged). Nor is the margin: it is the machine's (p99 1.3-3.9 ms on the
-/// README's machine, 4.4-7.4 ms on 2026-12-21's, whose model ran 22 M steps/s against 37-45
-/// M); the README has both.
+/// process on a 2-core machine preempts the planner and stretches the wall time, not the CPU
+/// time. Nor is the margin: it is the machine's (docs/results.md has the figures).
 #[test]
-#[ignore = "release only (scripts/test runs it with --release)"]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: planning is slow in a debug build"
+)]
 fn the_expert_decides_within_its_step_budget() {
     let config = TrainerConfig::default();
     let targets = generate(101, 200, TargetArea::default());
@@ -129,13 +132,13 @@ fn the_expert_decides_within_its_step_budget() {
         "expert-current-guided.json",
     ] {
         let times =
-            trainer::bench::time_decisions(load(name).as_mut(), &config.sim(), &targets, &settings);
+            trainer::speed::time_decisions(load(name).as_mut(), &config.sim(), &targets, &settings);
         eprintln!("{name}: {times:?}");
         assert_eq!(times.budget_us, 10_000.0);
         assert!(times.cpu_p99_us < times.budget_us, "{name}: {times:?}");
         // The CPU clock measures the same calls: not above their wall time but for its own
-        // reads (a system call, 1.4 us a pair on 2026-12-21's machine), and not absent (a
-        // zero would pass the budget).
+        // reads (a system call, about 1.4 us a pair), and not absent (a zero would pass the
+        // budget).
         assert!(times.cpu_mean_us > 0.0, "{name}: {times:?}");
         assert!(
             times.cpu_mean_us <= times.mean_us + 5.0,
@@ -146,7 +149,10 @@ fn the_expert_decides_within_its_step_budget() {
 
 /// The same flight twice gives the same decisions, bit for bit (and so the same hits).
 #[test]
-#[ignore = "release only (scripts/test runs it with --release)"]
+#[cfg_attr(
+    debug_assertions,
+    ignore = "release only: planning is slow in a debug build"
+)]
 fn the_expert_is_deterministic() {
     let config = TrainerConfig::default();
     let targets = generate(102, 200, TargetArea::default());

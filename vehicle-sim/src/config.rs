@@ -34,7 +34,7 @@ pub struct SimConfig {
 
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
+pub enum SimConfigError {
     // Transparent: the parser's message is printed once in an error chain.
     #[error(transparent)]
     Toml(#[from] toml::de::Error),
@@ -48,14 +48,14 @@ pub enum ConfigError {
 
 impl SimConfig {
     /// Parses and validates TOML text.
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+    pub fn from_toml_str(text: &str) -> Result<Self, SimConfigError> {
         let config: SimConfig = toml::from_str(text)?;
         config.validate()?;
         Ok(config)
     }
 
     /// Checks the values a flight cannot run with (the TOML parser checks types and names).
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), SimConfigError> {
         self.model.validate()?;
         self.world.validate()
     }
@@ -66,11 +66,11 @@ fn check(
     value: f64,
     ok: bool,
     reason: &'static str,
-) -> Result<(), ConfigError> {
+) -> Result<(), SimConfigError> {
     if value.is_finite() && ok {
         Ok(())
     } else {
-        Err(ConfigError::Invalid {
+        Err(SimConfigError::Invalid {
             field,
             value,
             reason,
@@ -79,7 +79,7 @@ fn check(
 }
 
 impl ModelParams {
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), SimConfigError> {
         check(
             "model.mass_kg",
             self.mass_kg,
@@ -126,7 +126,7 @@ impl ModelParams {
 }
 
 impl World {
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), SimConfigError> {
         check(
             "world.x_min_m",
             self.x_min_m,

@@ -21,7 +21,7 @@ pub mod targets;
 pub mod trig;
 pub mod world;
 
-pub use config::{ConfigError, SimConfig};
+pub use config::{SimConfig, SimConfigError};
 pub use model::{ModelParams, State, Thrusts, step};
 pub use targets::{Target, TargetSetError};
 pub use world::{Band, TargetQueue, World};

@@ -49,6 +49,17 @@ impl World {
         (self.x_min_m..=self.x_max_m).contains(&x_m) && (self.y_min_m..=self.y_max_m).contains(&y_m)
     }
 
+    /// How far outside the screen `state` is, m: the larger of its distances past an x edge
+    /// and past a y edge, 0 on the screen, infinite for a state that is not finite.
+    pub fn outside_by_m(&self, state: &State) -> f64 {
+        if !state.is_finite() {
+            return f64::INFINITY;
+        }
+        let dx = (self.x_min_m - state.x_m).max(state.x_m - self.x_max_m);
+        let dy = (self.y_min_m - state.y_m).max(state.y_m - self.y_max_m);
+        dx.max(dy).max(0.0)
+    }
+
     /// The screen shrunk by `band_m` on every side, its edges computed once: its
     /// [`Band::depth_m`] is what a planner may charge for flying close to an edge.
     #[inline]
@@ -190,6 +201,23 @@ impl<'a> TargetQueue<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn outside_by_measures_from_the_nearest_edge() {
+        let world = World::default();
+        let at = |x_m, y_m| State {
+            x_m,
+            y_m,
+            ..State::START
+        };
+        assert_eq!(world.outside_by_m(&at(0.0, 0.0)), 0.0);
+        assert!((world.outside_by_m(&at(0.95, 0.0)) - 0.2).abs() < 1e-12);
+        assert!((world.outside_by_m(&at(0.0, -0.8)) - 0.3).abs() < 1e-12);
+        // Beyond the other two edges.
+        assert!((world.outside_by_m(&at(-0.95, 0.0)) - 0.2).abs() < 1e-12);
+        assert!((world.outside_by_m(&at(0.0, 0.8)) - 0.3).abs() < 1e-12);
+        assert_eq!(world.outside_by_m(&at(f64::NAN, 0.0)), f64::INFINITY);
+    }
 
     #[test]
     fn hit_is_strictly_inside_the_radius() {

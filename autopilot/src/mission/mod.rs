@@ -2,7 +2,7 @@
 //! ([`upload`]), and the run of a mission ([`run`]: current item, hits, holds). Pure: messages in, messages out, time passed
 //! in; the service owns sockets and clocks.
 //!
-//! Decisions (see the README's MAVLink section):
+//! Decisions (docs/sitl.md, "Missions and frames"):
 //! - `NAV_WAYPOINT` items are flown; every other command is stored, downloaded as uploaded, and
 //!   skipped when reached (no MISSION_ITEM_REACHED for it).
 //! - Frames 1 (`LOCAL_NED`, INT x/y = metres x 1e4), 3 and 6 (global, relative altitude) are

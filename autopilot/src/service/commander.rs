@@ -150,8 +150,8 @@ impl FailsafeEvent {
 /// Mode, arming and link watchdogs.
 #[derive(Debug)]
 pub struct Commander {
-    pub mode: FlightMode,
-    pub armed: bool,
+    mode: FlightMode,
+    armed: bool,
     sim_lost_after: Duration,
     /// When a GCS last sent a HEARTBEAT; `None` until the first (the failsafe is not armed).
     last_gcs_heartbeat: Option<Instant>,
@@ -172,6 +172,22 @@ impl Commander {
             last_sim_state: now,
             sim_lost: false,
         }
+    }
+
+    /// The flight mode the HEARTBEAT reports.
+    pub fn mode(&self) -> FlightMode {
+        self.mode
+    }
+
+    /// Enters `mode` (the autopilot decides when: a mission started, completed or paused, a
+    /// hold, a return).
+    pub fn set_mode(&mut self, mode: FlightMode) {
+        self.mode = mode;
+    }
+
+    /// Whether the motors run (only a forced disarm stops them).
+    pub fn armed(&self) -> bool {
+        self.armed
     }
 
     /// A GCS HEARTBEAT: arms the GCS-lost failsafe, and ends a loss.

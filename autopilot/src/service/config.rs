@@ -134,7 +134,7 @@ pub struct AutopilotConfig {
 
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
+pub enum AutopilotConfigError {
     // Transparent: the parser's message is printed once in an error chain.
     #[error(transparent)]
     Toml(#[from] toml::de::Error),
@@ -143,20 +143,19 @@ pub enum ConfigError {
 }
 
 impl AutopilotConfig {
-    pub fn from_toml_str(text: &str) -> Result<Self, ConfigError> {
+    pub fn from_toml_str(text: &str) -> Result<Self, AutopilotConfigError> {
         let config: Self = toml::from_str(text)?;
-        config
-            .geofence
-            .validate()
-            .map_err(|e| ConfigError::Invalid(e.to_string().replace("world.", "geofence.")))?;
+        config.geofence.validate().map_err(|e| {
+            AutopilotConfigError::Invalid(e.to_string().replace("world.", "geofence."))
+        })?;
         config
             .heuristic
             .validate()
-            .map_err(|e| ConfigError::Invalid(e.to_string()))?;
+            .map_err(|e| AutopilotConfigError::Invalid(e.to_string()))?;
         let h = &config.home;
         if !(-90.0..=90.0).contains(&h.latitude_deg) || !(-180.0..=180.0).contains(&h.longitude_deg)
         {
-            return Err(ConfigError::Invalid(format!(
+            return Err(AutopilotConfigError::Invalid(format!(
                 "field `home`: latitude {} / longitude {} out of range",
                 h.latitude_deg, h.longitude_deg
             )));
@@ -169,26 +168,26 @@ impl AutopilotConfig {
             ("link.sim_lost_ms", l.sim_lost_ms),
         ] {
             if value == 0 {
-                return Err(ConfigError::Invalid(format!(
+                return Err(AutopilotConfigError::Invalid(format!(
                     "field `{field}` = 0: must be >= 1"
                 )));
             }
         }
         if !(1..=254).contains(&config.mavlink.system_id) {
-            return Err(ConfigError::Invalid(format!(
+            return Err(AutopilotConfigError::Invalid(format!(
                 "field `mavlink.system_id` = {}: must be in 1-254",
                 config.mavlink.system_id
             )));
         }
         let radius = config.mission.default_acceptance_radius_m;
         if !(radius.is_finite() && radius > 0.0) {
-            return Err(ConfigError::Invalid(format!(
+            return Err(AutopilotConfigError::Invalid(format!(
                 "field `mission.default_acceptance_radius_m` = {radius}: must be > 0"
             )));
         }
         let lost = config.failsafe.gcs_lost_secs;
         if !(lost.is_finite() && lost > 0.0) {
-            return Err(ConfigError::Invalid(format!(
+            return Err(AutopilotConfigError::Invalid(format!(
                 "field `failsafe.gcs_lost_secs` = {lost}: must be > 0"
             )));
         }

@@ -8,30 +8,28 @@
 //! - [`params`]: the parameter protocol over the config (PX4's names where PX4 has them).
 //! - [`policy_watch`]: the policy file, re-read when it is replaced.
 //! - [`recorder`]: where a flight is recorded (rerun, or nowhere).
-//! - [`state`]: the state directory (parameters and the mission, across restarts).
-//! - `autopilot`, `gcs_frames`, `commands` and `ticks`: the state they share, and what GCS
-//!   frames, commands and the clock do to it.
+//! - [`state_dir`]: the state directory (parameters and the mission, across restarts).
+//! - `autopilot`: the state the parts share, and what sim states, GCS frames, commands and
+//!   the clock do to it.
 //!
-//! This file is the wiring: one task owns the [`autopilot::Autopilot`] and reacts to a state
-//! from the sim (run the mission and the policy, answer with actuators), a datagram from a GCS
-//! (through a bounded channel from one reader task per link), and wall-clock ticks.
+//! This file is the wiring: one task owns the `Autopilot` and reacts to a state from the sim
+//! (run the mission and the policy, answer with actuators), a datagram from a GCS (through a
+//! bounded channel from one reader task per link), and wall-clock ticks; each arm of its loop
+//! is one call.
 //!
-//! Conventions (README, "MAVLink decisions"): system 1, component 1, MAVLink 2 out, v1 and v2
-//! in; target 0 is addressed to us; each GCS link answers the peer it last heard from.
+//! Conventions (docs/sitl.md): system 1, component 1, MAVLink 2 out, v1 and v2 in; target 0 is
+//! addressed to us; each GCS link answers the peer it last heard from.
 
 mod autopilot;
 pub mod commander;
-mod commands;
 pub mod config;
 pub mod gcs;
-mod gcs_frames;
 pub mod mission_link;
 pub mod params;
 pub mod policy_watch;
 pub mod recorder;
-pub mod state;
+pub mod state_dir;
 pub mod telemetry;
-mod ticks;
 #[cfg(test)]
 #[allow(
     deprecated,
@@ -45,7 +43,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use sitl_link::signing::SigningKey;
-use sitl_link::{DecodeStats, Sender};
+use sitl_link::{DecodeStats, MavMessage, Sender};
 use tokio::net::UdpSocket;
 use tokio::sync::mpsc;
 use tokio::time::{Instant, MissedTickBehavior, interval};
@@ -57,7 +55,7 @@ pub use self::config::{AutopilotConfig, Failsafe, GcsLostAction, LinkTimings};
 pub use self::gcs::SigningRefusals;
 pub use self::policy_watch::POLICY_POLL;
 pub use self::recorder::{NoRecorder, Recorder};
-pub use self::state::StateDir;
+pub use self::state_dir::StateDir;
 use policy::Policy;
 
 /// The autopilot's component id: MAVSDK only discovers an autopilot speaking from 1.
@@ -110,7 +108,7 @@ pub struct Options {
     /// HEARTBEAT must be signed with this key (telemetry stays readable without it).
     pub signing: Option<SigningKey>,
     /// Where parameters and the mission survive a restart. Default none (nothing is kept).
-    pub state: Option<StateDir>,
+    pub state_dir: Option<StateDir>,
 }
 
 impl std::fmt::Debug for Options {
@@ -118,7 +116,7 @@ impl std::fmt::Debug for Options {
         f.debug_struct("Options")
             .field("policy_path", &self.policy_path)
             .field("signing", &self.signing)
-            .field("state", &self.state)
+            .field("state_dir", &self.state_dir)
             .finish_non_exhaustive()
     }
 }
@@ -129,7 +127,7 @@ impl Default for Options {
             policy_path: None,
             recorder: Box::new(NoRecorder),
             signing: None,
-            state: None,
+            state_dir: None,
         }
     }
 }
@@ -150,19 +148,70 @@ pub async fn run(
     gcs: Vec<GcsLink>,
     shutdown: impl Future<Output = ()>,
 ) -> ServiceReport {
-    let timings = config.link;
+    let retry = Duration::from_millis(config.link.sim_retry_ms);
     let system_id = config.mavlink.system_id;
     let default_peers = gcs.iter().map(|link| link.default_peer).collect();
-    let mut autopilot = Autopilot::new(
-        config,
-        options,
-        policy,
-        default_peers,
-        Instant::now().into_std(),
+    let now = Instant::now().into_std();
+    let autopilot = Autopilot::new(config, options, policy, default_peers, now);
+    let (sockets, mut rx, mut readers) = spawn_readers(gcs);
+    let mut wiring = Wiring {
+        autopilot,
+        sim,
+        sim_sender: Sender::new(system_id, COMPONENT_ID, None),
+        sim_buffer: vec![0u8; 2048],
+        sim_retry: retry,
+        last_sim_tx: Instant::now(),
+        sockets,
+    };
+    let mut ticks = interval(Duration::from_millis(10));
+    ticks.set_missed_tick_behavior(MissedTickBehavior::Skip);
+    let mut heartbeat = interval(Duration::from_secs(1));
+    heartbeat.set_missed_tick_behavior(MissedTickBehavior::Delay);
+    tokio::pin!(shutdown);
+    tracing::info!(policy = wiring.autopilot.policy_name(), sim = %wiring.sim.address, links = wiring.sockets.len(), "autopilot running");
+    loop {
+        let to_sim = tokio::select! {
+            () = &mut shutdown => break,
+            received = wiring.sim.socket.recv_from(&mut wiring.sim_buffer) => {
+                let Ok((len, _from)) = received else { continue };
+                wiring.on_sim_datagram(len)
+            }
+            Some((index, bytes, from)) = rx.recv() => {
+                wiring.autopilot.on_gcs_datagram(index, &bytes, from, Instant::now().into_std());
+                None
+            }
+            _ = heartbeat.tick() => Some(wiring.autopilot.heartbeat()),
+            _ = ticks.tick() => wiring.on_tick(),
+        };
+        wiring.send(to_sim).await;
+    }
+    readers.abort_all();
+    let report = wiring.autopilot.finish();
+    let refused = report.signing_refused;
+    tracing::info!(
+        unsigned = refused.unsigned,
+        bad_signature = refused.bad_signature,
+        replayed = refused.replayed,
+        "signing refusals"
     );
-    let mut sim_sender = Sender::new(system_id, COMPONENT_ID, None);
+    tracing::info!(?report, "autopilot stopped");
+    report
+}
+
+/// A datagram from GCS link `index` and its sender.
+type GcsDatagram = (usize, Vec<u8>, SocketAddr);
+
+/// One reader task per GCS link, each feeding the bounded channel; the sockets, shared for
+/// sending.
+fn spawn_readers(
+    gcs: Vec<GcsLink>,
+) -> (
+    Vec<Arc<UdpSocket>>,
+    mpsc::Receiver<GcsDatagram>,
+    tokio::task::JoinSet<()>,
+) {
     let mut sockets: Vec<Arc<UdpSocket>> = Vec::new();
-    let (tx, mut rx) = mpsc::channel::<(usize, Vec<u8>, SocketAddr)>(1024);
+    let (tx, rx) = mpsc::channel::<GcsDatagram>(1024);
     let mut readers = tokio::task::JoinSet::new();
     for (index, spec) in gcs.into_iter().enumerate() {
         let socket = Arc::new(spec.socket);
@@ -186,104 +235,55 @@ pub async fn run(
             }
         });
     }
-    drop(tx);
+    (sockets, rx, readers)
+}
 
-    let mut ticks = interval(Duration::from_millis(10));
-    ticks.set_missed_tick_behavior(MissedTickBehavior::Skip);
-    let mut heartbeat = interval(Duration::from_secs(1));
-    heartbeat.set_missed_tick_behavior(MissedTickBehavior::Delay);
-    let sim_retry = Duration::from_millis(timings.sim_retry_ms);
-    let mut last_sim_tx = Instant::now();
-    let mut sim_buffer = vec![0u8; 2048];
-    tokio::pin!(shutdown);
-    tracing::info!(policy = autopilot.policy.name(), sim = %sim.address, links = sockets.len(), "autopilot running");
+/// The autopilot and its sockets: what the loop's arms call.
+struct Wiring {
+    autopilot: Autopilot,
+    sim: SimLink,
+    sim_sender: Sender,
+    sim_buffer: Vec<u8>,
+    sim_retry: Duration,
+    last_sim_tx: Instant,
+    sockets: Vec<Arc<UdpSocket>>,
+}
 
-    loop {
-        let mut to_sim = None;
-        tokio::select! {
-            () = &mut shutdown => break,
-            received = sim.socket.recv_from(&mut sim_buffer) => {
-                let Ok((len, _from)) = received else { continue };
-                // Everything already queued too: acting on the newest state only keeps a
-                // backlog (after a stall, in real time) from turning into control latency.
-                let mut states = Vec::new();
-                let mut decode = |bytes: &[u8], stats: &mut DecodeStats| {
-                    for frame in sitl_link::decode_datagram(bytes, stats) {
-                        states.extend(sitl_link::parse_state(&frame.message));
-                    }
-                };
-                decode(&sim_buffer[..len], &mut autopilot.sim_decode);
-                while let Ok((len, _from)) = sim.socket.try_recv_from(&mut sim_buffer) {
-                    decode(&sim_buffer[..len], &mut autopilot.sim_decode);
-                }
-                // A copy right behind its original (the sim re-sends on retries) is not newer.
-                states.dedup_by_key(|(time_usec, _)| *time_usec);
-                let last = states.len().saturating_sub(1);
-                let now = Instant::now().into_std();
-                for (index, (time_usec, values)) in states.into_iter().enumerate() {
-                    let state = State::from_array(values);
-                    to_sim = autopilot.on_sim_state(time_usec, state, index == last, now).or(to_sim);
-                }
-            }
-            Some((index, bytes, from)) = rx.recv() => {
-                let now = Instant::now().into_std();
-                for frame in autopilot.gcs.receive(index, &bytes, from, now) {
-                    autopilot.on_gcs_frame(index, frame, now);
-                }
-            }
-            _ = heartbeat.tick() => {
-                let beat = autopilot.snapshot().heartbeat();
-                autopilot.gcs.push(gcs::Dest::All, beat.clone());
-                // The sim answers a heartbeat with its state: how a flight (re)starts.
-                to_sim = Some(beat);
-            }
-            _ = ticks.tick() => {
-                autopilot.tick(Instant::now().into_std());
-                if last_sim_tx.elapsed() >= sim_retry {
-                    // Lockstep recovery: the state or our answer was lost; ask again.
-                    if autopilot.last_actuator.is_some() {
-                        autopilot.report.actuator_retries += 1;
-                    }
-                    to_sim = Some(
-                        autopilot
-                            .last_actuator
-                            .map(|(t, thrusts)| sitl_link::actuator_message(t, [thrusts.left, thrusts.right]))
-                            .unwrap_or_else(|| autopilot.snapshot().heartbeat()),
-                    );
-                }
-            }
+impl Wiring {
+    /// A datagram of `len` bytes from the sim (in `sim_buffer`), and every one queued behind
+    /// it: the answer to the newest state.
+    fn on_sim_datagram(&mut self, len: usize) -> Option<MavMessage> {
+        let mut states = self.autopilot.decode_states(&self.sim_buffer[..len]);
+        while let Ok((len, _from)) = self.sim.socket.try_recv_from(&mut self.sim_buffer) {
+            states.extend(self.autopilot.decode_states(&self.sim_buffer[..len]));
         }
+        self.autopilot
+            .on_sim_states(states, Instant::now().into_std())
+    }
+
+    /// The 10 ms tick: the autopilot's clock, and a retry when the sim has been quiet.
+    fn on_tick(&mut self) -> Option<MavMessage> {
+        self.autopilot.tick(Instant::now().into_std());
+        (self.last_sim_tx.elapsed() >= self.sim_retry).then(|| self.autopilot.sim_retry())
+    }
+
+    /// Sends `to_sim` (if any) and everything the GCS outbox holds.
+    async fn send(&mut self, to_sim: Option<MavMessage>) {
         if let Some(message) = to_sim {
-            last_sim_tx = Instant::now();
-            let bytes = sim_sender.encode(&message, 0.0);
-            if let Err(error) = sim.socket.send_to(&bytes, sim.address).await {
-                autopilot.report.send_errors += 1;
+            self.last_sim_tx = Instant::now();
+            let bytes = self.sim_sender.encode(&message, 0.0);
+            if let Err(error) = self.sim.socket.send_to(&bytes, self.sim.address).await {
+                self.autopilot.count_send_error();
                 tracing::debug!(%error, "sim send failed");
             }
         }
-        for datagram in autopilot.gcs.drain(unix_secs()) {
+        for datagram in self.autopilot.gcs_mut().drain(unix_secs()) {
             for (link, peer) in datagram.to {
-                if let Err(error) = sockets[link].send_to(&datagram.bytes, peer).await {
-                    autopilot.report.send_errors += 1;
+                if let Err(error) = self.sockets[link].send_to(&datagram.bytes, peer).await {
+                    self.autopilot.count_send_error();
                     tracing::debug!(link, %peer, %error, "send failed");
                 }
             }
         }
     }
-    readers.abort_all();
-    let mut report = autopilot.report.clone();
-    report.final_state = autopilot.state;
-    report.sim_time_usec = autopilot.sim_time_usec.unwrap_or(0);
-    report.sim_decode = autopilot.sim_decode;
-    report.gcs_decode = autopilot.gcs.decode;
-    report.signing_refused = autopilot.gcs.signing_refused;
-    let refused = report.signing_refused;
-    tracing::info!(
-        unsigned = refused.unsigned,
-        bad_signature = refused.bad_signature,
-        replayed = refused.replayed,
-        "signing refusals"
-    );
-    tracing::info!(?report, "autopilot stopped");
-    report
 }

@@ -143,15 +143,15 @@ proptest! {
     ) {
         let policy = Box::new(policy::Heuristic::default());
         let mut autopilot = Autopilot::new(AutopilotConfig::default(), Options::default(), policy, vec![Some("127.0.0.1:14550".parse().unwrap())], Instant::now());
-        let fence = autopilot.config.geofence;
+        let fence = autopilot.config().geofence;
         for (step, event) in events.into_iter().enumerate() {
             apply(&mut autopilot, event, step as u64 + 1);
-            for datagram in autopilot.gcs.drain(0.0) {
+            for datagram in autopilot.gcs_mut().drain(0.0) {
                 prop_assert!(!datagram.bytes.is_empty());
                 prop_assert!(datagram.to.len() <= 1);
             }
-            let mission = &autopilot.run.mission;
-            prop_assert!(mission.is_empty() || autopilot.run.current < mission.len());
+            let mission = &autopilot.run().mission;
+            prop_assert!(mission.is_empty() || autopilot.run().current < mission.len());
             for (i, item) in mission.items.iter().enumerate() {
                 prop_assert_eq!(usize::from(item.item.seq), i);
                 if let Some(w) = item.waypoint {

@@ -21,7 +21,7 @@ pub struct NeuroRewards {
     pub early_stop_below: f64,
     /// Reward per metre closed on the current target in a step (the progress reward of the
     /// RL drone-racing work; the step after a hit, whose target is new, closes nothing). Default
-    /// 0 (and then not written, so files made before it keep their bytes).
+    /// 0 (and then not written).
     #[serde(skip_serializing_if = "is_zero")]
     pub progress_per_m: f64,
 }

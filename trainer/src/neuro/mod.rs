@@ -23,6 +23,7 @@ pub mod search;
 use policy::policy_file::{NeuralFile, Provenance};
 use policy::{Network, NeuralPolicy, PolicyFile};
 use rand::Rng;
+use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{Target, TargetArea, generate_with};
@@ -57,16 +58,59 @@ pub fn train(
     area: TargetArea,
     progress: &dyn Progress,
 ) -> NeuroOutcome {
-    let topology = config.topology();
-    let count = topology.parameter_count();
-    let per_restart = config.generations / config.restarts;
-    let mut targets_rng = streams::rng(config.seed, streams::TRAINING);
-    let mut curve = Vec::new();
-    let mut steps_total = 0u64;
-    let mut finalists = Vec::new();
-    let mut generation_index = 0u64;
-
+    let mut search = Searches {
+        config,
+        sim,
+        area,
+        targets_rng: streams::rng(config.seed, streams::TRAINING),
+        curve: Vec::new(),
+        steps: 0,
+        generation_index: 0,
+        finalists: Vec::new(),
+    };
     for restart in 0..config.restarts {
+        search.restart(restart, progress);
+    }
+    // Keep the finalist (a restart's last network or a checkpoint) that hits most on fresh
+    // training-stream flights of benchmark length.
+    let selection_sets: Vec<Vec<Target>> = (0..config.selection_flights)
+        .map(|_| generate_with(&mut search.targets_rng, 200, area))
+        .collect();
+    let (selection_hits, selection_steps) = selection_hits(&search.finalists, sim, &selection_sets);
+    let best_restart = selection_hits
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
+        .map_or(0, |(i, _)| i);
+    NeuroOutcome {
+        network: search.finalists.swap_remove(best_restart),
+        curve: search.curve,
+        steps: search.steps + selection_steps,
+        restart_selection_hits: selection_hits,
+    }
+}
+
+/// The restarts' searches, one after another, and what they leave for the selection.
+struct Searches<'a> {
+    config: &'a NeuroConfig,
+    sim: &'a SimConfig,
+    area: TargetArea,
+    /// Every generation's fitness flights, then the selection flights.
+    targets_rng: ChaCha8Rng,
+    curve: Vec<CurvePoint>,
+    steps: u64,
+    generation_index: u64,
+    /// Each restart's checkpoints and last network, in order.
+    finalists: Vec<Network>,
+}
+
+impl Searches<'_> {
+    /// Restart `restart`: new random parameters, then its share of the generations.
+    fn restart(&mut self, restart: u64, progress: &dyn Progress) {
+        let config = self.config;
+        let topology = config.topology();
+        let count = topology.parameter_count();
+        let per_restart = config.generations / config.restarts;
         let mut init = streams::rng(
             config.seed,
             streams::neuro_init(restart, per_restart, config.candidates),
@@ -85,28 +129,13 @@ pub fn train(
             let decay = |start: f64, end: f64| start * (end / start).powf(fraction);
             let mutation = decay(config.mutation_start, config.mutation_end);
             let learning_rate = decay(config.es_learning_rate, config.es_learning_rate_end);
-            let flights: Vec<FitnessFlight> = (0..config.flights_per_candidate)
-                .map(|_| {
-                    let targets = generate_with(&mut targets_rng, config.targets_per_flight, area);
-                    // Drawn only when asked for, so the report's runs keep their targets.
-                    let delay_steps = if config.max_delay_steps > 0 {
-                        targets_rng.random_range(0..=config.max_delay_steps)
-                    } else {
-                        0
-                    };
-                    FitnessFlight {
-                        targets,
-                        delay_steps,
-                        look_ahead: 0,
-                    }
-                })
-                .collect();
+            let flights = self.generation_flights();
             let score = |params: &[f32]| {
                 let network =
                     Network::new(topology, params.to_vec()).expect("parameters stay finite");
                 flights_fitness(
                     &network,
-                    sim,
+                    self.sim,
                     &flights,
                     config.episode_steps,
                     &config.rewards,
@@ -128,17 +157,17 @@ pub fn train(
                     &score,
                 ),
             };
-            steps_total += step.steps;
+            self.steps += step.steps;
             let (kept_fitness, improved) = (step.reported, step.improved);
-            generation_index += 1;
-            curve.push(CurvePoint {
-                iteration: generation_index,
+            self.generation_index += 1;
+            self.curve.push(CurvePoint {
+                iteration: self.generation_index,
                 mean_hits: kept_fitness.hits as f64,
                 mean_reward: kept_fitness.reward,
                 exploration: mutation,
             });
             progress.update(
-                generation_index,
+                self.generation_index,
                 &format!(
                     "restart {}/{}, fitness {:.1}, hits {}{}",
                     restart + 1,
@@ -149,51 +178,61 @@ pub fn train(
                 ),
             );
             if is_checkpoint(generation, per_restart, config.checkpoints_per_restart) {
-                finalists
-                    .push(Network::new(topology, best.clone()).expect("parameters stay finite"));
+                let network = Network::new(topology, best.clone()).expect("parameters stay finite");
+                self.finalists.push(network);
             }
         }
     }
 
-    // Keep the finalist (a restart's last network or a checkpoint) that hits most on fresh
-    // training-stream flights of benchmark length.
-    let selection_sets: Vec<Vec<Target>> = (0..config.selection_flights)
-        .map(|_| generate_with(&mut targets_rng, 200, area))
-        .collect();
+    /// A generation's fitness flights: fresh training targets, and a delay each when asked.
+    fn generation_flights(&mut self) -> Vec<FitnessFlight> {
+        let config = self.config;
+        (0..config.flights_per_candidate)
+            .map(|_| {
+                let targets =
+                    generate_with(&mut self.targets_rng, config.targets_per_flight, self.area);
+                // Drawn only when asked for, so the report's runs keep their targets.
+                let delay_steps = if config.max_delay_steps > 0 {
+                    self.targets_rng.random_range(0..=config.max_delay_steps)
+                } else {
+                    0
+                };
+                FitnessFlight {
+                    targets,
+                    delay_steps,
+                    look_ahead: 0,
+                }
+            })
+            .collect()
+    }
+}
+
+/// Each finalist's hits summed over `sets` (120 s flights), and the model steps flown.
+fn selection_hits(
+    finalists: &[Network],
+    sim: &SimConfig,
+    sets: &[Vec<Target>],
+) -> (Vec<usize>, u64) {
     let benchmark_steps = crate::eval::step_count(120.0, sim.model.dt_secs);
-    let selection_hits: Vec<usize> = finalists
+    let settings = crate::eval::EvalSettings {
+        duration_secs: benchmark_steps as f64 * sim.model.dt_secs,
+        ..Default::default()
+    };
+    let hits = finalists
         .par_iter()
         .map(|network| {
-            selection_sets
-                .iter()
+            sets.iter()
                 .map(|set| {
                     let mut policy = NeuralPolicy::new(network.clone());
-                    crate::eval::fly(
-                        &mut policy,
-                        sim,
-                        set,
-                        &crate::eval::EvalSettings {
-                            duration_secs: benchmark_steps as f64 * sim.model.dt_secs,
-                            ..Default::default()
-                        },
-                    )
-                    .hits
+                    crate::eval::fly(&mut policy, sim, set, &settings).hits
                 })
                 .sum()
         })
         .collect();
-    steps_total += benchmark_steps * (config.selection_flights * finalists.len()) as u64;
-    let best_restart = selection_hits
-        .iter()
-        .enumerate()
-        .max_by(|a, b| a.1.cmp(b.1).then(b.0.cmp(&a.0)))
-        .map_or(0, |(i, _)| i);
-    NeuroOutcome {
-        network: finalists.swap_remove(best_restart),
-        curve,
-        steps: steps_total,
-        restart_selection_hits: selection_hits,
-    }
+    (
+        hits,
+        benchmark_steps * (sets.len() * finalists.len()) as u64,
+    )
 }
 
 /// Whether the network after `generation` (0-based) of a restart of `generations` is offered

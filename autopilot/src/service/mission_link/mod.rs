@@ -85,25 +85,7 @@ impl MissionLink {
     ) -> Option<Vec<MissionOutput>> {
         Some(match message {
             MavMessage::MISSION_COUNT(count) if count.mission_type != MISSION => {
-                let result = if count.count == 0 {
-                    MavMissionResult::MAV_MISSION_ACCEPTED
-                } else {
-                    MavMissionResult::MAV_MISSION_UNSUPPORTED
-                };
-                let mut out = vec![MissionOutput::Send(
-                    Dest::Link(link),
-                    mission::typed_ack(peer, result, count.mission_type),
-                )];
-                if count.count > 0 {
-                    out.push(MissionOutput::Status(
-                        MavSeverity::MAV_SEVERITY_WARNING,
-                        format!(
-                            "{} plans are not supported (the geofence is the world); mission kept",
-                            plan_name(count.mission_type)
-                        ),
-                    ));
-                }
-                out
+                unstored_plan(link, peer, count.mission_type, count.count)
             }
             MavMessage::MISSION_COUNT(count) => {
                 self.upload_link = link;
@@ -114,46 +96,10 @@ impl MissionLink {
             MavMessage::MISSION_ITEM(item) => {
                 self.on_item(link, peer, &mission::item_to_int(item), run, now_ms)
             }
-            MavMessage::MISSION_REQUEST_LIST(r) => {
-                let count = if r.mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION {
-                    run.mission.len() as u16
-                } else {
-                    0
-                };
-                vec![MissionOutput::Send(
-                    Dest::Link(link),
-                    MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
-                        count,
-                        target_system: peer.system_id,
-                        target_component: peer.component_id,
-                        mission_type: r.mission_type,
-                        opaque_id: 0,
-                    }),
-                )]
-            }
+            MavMessage::MISSION_REQUEST_LIST(r) => vec![list(link, peer, r.mission_type, run)],
             MavMessage::MISSION_REQUEST_INT(r) => vec![download(link, peer, r.seq, true, run)],
             MavMessage::MISSION_REQUEST(r) => vec![download(link, peer, r.seq, false, run)],
-            MavMessage::MISSION_CLEAR_ALL(c) => {
-                let ack = MissionOutput::Send(
-                    Dest::Link(link),
-                    mission::typed_ack(
-                        peer,
-                        MavMissionResult::MAV_MISSION_ACCEPTED,
-                        c.mission_type,
-                    ),
-                );
-                if c.mission_type == MISSION || c.mission_type == ALL {
-                    let text = "Mission cleared".to_owned();
-                    vec![
-                        ack,
-                        MissionOutput::Status(MavSeverity::MAV_SEVERITY_INFO, text),
-                        MissionOutput::Cleared,
-                    ]
-                } else {
-                    // Nothing of that type is stored: clearing it succeeds and keeps the mission.
-                    vec![ack]
-                }
-            }
+            MavMessage::MISSION_CLEAR_ALL(c) => clear(link, peer, c.mission_type),
             MavMessage::MISSION_SET_CURRENT(s) => vec![MissionOutput::SetCurrent(s.seq)],
             _ => return None,
         })
@@ -194,6 +140,102 @@ impl MissionLink {
                 UploadOutput::Committed(mission) => MissionOutput::Commit(mission),
             })
             .collect()
+    }
+}
+
+/// An upload of a plan that is not stored (fence, rally): an empty one is accepted, any
+/// other refused with a STATUSTEXT; the mission is kept either way.
+fn unstored_plan(
+    link: usize,
+    peer: Peer,
+    mission_type: MavMissionType,
+    count: u16,
+) -> Vec<MissionOutput> {
+    let result = if count == 0 {
+        MavMissionResult::MAV_MISSION_ACCEPTED
+    } else {
+        MavMissionResult::MAV_MISSION_UNSUPPORTED
+    };
+    let mut out = vec![MissionOutput::Send(
+        Dest::Link(link),
+        mission::typed_ack(peer, result, mission_type),
+    )];
+    if count > 0 {
+        out.push(MissionOutput::Status(
+            MavSeverity::MAV_SEVERITY_WARNING,
+            format!(
+                "{} plans are not supported (the geofence is the world); mission kept",
+                plan_name(mission_type)
+            ),
+        ));
+    }
+    out
+}
+
+/// MISSION_COUNT for a download: the stored mission's length, 0 for the other plans.
+fn list(link: usize, peer: Peer, mission_type: MavMissionType, run: &MissionRun) -> MissionOutput {
+    let count = if mission_type == MavMissionType::MAV_MISSION_TYPE_MISSION {
+        run.mission.len() as u16
+    } else {
+        0
+    };
+    MissionOutput::Send(
+        Dest::Link(link),
+        MavMessage::MISSION_COUNT(MISSION_COUNT_DATA {
+            count,
+            target_system: peer.system_id,
+            target_component: peer.component_id,
+            mission_type,
+            opaque_id: 0,
+        }),
+    )
+}
+
+/// MISSION_CLEAR_ALL: acknowledged; the mission (or all plans) cleared, another type kept.
+fn clear(link: usize, peer: Peer, mission_type: MavMissionType) -> Vec<MissionOutput> {
+    let ack = MissionOutput::Send(
+        Dest::Link(link),
+        mission::typed_ack(peer, MavMissionResult::MAV_MISSION_ACCEPTED, mission_type),
+    );
+    if mission_type == MISSION || mission_type == ALL {
+        let text = "Mission cleared".to_owned();
+        vec![
+            ack,
+            MissionOutput::Status(MavSeverity::MAV_SEVERITY_INFO, text),
+            MissionOutput::Cleared,
+        ]
+    } else {
+        // Nothing of that type is stored: clearing it succeeds and keeps the mission.
+        vec![ack]
+    }
+}
+
+/// What applying the mission link's outputs needs of the autopilot.
+pub trait MissionHost {
+    /// A message to a GCS link (or all).
+    fn send(&mut self, dest: Dest, message: MavMessage);
+    /// A STATUSTEXT (and the log).
+    fn status(&mut self, severity: MavSeverity, text: &str);
+    /// A completed upload replaces the stored mission.
+    fn commit(&mut self, mission: Mission);
+    /// MISSION_CLEAR_ALL deleted the stored mission.
+    fn clear(&mut self);
+    /// MISSION_SET_CURRENT: whether `seq` became the current item.
+    fn set_current(&mut self, seq: u16) -> bool;
+}
+
+/// Applies `outputs`, in order, to `host`.
+pub fn apply(outputs: Vec<MissionOutput>, host: &mut impl MissionHost) {
+    for output in outputs {
+        match output {
+            MissionOutput::Send(dest, message) => host.send(dest, message),
+            MissionOutput::Status(severity, text) => host.status(severity, &text),
+            MissionOutput::Commit(mission) => host.commit(mission),
+            MissionOutput::Cleared => host.clear(),
+            MissionOutput::SetCurrent(seq) => {
+                host.set_current(seq);
+            }
+        }
     }
 }
 

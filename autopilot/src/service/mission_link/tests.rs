@@ -75,7 +75,7 @@ fn the_link_that_starts_an_upload_owns_it() {
     assert_eq!(sent_to(&f.handle(0, count(1), 4)), vec![Dest::Link(0)]);
 }
 
-/// The README's schedule in its own numbers (not the constants): re-requested 8 times at 1 s
+/// The documented schedule (docs/sitl.md) in its own numbers (not the constants): re-requested 8 times at 1 s
 /// of silence, then cancelled.
 #[test]
 fn a_stalled_upload_is_re_requested_then_cancelled_on_the_clock() {

@@ -51,7 +51,7 @@ pub struct Param {
     pub min: f64,
     pub max: f64,
     pub applies: Applies,
-    /// What it is, for the README's table and for messages.
+    /// What it is, for the parameter table (docs/sitl.md) and for messages.
     pub what: &'static str,
     get: fn(&AutopilotConfig) -> f64,
     set: fn(&mut AutopilotConfig, f64),

@@ -1,46 +1,18 @@
-//! What the wall clock and the sim link's watchdogs do to the autopilot: streams due, the
-//! policy file, failsafes (and what a GCS-lost hold does), upload retries, and keeping the
-//! state directory current.
+//! What the wall clock and the link watchdogs do to the autopilot: streams due, the policy
+//! file, failsafes (and what a GCS-lost hold does), upload retries, the sim link's retry.
 
 use std::time::Instant;
 
 use mavlink::dialects::common::MavSeverity;
+use sitl_link::MavMessage;
 
-use super::autopilot::Autopilot;
-use super::commander::{FailsafeEvent, FlightMode};
-use super::config::GcsLostAction;
-use super::gcs::Dest;
-use super::policy_watch::PolicyChange;
+use super::Autopilot;
+use crate::service::commander::{FailsafeEvent, FlightMode};
+use crate::service::config::GcsLostAction;
+use crate::service::gcs::Dest;
+use crate::service::policy_watch::PolicyChange;
 
 impl Autopilot {
-    /// Keeps the mission (after a commit or a clear) in the state directory, if there is one.
-    pub(super) fn save_mission(&mut self) {
-        let result = self
-            .state_dir
-            .as_ref()
-            .map(|dir| dir.save_mission(&self.run.mission));
-        if let Some(Err(error)) = result {
-            self.status(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("Mission not saved to the state directory: {error}"),
-            );
-        }
-    }
-
-    /// Keeps the parameters (after a PARAM_SET) in the state directory, if there is one.
-    pub(super) fn save_params(&mut self) {
-        let result = self
-            .state_dir
-            .as_ref()
-            .map(|dir| dir.save_params(&self.config));
-        if let Some(Err(error)) = result {
-            self.status(
-                MavSeverity::MAV_SEVERITY_WARNING,
-                &format!("Parameters not saved to the state directory: {error}"),
-            );
-        }
-    }
-
     pub(super) fn announce(&mut self, event: FailsafeEvent) {
         if event == FailsafeEvent::GcsLost(GcsLostAction::Hold) {
             self.hold(FlightMode::Hold);
@@ -51,8 +23,6 @@ impl Autopilot {
             self.push_mission_current();
         }
     }
-
-    // --- the clock -------------------------------------------------------------------------
 
     /// Everything due on the wall clock: streams, the policy file, failsafes, the bad-frame
     /// log line, upload retries.
@@ -69,6 +39,19 @@ impl Autopilot {
         self.gcs.log_bad_frames(self.sim_decode, now);
         let out = self.mission_link.on_tick(self.now_ms(now));
         self.apply_mission(out);
+    }
+
+    /// What to send the sim when it has been quiet for the retry interval (lockstep recovery:
+    /// the state or the answer was lost): the last command again, or a HEARTBEAT before the
+    /// first.
+    pub fn sim_retry(&mut self) -> MavMessage {
+        match self.last_actuator {
+            Some((time_usec, thrusts)) => {
+                self.report.actuator_retries += 1;
+                sitl_link::actuator_message(time_usec, [thrusts.left, thrusts.right])
+            }
+            None => self.snapshot().heartbeat(),
+        }
     }
 
     fn poll_policy(&mut self, now: Instant) {

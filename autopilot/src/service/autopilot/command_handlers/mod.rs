@@ -14,11 +14,11 @@ use sitl_link::MavMessage;
 use sitl_link::frames::{Home, NedVector, int, sim_from_ned};
 use vehicle_sim::Target;
 
-use super::autopilot::Autopilot;
-use super::commander::{FlightMode, ModeRequest};
-use super::gcs::Dest;
-use super::telemetry::{self, ids};
+use super::Autopilot;
 use crate::mission::{PLANE_TOLERANCE_M, Peer};
+use crate::service::commander::{FlightMode, ModeRequest};
+use crate::service::gcs::Dest;
+use crate::service::telemetry::{self, ids};
 
 /// A command's position fields: COMMAND_INT's integers in their frame, or COMMAND_LONG's floats
 /// (degrees and metres above mean sea level, as PX4 reads them; f32 degrees are only good to

@@ -77,7 +77,7 @@ fn set_mode_return_flies_home_and_the_heartbeat_says_so() {
     let mut a = autopilot();
     a.state.x_m = 0.4;
     send(&mut a, set_mode(FlightMode::Return));
-    assert_eq!(a.commander.mode, FlightMode::Return);
+    assert_eq!(a.commander.mode(), FlightMode::Return);
     let MavMessage::HEARTBEAT(beat) = a.snapshot().heartbeat() else {
         panic!()
     };
@@ -85,7 +85,7 @@ fn set_mode_return_flies_home_and_the_heartbeat_says_so() {
     assert_eq!(a.target(), Target::ORIGIN);
     // Hold from there: stop where the vehicle is, not at home.
     send(&mut a, set_mode(FlightMode::Hold));
-    assert_eq!(a.commander.mode, FlightMode::Hold);
+    assert_eq!(a.commander.mode(), FlightMode::Hold);
     assert_eq!(a.target(), Target::new(0.4, 0.0));
 }
 
@@ -101,7 +101,7 @@ fn reposition_without_a_position_holds_here_and_with_one_goes_there() {
     );
     assert_eq!(command(&mut a, pause), MavResult::MAV_RESULT_ACCEPTED);
     assert_eq!(a.target(), Target::new(-0.2, 0.1));
-    assert_eq!(a.commander.mode, FlightMode::Hold);
+    assert_eq!(a.commander.mode(), FlightMode::Hold);
 
     let home = a.config.home;
     let north = home.global_from_ned(NedVector::new(0.3, 0.0, 0.0));
@@ -135,7 +135,7 @@ fn land_and_takeoff_modes_are_refused_with_the_reason() {
         base_mode: MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
     });
     send(&mut a, land_mode);
-    assert_eq!(a.commander.mode, FlightMode::Hold, "unchanged");
+    assert_eq!(a.commander.mode(), FlightMode::Hold, "unchanged");
     assert!(
         statustexts(&a)
             .iter()
@@ -146,9 +146,9 @@ fn land_and_takeoff_modes_are_refused_with_the_reason() {
 }
 
 fn px_land() -> u32 {
-    super::super::commander::px4::custom_mode(
-        super::super::commander::px4::MAIN_AUTO,
-        super::super::commander::px4::SUB_AUTO_LAND,
+    crate::service::commander::px4::custom_mode(
+        crate::service::commander::px4::MAIN_AUTO,
+        crate::service::commander::px4::SUB_AUTO_LAND,
     )
 }
 
@@ -291,7 +291,7 @@ fn do_set_mode_to_loiter_and_posctl_pauses_the_mission_and_mission_resumes_it() 
         MavResult::MAV_RESULT_ACCEPTED
     );
     assert_eq!(
-        (a.commander.mode, a.run.state),
+        (a.commander.mode(), a.run.state),
         (FlightMode::Hold, RunState::Paused)
     );
     assert_eq!(a.target(), Target::new(0.1, 0.0));
@@ -300,7 +300,7 @@ fn do_set_mode_to_loiter_and_posctl_pauses_the_mission_and_mission_resumes_it() 
         command(&mut a, do_set_mode(3.0, 0.0)),
         MavResult::MAV_RESULT_ACCEPTED
     );
-    assert_eq!(a.commander.mode, FlightMode::Position);
+    assert_eq!(a.commander.mode(), FlightMode::Position);
     let MavMessage::HEARTBEAT(beat) = a.snapshot().heartbeat() else {
         panic!()
     };
@@ -312,7 +312,7 @@ fn do_set_mode_to_loiter_and_posctl_pauses_the_mission_and_mission_resumes_it() 
         MavResult::MAV_RESULT_ACCEPTED
     );
     assert_eq!(
-        (a.commander.mode, a.run.state, a.run.current),
+        (a.commander.mode(), a.run.state, a.run.current),
         (FlightMode::Mission, RunState::Active, 0)
     );
     assert!((a.target().x_m - 0.3).abs() < 1e-6);
@@ -407,7 +407,7 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
     .unwrap();
     // Two looks at the file: one to see it changed, one to see it settled.
     for n in 1..=3 {
-        a.tick(t0 + super::super::POLICY_POLL * n);
+        a.tick(t0 + crate::service::POLICY_POLL * n);
     }
     assert_eq!(a.report.policy_swaps, 1);
     let after = thrusts_for(&mut a, 10_000);

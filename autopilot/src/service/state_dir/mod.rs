@@ -144,6 +144,22 @@ impl StateDir {
         loaded
     }
 
+    /// Keeps the parameters (after an accepted PARAM_SET): the warning to announce when they
+    /// could not be written.
+    pub fn keep_params(&self, config: &AutopilotConfig) -> Option<String> {
+        let error = self.save_params(config).err()?;
+        Some(format!(
+            "Parameters not saved to the state directory: {error}"
+        ))
+    }
+
+    /// Keeps the mission (after a commit or a clear): the warning to announce when it could
+    /// not be written.
+    pub fn keep_mission(&self, mission: &Mission) -> Option<String> {
+        let error = self.save_mission(mission).err()?;
+        Some(format!("Mission not saved to the state directory: {error}"))
+    }
+
     /// Saves the settable parameters of `config`.
     pub fn save_params(&self, config: &AutopilotConfig) -> std::io::Result<()> {
         let mut text =

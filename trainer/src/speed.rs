@@ -23,6 +23,19 @@ pub struct BenchResult {
     pub steps_per_sec: f64,
 }
 
+impl std::fmt::Display for BenchResult {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:<26} {:>8.2} M steps/s  ({} steps in {:.3} s, one core)",
+            self.what,
+            self.steps_per_sec / 1e6,
+            self.steps,
+            self.wall_secs
+        )
+    }
+}
+
 fn measure(what: &'static str, steps: u64, run: impl FnOnce(u64)) -> BenchResult {
     let start = Instant::now();
     run(steps);
@@ -77,8 +90,7 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
         chase(&mut NeuralPolicy::new(network.clone()), sim, &targets, n);
     });
     // The distilled networks' shapes (`Mlp`, input-major), what their fine-tuning flies: two
-    // hidden layers (the current-target network's depth, and the look-ahead one's before
-    // 2026-12-22) and three (`distilled.json`).
+    // hidden layers (`distilled-current.json`'s depth) and three (`distilled.json`).
     let with_mlp = measure("model+mlp(10-64-64-2)", steps / 20, |n| {
         chase(&mut distilled_shape(&[64, 64]), sim, &targets, n);
     });
@@ -144,6 +156,27 @@ pub struct DecisionTimes {
     pub cpu_max_us: f64,
     /// The step period of the model, us (10,000 at the seed's dt).
     pub budget_us: f64,
+}
+
+/// `N decisions, H hits; per decision mean ...`: wall time then thread CPU time, in us.
+impl std::fmt::Display for DecisionTimes {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} decisions, {} hits; per decision mean {:.0} us, p50 {:.0} us, p99 {:.0} us, max {:.0} us of a {:.0} us step (one core); in the thread's CPU time mean {:.0} us, p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+            self.decisions,
+            self.hits,
+            self.mean_us,
+            self.p50_us,
+            self.p99_us,
+            self.max_us,
+            self.budget_us,
+            self.cpu_mean_us,
+            self.cpu_p50_us,
+            self.cpu_p99_us,
+            self.cpu_max_us,
+        )
+    }
 }
 
 /// CPU time the calling thread has used so far.

@@ -1,0 +1,86 @@
+//! `trainer eval`: the benchmark flight of one policy through one target set.
+
+use std::path::PathBuf;
+
+use trainer::eval::{self, EvalSummary};
+use trainer::{FlightReport, TrainerConfig};
+use vehicle_sim::State;
+
+use super::io::{
+    eval_settings, load_policy, open_log, parse_start_state, read_targets, write_output,
+};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// `heuristic` (the seed's controller, gains from [heuristic]) or a policy file.
+    #[arg(long)]
+    policy: String,
+    /// Target set CSV (`x,y` header).
+    #[arg(long)]
+    targets: PathBuf,
+    /// Flight length, s (default: [eval] duration_secs, 120).
+    #[arg(long)]
+    duration_secs: Option<f64>,
+    /// Upcoming targets the policy may see besides the current one, 0-8 (default: [eval]
+    /// look_ahead, 8, what the autopilot feeds; 0 is the report's setting).
+    #[arg(long)]
+    look_ahead: Option<usize>,
+    /// Start from this state instead of at rest at home: X,Y,VX,VY,PITCH,PITCH_RATE (m, m/s,
+    /// rad, rad/s), as the autopilot logs it when a mission starts (`mission flown from
+    /// ...`), to replay that SITL flight.
+    #[arg(long, value_parser = parse_start_state, allow_hyphen_values = true)]
+    start_state: Option<State>,
+    /// Once the set is used up, hold at its last target, as the autopilot holds at a
+    /// mission's last waypoint (default: [eval] hold_at_last, false: go to the origin, as
+    /// the seed). With --start-state it replays a short SITL mission to its end.
+    #[arg(long)]
+    hold_at_last: bool,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+    /// Also record the flight to this rerun file (.rrd).
+    #[arg(long)]
+    rerun_save: Option<PathBuf>,
+    /// Also write every decision to this CSV: `step` (0-based) and the state the policy
+    /// acted on, its target and the thrusts, each number exact (the autopilot traces the
+    /// same line with RUST_LOG=autopilot::decisions=trace), to find where a SITL flight
+    /// and its replay part.
+    #[arg(long, conflicts_with = "rerun_save")]
+    decisions_csv: Option<PathBuf>,
+}
+
+pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
+    let set = read_targets(&args.targets)?;
+    let mut settings = eval_settings(config, args.duration_secs, args.look_ahead)?;
+    settings.start_state = args.start_state.or(settings.start_state);
+    settings.hold_at_last |= args.hold_at_last;
+    let mut flier = load_policy(&args.policy, config)?;
+    let sim = config.sim();
+    let report: FlightReport = match (&args.rerun_save, &args.decisions_csv) {
+        (_, Some(path)) => {
+            let (report, csv) = eval::fly_with_decisions(flier.as_mut(), &sim, &set, &settings);
+            write_output(Some(path), &csv)?;
+            report
+        }
+        (Some(path), None) => {
+            let mut log = open_log(path, config, trainer::telemetry::Contents::Flight)?;
+            trainer::telemetry::fly_logged(&mut log, flier.as_mut(), &sim, &set, &settings)
+        }
+        (None, None) => eval::fly(flier.as_mut(), &sim, &set, &settings),
+    };
+    let targets = args.targets.display().to_string();
+    let summary = EvalSummary {
+        report: &report,
+        policy: &args.policy,
+        policy_kind: flier.name(),
+        targets: &targets,
+        target_count: set.len(),
+        settings: &settings,
+    };
+    if args.json {
+        println!("{}", summary.to_json());
+    } else {
+        print!("{summary}");
+    }
+    Ok(())
+}
