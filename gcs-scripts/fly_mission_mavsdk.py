@@ -34,14 +34,18 @@ from mavsdk.plugins.telemetry import Telemetry
 from sitl_link import global_points, north_of, poll_until, read_points
 
 
-def main() -> int:
+def parse_args():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
     parser.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
     parser.add_argument("--radius", type=float, default=0.0,
                         help="acceptance radius, m (default 0: the vehicle's NAV_ACC_RAD, 0.1 m unless set)")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
-    args = parser.parse_args()
+    return parser.parse_args()
+
+
+def main() -> int:
+    args = parse_args()
     read_points(args.waypoints)  # refuse a bad file before connecting
 
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
@@ -51,9 +55,18 @@ def main() -> int:
         print("timed out: no autopilot discovered", flush=True)
         return 3
     print(f"autopilot found (system {system.get_system_id()})", flush=True)
-    action, mission, telemetry = Action(system), Mission(system), Telemetry(system)
+    try:
+        return fly(system, args, time.monotonic() + args.timeout)
+    except Exception as e:  # MAVSDK raises its own errors with the result in them
+        print(f"error: {e}", flush=True)
+        return 2
+    finally:
+        mavsdk.destroy()
 
-    deadline = time.monotonic() + args.timeout
+
+def fly(system, args, deadline) -> int:
+    """Arms, uploads and flies the mission; the exit code."""
+    action, mission, telemetry = Action(system), Mission(system), Telemetry(system)
 
     def wait_until(read, valid, what):
         """Telemetry arrives after discovery: poll until it holds a real value."""
@@ -66,56 +79,54 @@ def main() -> int:
         print(f"timed out: {e}", flush=True)
         return 3
 
-    try:
-        action.arm()  # already armed in the air: ACCEPTED, as PX4 does
-        wait_until(telemetry.armed, bool, "armed state")  # from the next HEARTBEAT
-        position, attitude = telemetry.position(), telemetry.attitude_euler()
-        north = north_of(home.latitude_deg, position.latitude_deg)
-        print(
-            f"armed={telemetry.armed()} in_air={telemetry.in_air()} position north={north:.3f} m "
-            f"up={position.relative_altitude_m:.3f} m pitch={attitude.pitch_deg:.1f} deg",
-            flush=True,
+    action.arm()  # already armed in the air: ACCEPTED, as PX4 does
+    wait_until(telemetry.armed, bool, "armed state")  # from the next HEARTBEAT
+    position, attitude = telemetry.position(), telemetry.attitude_euler()
+    north = north_of(home.latitude_deg, position.latitude_deg)
+    print(
+        f"armed={telemetry.armed()} in_air={telemetry.in_air()} position north={north:.3f} m "
+        f"up={position.relative_altitude_m:.3f} m pitch={attitude.pitch_deg:.1f} deg",
+        flush=True,
+    )
+    items = [
+        MissionItem(
+            latitude_deg=lat,
+            longitude_deg=lon,
+            relative_altitude_m=alt,
+            is_fly_through=True,
+            acceptance_radius_m=args.radius,
         )
-        items = [
-            MissionItem(
-                latitude_deg=lat,
-                longitude_deg=lon,
-                relative_altitude_m=alt,
-                is_fly_through=True,
-                acceptance_radius_m=args.radius,
-            )
-            for lat, lon, alt in global_points(args.waypoints, home.latitude_deg, home.longitude_deg)
-        ]
-        mission.upload_mission(MissionPlan(items))
-        print(f"uploaded {len(items)} items", flush=True)
+        for lat, lon, alt in global_points(args.waypoints, home.latitude_deg, home.longitude_deg)
+    ]
+    mission.upload_mission(MissionPlan(items))
+    print(f"uploaded {len(items)} items", flush=True)
+    return follow(mission, deadline)
 
-        finished = threading.Event()
-        last = [None]
 
-        def on_progress(progress, _user_data=None):
-            if (progress.current, progress.total) != last[0]:
-                last[0] = (progress.current, progress.total)
-                print(f"progress {progress.current}/{progress.total}", flush=True)
-            if progress.total > 0 and progress.current >= progress.total:
-                finished.set()
+def follow(mission, deadline) -> int:
+    """Starts the mission and prints its progress until it is finished (0) or time is up (3)."""
+    finished = threading.Event()
+    last = [None]
 
-        mission.subscribe_mission_progress(on_progress)
-        mission.start_mission()
-        while not finished.is_set() and time.monotonic() < deadline:
-            if mission.is_mission_finished():
-                finished.set()
-                break
-            finished.wait(0.2)
-        if not finished.is_set():
-            print("timed out before the mission finished", flush=True)
-            return 3
-        print("finished", flush=True)
-        return 0
-    except Exception as e:  # MAVSDK raises its own errors with the result in them
-        print(f"error: {e}", flush=True)
-        return 2
-    finally:
-        mavsdk.destroy()
+    def on_progress(progress, _user_data=None):
+        if (progress.current, progress.total) != last[0]:
+            last[0] = (progress.current, progress.total)
+            print(f"progress {progress.current}/{progress.total}", flush=True)
+        if progress.total > 0 and progress.current >= progress.total:
+            finished.set()
+
+    mission.subscribe_mission_progress(on_progress)
+    mission.start_mission()
+    while not finished.is_set() and time.monotonic() < deadline:
+        if mission.is_mission_finished():
+            finished.set()
+            break
+        finished.wait(0.2)
+    if not finished.is_set():
+        print("timed out before the mission finished", flush=True)
+        return 3
+    print("finished", flush=True)
+    return 0
 
 
 if __name__ == "__main__":

@@ -20,8 +20,10 @@
 use std::collections::VecDeque;
 
 use nalgebra::{Isometry2, Point2, Vector2};
+use rerun::blueprint::components::PanelState;
 use rerun::blueprint::{
-    Blueprint, ContainerLike, Horizontal, Spatial2DView, TextLogView, TimeSeriesView, Vertical,
+    Blueprint, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel, Spatial2DView,
+    TextLogView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::{Color, RecordingStream, RecordingStreamBuilder};
 use vehicle_sim::{State, Target, Thrusts, World};
@@ -114,7 +116,11 @@ pub fn layout(layout: Layout) -> Blueprint {
         log.into(),
     ])
     .with_row_shares([4.0, 1.0]);
+    // The side panels collapsed, the time panel kept small: the views get the window.
     Blueprint::new(root)
+        .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+        .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed))
+        .with_time_panel(TimePanel::new().with_state(PanelState::Collapsed))
 }
 
 /// Status of a waypoint for colouring.

@@ -10,19 +10,41 @@ use crate::{Stack, bin, describe, python, repo, wait_with_timeout};
 /// What a rerun recording holds: rows per entity path (via tests/scripts/rrd_summary.py and
 /// the pinned rerun-sdk).
 pub fn recording_rows(path: &Path) -> std::collections::BTreeMap<String, u64> {
-    let out = Command::new(python())
-        .arg(repo().join("tests").join("scripts").join("rrd_summary.py"))
-        .arg(path)
-        .output()
-        .expect("run rrd_summary.py");
-    assert!(out.status.success(), "{}", describe(&out));
-    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON summary");
+    let summary = recording_summary(path);
     summary["rows"]
         .as_object()
         .expect("rows")
         .iter()
         .map(|(k, v)| (k.clone(), v.as_u64().unwrap_or(0)))
         .collect()
+}
+
+/// The views of the layout a rerun recording carries: (view class, name, origin), by name.
+pub fn recording_views(path: &Path) -> Vec<(String, String, String)> {
+    let summary = recording_summary(path);
+    let text = |view: &serde_json::Value, key: &str| view[key].as_str().unwrap_or("").to_owned();
+    summary["views"]
+        .as_array()
+        .expect("views")
+        .iter()
+        .map(|view| {
+            (
+                text(view, "class"),
+                text(view, "name"),
+                text(view, "origin"),
+            )
+        })
+        .collect()
+}
+
+fn recording_summary(path: &Path) -> serde_json::Value {
+    let out = Command::new(python())
+        .arg(repo().join("tests").join("scripts").join("rrd_summary.py"))
+        .arg(path)
+        .output()
+        .expect("run rrd_summary.py");
+    assert!(out.status.success(), "{}", describe(&out));
+    serde_json::from_slice(&out.stdout).expect("JSON summary")
 }
 
 /// Runs a gcs-scripts script to completion (or `timeout`), returning its output.

@@ -1,5 +1,5 @@
 //! Rerun recordings: what the autopilot and the trainer write can be read back with the pinned
-//! rerun-sdk, and holds the entities a viewer shows.
+//! rerun-sdk, holds the entities a viewer shows, and carries the layout it opens with.
 
 #![allow(
     clippy::unwrap_used,
@@ -23,6 +23,23 @@ const FLIGHT_ENTITIES: [&str; 10] = [
     "/plots/pitch_rate_radps",
     "/plots/distance_m",
 ];
+
+/// The flight layout's views: (class, name, origin), by name.
+fn flight_views() -> Vec<(String, String, String)> {
+    [
+        (
+            "TimeSeries",
+            "distance to the target, m",
+            "/plots/distance_m",
+        ),
+        ("TextLog", "events", "/"),
+        ("TimeSeries", "pitch, rad and rad/s", "/plots"),
+        ("TimeSeries", "thrust", "/plots/thrust"),
+        ("2D", "world", "/world"),
+    ]
+    .map(|(class, name, origin)| (class.to_owned(), name.to_owned(), origin.to_owned()))
+    .to_vec()
+}
 
 #[test]
 fn autopilot_records_a_sitl_flight() {
@@ -48,6 +65,11 @@ fn autopilot_records_a_sitl_flight() {
         "accepted, started, 3 reached/complete: {rows:?}"
     );
     assert!(rows["/world/waypoints"] >= 4, "{rows:?}");
+    assert_eq!(
+        recording_views(&rrd),
+        flight_views(),
+        "the layout it opens with"
+    );
 }
 
 #[test]
@@ -80,6 +102,7 @@ fn trainer_records_an_eval_flight_and_a_learning_curve() {
         rows["/plots/distance_m"], 12_000,
         "every step of the 120 s flight"
     );
+    assert_eq!(recording_views(&rrd), flight_views());
 
     let config = dir.join("small.toml");
     std::fs::write(&config, "[qlearn]\nepisodes = 400\nepisode_steps = 1000\n").unwrap();
@@ -101,6 +124,20 @@ fn trainer_records_an_eval_flight_and_a_learning_curve() {
         assert!(rows.contains_key(entity), "{entity} missing: {rows:?}");
     }
     assert!(rows["/curve/hits"] >= 100, "{rows:?}");
+    let mut training = flight_views();
+    training.insert(
+        2,
+        (
+            "TimeSeries".into(),
+            "learning curve".into(),
+            "/curve".into(),
+        ),
+    );
+    assert_eq!(
+        recording_views(&curve),
+        training,
+        "the flight's views and the curve"
+    );
 }
 
 #[test]
@@ -146,4 +183,5 @@ fn autopilot_streams_live_to_a_rerun_server() {
         assert!(rows.contains_key(entity), "{entity} missing: {rows:?}");
     }
     assert!(rows["/plots/thrust/left"] > 100, "{rows:?}");
+    assert_eq!(recording_views(&saved), flight_views(), "the layout reaches the viewer");
 }

@@ -8,7 +8,7 @@
 //! - [`benchmark`]: the evaluation sets trained policies are scored on.
 //! - [`ceiling`]: the ceiling searched: the best of an expert's branched futures on a set.
 //! - [`qlearn`]: Q-learning of the report's table policy.
-//! - [`distill`]: behaviour cloning with DAgger from the expert into an MLP.
+//! - [`distill`]: behaviour cloning with DAgger from the expert into an MLP, then fine-tuning.
 //! - [`neuro`]: neuroevolution of the report's network (random search or ES, rayon).
 //! - [`streams`]: the layout of every RNG stream the trainer draws from.
 //! - [`config`]: the trainer's TOML (`[model]`, `[world]`, `[heuristic]`, `[eval]`, ...).
@@ -17,6 +17,9 @@
 //! - [`curve`]: learning-curve points and their PNG.
 //! - [`progress`]: the progress-report trait the learners call.
 //! - [`telemetry`]: rerun output of benchmark flights and learning curves (feature `rerun`).
+//!
+//! The `trainer` binary (`src/main.rs`, `src/cli/`) is the command line over these: one module
+//! per subcommand, each parsing its arguments and printing its report.
 
 pub mod benchmark;
 pub mod ceiling;

@@ -339,32 +339,6 @@ impl<'a> Learner<'a> {
         epsilon_greedy(&self.q, s, epsilon, &mut self.rng)
     }
 
-    /// The table's value of state `s`: its greedy action's.
-    fn value(&self, s: usize) -> f64 {
-        self.q[s * ACTION_COUNT + QTablePolicy::greedy(&self.q, s)]
-    }
-
-    /// One decision learnt: at once (one-step, the report's) or once n_step rewards are in.
-    fn learn(&mut self, alpha: f64, decision: Decision, reward: f64, future: f64, terminal: bool) {
-        let (config, (s, a)) = (self.config, (decision.s, decision.a));
-        if config.n_step == 1 {
-            let cell = &mut self.q[s * ACTION_COUNT + a];
-            *cell += alpha * (reward + config.gamma * future - *cell);
-        } else {
-            self.pending.push_back((s, a, reward));
-            if self.pending.len() == config.n_step || terminal {
-                update_n_step(
-                    &mut self.q,
-                    &mut self.pending,
-                    future,
-                    config.gamma,
-                    alpha,
-                    terminal,
-                );
-            }
-        }
-    }
-
     /// An episode through `targets` after a hold at home of a drawn length: its hits and its
     /// summed reward.
     fn episode(&mut self, targets: &[vehicle_sim::Target], schedule: Schedule) -> (usize, f64) {
@@ -395,7 +369,7 @@ impl<'a> Learner<'a> {
         // bootstrap from where the drone is, with the returns they have.
         if !self.pending.is_empty() {
             let s_last = self.config.spec.state_index(&flight.observation());
-            let future = self.value(s_last);
+            let future = value(&self.q, s_last);
             let (gamma, alpha) = (self.config.gamma, schedule.alpha);
             update_n_step(&mut self.q, &mut self.pending, future, gamma, alpha, true);
         }
@@ -446,8 +420,16 @@ impl<'a> Learner<'a> {
                         .nominal_command_change_mps(decision.previous, decision.a);
             *episode_reward += reward;
             let s_next = spec.state_index(&observation);
-            let future = self.value(s_next);
-            self.learn(schedule.alpha, decision, reward, future, false);
+            let future = value(&self.q, s_next);
+            learn(
+                config,
+                &mut self.q,
+                &mut self.pending,
+                schedule.alpha,
+                decision,
+                (reward, future),
+                false,
+            );
             decision.s = s_next;
             decision.previous = decision.a;
             decision.a = self.choose(decision.s, schedule.epsilon);
@@ -455,7 +437,10 @@ impl<'a> Learner<'a> {
         Some((state, decision.previous))
     }
 
-    /// The episode's decisions through its targets, each learnt from its reward.
+    /// The episode's decisions through its targets, each learnt from its reward. Kept out of
+    /// line: inlined into the episode, the model's steps in it compiled to a third more
+    /// instructions and training took a third longer.
+    #[inline(never)]
     fn fly(
         &mut self,
         flight: &mut Flight,
@@ -466,19 +451,26 @@ impl<'a> Learner<'a> {
         let (config, spec) = (self.config, &self.config.spec);
         let decisions = config.episode_steps.div_ceil(self.decision_steps);
         let mut steps_left = config.episode_steps;
+        let decision_steps = self.decision_steps;
+        // The table, its pending decisions and the RNG as locals: the loop runs per decision.
+        let Learner {
+            q, rng, pending, ..
+        } = self;
+        let mut steps = 0;
         for _ in 0..decisions {
             let target_at_start = flight.target();
             let closing_at_start = closing_speed(&flight.state(), target_at_start);
             let mut hits = 0u32;
-            let steps_now = self.decision_steps.min(steps_left);
+            let steps_now = decision_steps.min(steps_left);
             let mut in_bounds = true;
+            let action = decision.a;
             for _ in 0..steps_now {
-                let step = flight.step(|observation| spec.actions.thrusts(decision.a, observation));
+                let step = flight.step(|observation| spec.actions.thrusts(action, observation));
                 hits += u32::from(step.hit);
                 in_bounds = step.in_bounds;
             }
             steps_left -= steps_now;
-            self.steps += steps_now;
+            steps += steps_now;
             let state = flight.state();
             if !state.is_finite() {
                 break;
@@ -490,49 +482,88 @@ impl<'a> Learner<'a> {
                 && closing_at_start > 0.0
                 && closing_speed(&state, target) < 0.0;
             let off_screen = !in_bounds;
-            let reward = self.reward(&observation, hits, overshot, off_screen, decision);
+            let reward = reward(config, &observation, hits, overshot, off_screen, decision);
             *episode_reward += reward;
             let s_next = spec.state_index(&observation);
             let terminal = off_screen && config.end_episode_out_of_bounds;
-            let future = if terminal { 0.0 } else { self.value(s_next) };
-            self.learn(schedule.alpha, decision, reward, future, terminal);
+            let future = if terminal { 0.0 } else { value(q, s_next) };
+            learn(
+                config,
+                q,
+                pending,
+                schedule.alpha,
+                decision,
+                (reward, future),
+                terminal,
+            );
             if terminal {
                 break;
             }
             decision.s = s_next;
             decision.previous = decision.a;
-            decision.a = self.choose(decision.s, schedule.epsilon);
+            decision.a = epsilon_greedy(q, decision.s, schedule.epsilon, rng);
+        }
+        self.steps += steps;
+    }
+}
+
+/// The table's value of state `s`: its greedy action's.
+#[inline]
+fn value(q: &[f64], s: usize) -> f64 {
+    q[s * ACTION_COUNT + QTablePolicy::greedy(q, s)]
+}
+
+/// One decision learnt: at once (one-step, the report's) or once n_step rewards are in.
+/// `(reward, future)`: the decision's reward and the table's value after it.
+#[inline]
+fn learn(
+    config: &QLearnConfig,
+    q: &mut [f64],
+    pending: &mut Pending,
+    alpha: f64,
+    decision: Decision,
+    (reward, future): (f64, f64),
+    terminal: bool,
+) {
+    let (s, a) = (decision.s, decision.a);
+    if config.n_step == 1 {
+        let cell = &mut q[s * ACTION_COUNT + a];
+        *cell += alpha * (reward + config.gamma * future - *cell);
+    } else {
+        pending.push_back((s, a, reward));
+        if pending.len() == config.n_step || terminal {
+            update_n_step(q, pending, future, config.gamma, alpha, terminal);
         }
     }
+}
 
-    /// A decision's reward: its hits, less an overshoot, the distance left, the jump in the
-    /// commanded velocity and time off screen.
-    fn reward(
-        &self,
-        observation: &Observation,
-        hits: u32,
-        overshot: bool,
-        off_screen: bool,
-        decision: Decision,
-    ) -> f64 {
-        let rewards = &self.config.rewards;
-        let (dx, dy) = observation.offset_to_target_m();
-        let distance = (dx * dx + dy * dy).sqrt();
-        rewards.hit * f64::from(hits)
-            - if overshot { rewards.overshoot } else { 0.0 }
-            - rewards.distance_per_m * distance
-            - rewards.command_change_per_mps
-                * self
-                    .config
-                    .spec
-                    .actions
-                    .nominal_command_change_mps(decision.previous, decision.a)
-            - if off_screen {
-                rewards.out_of_bounds
-            } else {
-                0.0
-            }
-    }
+/// A decision's reward: its hits, less an overshoot, the distance left, the jump in the
+/// commanded velocity and time off screen.
+#[inline]
+fn reward(
+    config: &QLearnConfig,
+    observation: &Observation,
+    hits: u32,
+    overshot: bool,
+    off_screen: bool,
+    decision: Decision,
+) -> f64 {
+    let rewards = &config.rewards;
+    let (dx, dy) = observation.offset_to_target_m();
+    let distance = (dx * dx + dy * dy).sqrt();
+    rewards.hit * f64::from(hits)
+        - if overshot { rewards.overshoot } else { 0.0 }
+        - rewards.distance_per_m * distance
+        - rewards.command_change_per_mps
+            * config
+                .spec
+                .actions
+                .nominal_command_change_mps(decision.previous, decision.a)
+        - if off_screen {
+            rewards.out_of_bounds
+        } else {
+            0.0
+        }
 }
 
 /// The policy file for a trained table.
