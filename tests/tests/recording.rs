@@ -183,5 +183,9 @@ fn autopilot_streams_live_to_a_rerun_server() {
         assert!(rows.contains_key(entity), "{entity} missing: {rows:?}");
     }
     assert!(rows["/plots/thrust/left"] > 100, "{rows:?}");
-    assert_eq!(recording_views(&saved), flight_views(), "the layout reaches the viewer");
+    assert_eq!(
+        recording_views(&saved),
+        flight_views(),
+        "the layout reaches the viewer"
+    );
 }

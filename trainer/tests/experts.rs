@@ -1,7 +1,9 @@
 //! The shipped model-based experts: their rows of the results table exactly, and each decision within the
 //! 10 ms step it must fit in. Planning is heavy in a debug build (tens of times slower), so
 //! these are ignored there and run in release (`scripts/test`; by hand `cargo test --release
-//! -p trainer --test experts`). nextest runs this binary alone (`.config/nextest.toml`).
+//! -p trainer --test experts`). The rows lower their own priority first
+//! ([`in_the_background`]): minutes of planning on every core, they take what the end-to-end
+//! tests beside them leave.
 
 #![allow(
     clippy::unwrap_used,
@@ -20,6 +22,16 @@ fn shipped(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Lowers this process's priority (nice 10), so that tests run beside it, which wait on each
+/// other's messages, get the CPU when they need it. The decisions' CPU time, which the budget
+/// test measures, is not stretched by it.
+fn in_the_background() {
+    #[cfg(unix)]
+    if let Err(error) = rustix::process::setpriority_process(None, 10) {
+        eprintln!("priority unchanged: {error}");
+    }
+}
+
 fn load(name: &str) -> Box<dyn policy::Policy> {
     policy::load(&PolicySource::File(shipped(name)), Default::default()).unwrap()
 }
@@ -32,6 +44,7 @@ fn load(name: &str) -> Box<dyn policy::Policy> {
     ignore = "release only: planning is slow in a debug build"
 )]
 fn shipped_experts_score_the_readme_table() {
+    in_the_background();
     #[expect(
         clippy::approx_constant,
         reason = "a measured share (3,816 of 12,000 steps) that happens to read as 1/pi"
