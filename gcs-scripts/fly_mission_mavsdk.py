@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
-"""Fly a CSV of waypoints with MAVSDK (the `mavsdk` 4.x package, its bundled library).
+"""Fly a mission file's waypoints with MAVSDK (the `mavsdk` 4.x package, its bundled library).
 
 Connects like any MAVSDK app (`udpin://0.0.0.0:14540`, the autopilot's API link), waits for
 the autopilot, arms, uploads a mission of waypoints in the global relative-altitude frame
 (MAVSDK's MissionItem), starts it (MAVSDK sends DO_SET_MODE with PX4's AUTO.MISSION) and
-follows mission_progress until finished. The CSV header is `x,y` (sim plane: metres north of
-home and up) or `lat,lon,alt`; `x,y` rows are turned into latitude/altitude around home, which
-is read from the autopilot's telemetry.
+follows mission_progress until finished. The file is what upload_mission.py reads (a `.plan`,
+a `.waypoints` file, or a CSV with header `x,y`, sim plane metres north of home and up, or
+`lat,lon,alt`); its NAV_WAYPOINTs are flown (MAVSDK's missions are waypoints only), placed
+around the home read from the autopilot's telemetry.
 
 Prints, one line each:
     autopilot found (system 1)
@@ -31,22 +32,24 @@ from mavsdk.plugins.action import Action
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan
 from mavsdk.plugins.telemetry import Telemetry
 
-from sitl_link import global_points, north_of, poll_until, read_points
+from mission_files import read_mission, relative_waypoints
+from sitl_link import north_of, poll_until
 
 
 def parse_args():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
+    parser.add_argument("waypoints", help="mission file: .plan, .waypoints/.txt, or CSV with header x,y or lat,lon,alt")
     parser.add_argument("--connect", default="udpin://0.0.0.0:14540", help="MAVSDK connection URL")
     parser.add_argument("--radius", type=float, default=0.0,
-                        help="acceptance radius, m (default 0: the vehicle's NAV_ACC_RAD, 0.1 m unless set)")
+                        help="acceptance radius of CSV rows, m (default 0: the vehicle's NAV_ACC_RAD, 0.1 m "
+                             "unless set); plan and WPL items keep their own")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
     return parser.parse_args()
 
 
 def main() -> int:
     args = parse_args()
-    read_points(args.waypoints)  # refuse a bad file before connecting
+    args.mission = read_mission(args.waypoints, args.radius)  # a bad file is refused before connecting
 
     mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
     mavsdk.add_any_connection(args.connect)
@@ -88,15 +91,16 @@ def fly(system, args, deadline) -> int:
         f"up={position.relative_altitude_m:.3f} m pitch={attitude.pitch_deg:.1f} deg",
         flush=True,
     )
+    home_position = (home.latitude_deg, home.longitude_deg, home.absolute_altitude_m)
     items = [
         MissionItem(
             latitude_deg=lat,
             longitude_deg=lon,
             relative_altitude_m=alt,
             is_fly_through=True,
-            acceptance_radius_m=args.radius,
+            acceptance_radius_m=radius,
         )
-        for lat, lon, alt in global_points(args.waypoints, home.latitude_deg, home.longitude_deg)
+        for lat, lon, alt, radius in relative_waypoints(args.mission.items, home_position)
     ]
     mission.upload_mission(MissionPlan(items))
     print(f"uploaded {len(items)} items", flush=True)

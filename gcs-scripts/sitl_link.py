@@ -1,5 +1,6 @@
-"""What the gcs-scripts share: frames and MAVLink's integer encodings, the waypoint CSV, the
-signing key file, and a pymavlink link to the autopilot with the mission and command protocols.
+"""What the gcs-scripts share: frames and MAVLink's integer encodings, the signing key file,
+and a pymavlink link to the autopilot with the mission and command protocols (mission files:
+mission_files.py).
 
 Frames (the autopilot's, docs/sitl.md "Missions and frames"): sim x is local North, sim y is
 up (NED z = -y), East is 0; global positions are home plus the north offset on a sphere of
@@ -9,7 +10,6 @@ degrees x 1e7.
 Copy this file with the script you use; it needs pymavlink only for `Link`.
 """
 
-import csv
 import hashlib
 import math
 import os
@@ -18,24 +18,12 @@ import time
 os.environ.setdefault("MAVLINK20", "1")  # speak MAVLink 2 from the first message on
 
 EARTH_RADIUS_M = 6_371_000.0
-MAV_FRAME_LOCAL_NED = 1
-MAV_FRAME_GLOBAL_RELATIVE_ALT_INT = 6
 
 
 # --- frames and integer encodings -----------------------------------------------------------
 
-def local_e4(metres):
-    """Metres as MISSION_ITEM_INT's LOCAL_NED x/y (metres x 1e4)."""
-    return round(metres * 1e4)
-
-
 def local_from_e4(value):
     return value / 1e4
-
-
-def degrees_e7(degrees):
-    """Degrees as lat/lon fields (degrees x 1e7)."""
-    return round(degrees * 1e7)
 
 
 def degrees_from_e7(value):
@@ -55,48 +43,6 @@ def north_of(home_latitude_deg, latitude_deg):
 def sim_from_ned(north_m, down_m):
     """The sim plane's (x, y) of a NED position (East dropped)."""
     return north_m, -down_m
-
-
-# --- waypoint CSV -----------------------------------------------------------------------------
-
-def read_points(path):
-    """The rows of a waypoint CSV: ("sim", [(x, y)]) for header x,y (sim plane, m), or
-    ("global", [(lat, lon, alt)]) for lat,lon,alt (degrees, metres above home)."""
-    with open(path, newline="") as f:
-        rows = list(csv.DictReader(f))
-    if not rows:
-        raise SystemExit(f"{path}: no waypoints")
-    fields = set(rows[0].keys())
-    if {"x", "y"} <= fields:
-        kind, columns = "sim", ("x", "y")
-    elif {"lat", "lon", "alt"} <= fields:
-        kind, columns = "global", ("lat", "lon", "alt")
-    else:
-        raise SystemExit(f"{path}: header must be x,y or lat,lon,alt")
-    points = []
-    for line, row in enumerate(rows, start=2):
-        try:
-            points.append(tuple(float(row[c]) for c in columns))
-        except (TypeError, ValueError) as e:
-            raise SystemExit(f"{path}: line {line}: {e}") from None
-    return kind, points
-
-
-def read_waypoints(path):
-    """(frame, [(x, y, z)]) of a waypoint CSV in MISSION_ITEM_INT units."""
-    kind, points = read_points(path)
-    if kind == "sim":
-        # LOCAL_NED: x, y in metres x 1e4; z down.
-        return MAV_FRAME_LOCAL_NED, [(local_e4(x), 0, -y) for x, y in points]
-    return MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, [(degrees_e7(lat), degrees_e7(lon), alt) for lat, lon, alt in points]
-
-
-def global_points(path, home_latitude_deg, home_longitude_deg):
-    """(lat, lon, relative alt) of each waypoint of a CSV, sim rows placed around home."""
-    kind, points = read_points(path)
-    if kind == "sim":
-        return [(latitude_at(home_latitude_deg, x), home_longitude_deg, y) for x, y in points]
-    return points
 
 
 # --- waiting -----------------------------------------------------------------------------
@@ -186,7 +132,10 @@ class Link:
             if kind == "MISSION_ITEM_REACHED" and self.reached_early is not None:
                 self.reached_early.append((msg.seq, self.sim_ms))
 
-    def upload(self, frame, items, radius, retries=8):
+    def upload(self, items, retries=8):
+        """Uploads `items` (mission_files.Item); None when accepted, else the MISSION_ACK result
+        and the STATUSTEXTs that say why."""
+        from mission_files import encode_xy
         ts, tc = self.target
         self.statustexts.clear()
         self.m.mav.mission_count_send(ts, tc, len(items), self.MAV.MAV_MISSION_TYPE_MISSION)
@@ -209,10 +158,12 @@ class Link:
             seq = msg.seq
             if seq >= len(items):
                 continue
-            x, y, z = items[seq]
+            item = items[seq]
             self.m.mav.mission_item_int_send(
-                ts, tc, seq, frame, self.MAV.MAV_CMD_NAV_WAYPOINT, 0, 1,
-                0.0, radius, 0.0, float("nan"), x, y, z, self.MAV.MAV_MISSION_TYPE_MISSION)
+                ts, tc, seq, item.frame, item.command, 0, item.autocontinue,
+                item.param1, item.param2, item.param3, item.param4,
+                encode_xy(item.frame, item.x), encode_xy(item.frame, item.y), item.z,
+                self.MAV.MAV_MISSION_TYPE_MISSION)
 
     def download(self):
         ts, tc = self.target

@@ -1,8 +1,13 @@
 #!/usr/bin/env python3
-"""Upload a mission of waypoints with pymavlink, start it, and follow it to the end.
+"""Upload a mission with pymavlink, start it, and follow it to the end.
 
-The CSV has a header: `x,y` (sim plane, metres: x North, y up) or `lat,lon,alt` (degrees,
-metres above home). Each row becomes a MAV_CMD_NAV_WAYPOINT (acceptance radius --radius, default the vehicle's).
+The mission is a file (mission_files.py; the extension, else the content, tells which):
+- a QGroundControl plan (`.plan`): its simple items as they are (frames, commands, params);
+- a WPL 110 file (`.waypoints`, `.txt`): item 0 is the home, as every tool writes it, and is
+  not uploaded; the rest as they are;
+- a CSV with a header `x,y` (sim plane, metres: x North, y up) or `lat,lon,alt` (degrees,
+  metres above home): each row a MAV_CMD_NAV_WAYPOINT (acceptance radius --radius, default the
+  vehicle's).
 
 Prints one line per event, for people and for scripts:
     uploaded 5 items
@@ -13,6 +18,7 @@ and exits 0 when the mission completes. Exit 2: the autopilot refused the missio
 MISSION_ACK result and its STATUSTEXT are printed); 3: timed out; 1: anything else.
 
     python3 upload_mission.py waypoints.csv --connect udpin:0.0.0.0:14550
+    python3 upload_mission.py demo_mission.plan --connect udpin:0.0.0.0:14550
 
 With --sim-seconds S it stops S seconds of sim time after the start and prints
     window 120.00s: 31 reached
@@ -23,19 +29,21 @@ import argparse
 import sys
 import time
 
-from sitl_link import Link, mavlink, read_waypoints
+from mission_files import read_mission
+from sitl_link import Link, mavlink
 
 MAV = mavlink()
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("waypoints", help="CSV with header x,y or lat,lon,alt")
+    parser.add_argument("waypoints", help="mission file: .plan, .waypoints/.txt, or CSV with header x,y or lat,lon,alt")
     parser.add_argument("--connect", default="udpin:0.0.0.0:14550", help="pymavlink connection string")
     # 0 asks for the vehicle's own radius (NAV_ACC_RAD, an f64 0.1 m by default), as PX4 reads a
     # param2 of 0; an explicit 0.1 travels as an f32, 1.5e-9 m more than the hit radius.
     parser.add_argument("--radius", type=float, default=0.0,
-                        help="acceptance radius, m (NAV_WAYPOINT param2; default 0: the vehicle's NAV_ACC_RAD)")
+                        help="acceptance radius of CSV rows, m (NAV_WAYPOINT param2; default 0: the vehicle's "
+                             "NAV_ACC_RAD); plan and WPL items keep their own")
     parser.add_argument("--timeout", type=float, default=300.0, help="give up after this many wall seconds")
     parser.add_argument("--no-start", action="store_true", help="upload only (replaces the mission, keeps the mode)")
     parser.add_argument("--download", action="store_true", help="after uploading, download and print the mission")
@@ -44,11 +52,16 @@ def main():
                         help="stop after this much sim time from the start and print how many items were reached")
     args = parser.parse_args()
 
-    frame, items = read_waypoints(args.waypoints)
+    mission = read_mission(args.waypoints, args.radius)
+    items = mission.items
+    if mission.kind == "wpl" and mission.home is not None:
+        print("item 0 is the file's home {:.7f},{:.7f},{:.2f}: not uploaded".format(*mission.home), flush=True)
+    for sentence in mission.unused:
+        print(f"not used: {sentence}", flush=True)
     deadline = time.monotonic() + args.timeout
     try:
         link = Link(args.connect, timeout=min(args.timeout, 30.0), signing_key=args.signing_key)
-        refused = link.upload(frame, items, args.radius)
+        refused = link.upload(items)
         if refused:
             print(f"refused: {refused}", flush=True)
             return 2

@@ -6,6 +6,11 @@
 //! - [`service`]: the autopilot on UDP, in PX4's parts (commander, mission link, telemetry,
 //!   GCS links, policy watch, recorder), each sans-IO with the clock passed in; only
 //!   `service::run` does I/O.
+//! - [`tlog`]: the GCS links' traffic as a MAVLink telemetry log (`--tlog`), as MAVProxy and
+//!   QGroundControl write it.
+//! - [`ulog`]: the flight as a ULog (`--ulog`), PX4's log format, with PX4's topic names.
 
 pub mod mission;
 pub mod service;
+pub mod tlog;
+pub mod ulog;

@@ -6,6 +6,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use autopilot::service::{self, AutopilotConfig, GcsLink, Recorder, SimLink};
+use autopilot::ulog::UlogWriter;
 use clap::Parser;
 use policy::PolicySource;
 use recording::{FlightLog, Sink};
@@ -58,6 +59,14 @@ struct Cli {
     /// Stream the flight to a running rerun viewer (default rerun+http://127.0.0.1:9876/proxy).
     #[arg(long, num_args = 0..=1, default_missing_value = recording::DEFAULT_VIEWER)]
     rerun_connect: Option<String>,
+    /// Log the GCS links' MAVLink traffic to this file, as MAVProxy and QGroundControl write a
+    /// .tlog (read it with mavlogdump.py or MAVExplorer).
+    #[arg(long)]
+    tlog: Option<PathBuf>,
+    /// Log the flight to this ULog file (.ulg), PX4's format with PX4's topic names (read it
+    /// with pyulog, PlotJuggler or Flight Review).
+    #[arg(long)]
+    ulog: Option<PathBuf>,
 }
 
 fn main() -> ExitCode {
@@ -89,6 +98,8 @@ struct Setup {
     gcs: Vec<Endpoint>,
     state_dir: service::StateDir,
     sink: Option<Sink>,
+    tlog: Option<PathBuf>,
+    ulog: Option<PathBuf>,
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -161,7 +172,16 @@ fn setup(cli: Cli) -> anyhow::Result<Setup> {
         gcs,
         state_dir,
         sink,
+        tlog: cli.tlog,
+        ulog: cli.ulog,
     })
+}
+
+/// A log file, buffered.
+fn create(path: &Path, what: &str) -> anyhow::Result<std::io::BufWriter<std::fs::File>> {
+    let file = std::fs::File::create(path)
+        .with_context(|| format!("creating {what} {}", path.display()))?;
+    Ok(std::io::BufWriter::new(file))
 }
 
 fn read_config(path: &Path) -> anyhow::Result<AutopilotConfig> {
@@ -199,18 +219,33 @@ async fn serve(setup: Setup) -> anyhow::Result<()> {
         socket: sim_socket,
         address: setup.sim_address,
     };
-    let recorder: Box<dyn Recorder> = match setup.sink {
-        Some(sink) => Box::new(
+    let mut recorders: Vec<Box<dyn Recorder>> = Vec::new();
+    if let Some(sink) = setup.sink {
+        recorders.push(Box::new(
             FlightLog::open("learning_to_fly_autopilot", &sink, &setup.config.geofence)
                 .with_context(|| format!("rerun {sink:?}"))?,
-        ),
-        None => Box::new(service::NoRecorder),
+        ));
+    }
+    if let Some(path) = &setup.ulog {
+        let writer = UlogWriter::new(create(path, "ULog")?, "learning-to-fly autopilot")
+            .with_context(|| format!("writing ULog {}", path.display()))?;
+        recorders.push(Box::new(service::UlogRecorder::new(writer)));
+    }
+    let recorder: Box<dyn Recorder> = match recorders.len() {
+        0 => Box::new(service::NoRecorder),
+        1 => recorders.remove(0),
+        _ => Box::new(service::Recorders(recorders)),
+    };
+    let tlog = match &setup.tlog {
+        Some(path) => Some(Box::new(create(path, "tlog")?) as Box<dyn std::io::Write + Send>),
+        None => None,
     };
     let options = service::Options {
         state_dir: Some(setup.state_dir),
         policy_path: setup.policy_path,
         recorder,
         signing: setup.signing,
+        tlog,
     };
     let policy = setup.policy;
     service::run(setup.config, options, policy, sim, gcs, shutdown_signal()).await;

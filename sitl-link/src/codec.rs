@@ -58,6 +58,24 @@ impl DecodeStats {
 /// Decodes every frame in one datagram (a datagram may hold several). Bad frames are counted
 /// in `stats` and skipped; decoding resumes at the next possible frame start.
 pub fn decode_datagram(bytes: &[u8], stats: &mut DecodeStats) -> Vec<Frame> {
+    decode_with_spans(bytes, stats)
+        .into_iter()
+        .map(|(frame, _)| frame)
+        .collect()
+}
+
+/// Where each good frame of a datagram lies in it (what a telemetry log keeps of it).
+pub fn frame_spans(bytes: &[u8]) -> Vec<std::ops::Range<usize>> {
+    decode_with_spans(bytes, &mut DecodeStats::default())
+        .into_iter()
+        .map(|(_, span)| span)
+        .collect()
+}
+
+fn decode_with_spans(
+    bytes: &[u8],
+    stats: &mut DecodeStats,
+) -> Vec<(Frame, std::ops::Range<usize>)> {
     let mut frames = Vec::new();
     let mut at = 0;
     let mut in_garbage = false;
@@ -78,7 +96,7 @@ pub fn decode_datagram(bytes: &[u8], stats: &mut DecodeStats) -> Vec<Frame> {
         match outcome {
             Ok((frame, used)) => {
                 stats.frames += 1;
-                frames.push(frame);
+                frames.push((frame, at..at + used));
                 at += used;
             }
             Err(error) => {

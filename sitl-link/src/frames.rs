@@ -12,6 +12,7 @@
 //! Transforms are named by their frames (`ned_from_sim` maps a sim vector into NED), so
 //! `velocity_ned = ned_from_sim(velocity_sim)` reads like the geometry it is.
 
+use mavlink::dialects::common::MavFrame;
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -108,6 +109,60 @@ impl Home {
     }
 }
 
+/// How far east of the plane a point may be and still count as on it, m.
+pub const PLANE_TOLERANCE_M: f64 = 0.05;
+
+/// Why a mission position is not a point of the sim plane.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum PlaneError {
+    #[error("frame {0:?} unsupported (use 0, 1, 3, 5 or 6)")]
+    UnsupportedFrame(MavFrame),
+    #[error("altitude is not a number")]
+    AltitudeNotANumber,
+    #[error("{east_m:.2} m east, off the 2D plane")]
+    OffPlane { east_m: f64 },
+}
+
+/// The sim-plane point of a mission position in MISSION_ITEM_INT's encoding (`x`, `y`: degrees
+/// x 1e7 in the global frames, metres x 1e4 in LOCAL_NED; `z`: metres, up in the global frames,
+/// down in LOCAL_NED), for `home`. The frames PX4 takes for a position: 0 and 5 (altitude
+/// above mean sea level, through the home's altitude), 3 and 6 (relative to home), 1 (local
+/// NED). The autopilot reads uploaded items with it and `trainer eval` the items of a file,
+/// so both place a waypoint on the same bits.
+#[allow(deprecated, reason = "frame 6 is deprecated but real clients send it")]
+pub fn plane_point(
+    frame: MavFrame,
+    x: i32,
+    y: i32,
+    z: f32,
+    home: &Home,
+) -> Result<SimVector, PlaneError> {
+    let (latitude_deg, longitude_deg) = (int::degrees_from_e7(x), int::degrees_from_e7(y));
+    let ned = match frame {
+        MavFrame::MAV_FRAME_LOCAL_NED => {
+            NedVector::new(int::local_from_e4(x), int::local_from_e4(y), f64::from(z))
+        }
+        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => {
+            home.ned_from_global_relative(latitude_deg, longitude_deg, f64::from(z))
+        }
+        MavFrame::MAV_FRAME_GLOBAL | MavFrame::MAV_FRAME_GLOBAL_INT => home
+            .ned_from_global_relative(
+                latitude_deg,
+                longitude_deg,
+                f64::from(z) - home.altitude_amsl_m,
+            ),
+        other => return Err(PlaneError::UnsupportedFrame(other)),
+    };
+    let sim = sim_from_ned(ned);
+    if !sim.y.is_finite() {
+        return Err(PlaneError::AltitudeNotANumber);
+    }
+    if ned.y.abs() > PLANE_TOLERANCE_M {
+        return Err(PlaneError::OffPlane { east_m: ned.y });
+    }
+    Ok(sim)
+}
+
 /// MAVLink's integer encodings. `as` saturates and NaN becomes 0, so a garbage value stays a
 /// number that validation can refuse.
 pub mod int {
@@ -179,6 +234,47 @@ mod tests {
         let ned = home.ned_from_global_relative(home.latitude_deg, home.longitude_deg + 1e-6, 0.0);
         let back = home.global_from_ned(ned);
         assert!((back.longitude_deg - (home.longitude_deg + 1e-6)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn every_position_frame_px4_takes_maps_onto_the_plane() {
+        let home = Home::default();
+        let lat = int::degrees_e7(
+            home.global_from_ned(NedVector::new(0.3, 0.0, 0.0))
+                .latitude_deg,
+        );
+        let lon = int::degrees_e7(home.longitude_deg);
+        let point = |frame, x, y, z| plane_point(frame, x, y, z, &home);
+        let relative = point(MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT, lat, lon, 0.25).unwrap();
+        assert!(
+            (relative.x - 0.3).abs() < 0.012 && relative.y == 0.25,
+            "{relative:?}"
+        );
+        #[allow(deprecated)]
+        let (relative_int, global_int) = (
+            MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            MavFrame::MAV_FRAME_GLOBAL_INT,
+        );
+        assert_eq!(point(relative_int, lat, lon, 0.25), Ok(relative));
+        // Above mean sea level: the home's 488 m off; 488.25 is a power-of-two fraction, exact.
+        for frame in [MavFrame::MAV_FRAME_GLOBAL, global_int] {
+            assert_eq!(point(frame, lat, lon, 488.25), Ok(relative), "{frame:?}");
+        }
+        assert_eq!(
+            point(MavFrame::MAV_FRAME_LOCAL_NED, 3_000, 0, -0.25),
+            Ok(SimVector::new(0.3, 0.25))
+        );
+        assert_eq!(
+            point(MavFrame::MAV_FRAME_MISSION, lat, lon, 0.0),
+            Err(PlaneError::UnsupportedFrame(MavFrame::MAV_FRAME_MISSION))
+        );
+        assert_eq!(
+            point(MavFrame::MAV_FRAME_GLOBAL, lat, lon, f32::NAN),
+            Err(PlaneError::AltitudeNotANumber)
+        );
+        let east = point(MavFrame::MAV_FRAME_LOCAL_NED, 0, 501, 0.0).unwrap_err();
+        assert_eq!(east.to_string(), "0.05 m east, off the 2D plane");
+        assert!(point(MavFrame::MAV_FRAME_LOCAL_NED, 0, 500, 0.0).is_ok());
     }
 
     #[test]

@@ -6,12 +6,16 @@
 //! - [`signing`]: MAVLink 2 signing: key files, signer, verifier with replay refusal.
 //! - [`sender`]: one link's sending end: our ids, the sequence, the optional signer.
 //! - [`sim`]: the sim link's message pair (actuators to the sim, its state back).
-//! - [`frames`]: the sim plane and MAVLink's frames (NED, global, aerospace attitude).
+//! - [`frames`]: the sim plane and MAVLink's frames (NED, global, aerospace attitude), and where
+//!   a mission position is on the plane.
+//! - [`mission_file`]: QGroundControl plans, WPL waypoint files and the global CSV, read into
+//!   the items an upload carries.
 //! - `process` (feature `process`): `main_with` and `shutdown_signal` for both binaries.
 
 pub mod codec;
 pub mod endpoint;
 pub mod frames;
+pub mod mission_file;
 #[cfg(feature = "process")]
 pub mod process;
 pub mod sender;

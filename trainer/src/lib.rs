@@ -6,6 +6,7 @@
 //!   set and count hits, seconds off screen and divergence.
 //! - [`env`]: the reinforcement-learning environment of the Python package (single and vector).
 //! - [`benchmark`]: the evaluation sets trained policies are scored on.
+//! - [`target_file`]: target sets from files: the `x,y` CSV, or a mission file's waypoints.
 //! - [`ceiling`]: the ceiling searched: the best of an expert's branched futures on a set.
 //! - [`qlearn`]: Q-learning of the report's table policy.
 //! - [`distill`]: behaviour cloning with DAgger from the expert into an MLP, then fine-tuning.
@@ -35,6 +36,7 @@ pub mod progress;
 pub mod qlearn;
 pub mod speed;
 pub mod streams;
+pub mod target_file;
 pub mod telemetry;
 
 pub use config::TrainerConfig;

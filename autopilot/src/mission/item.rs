@@ -8,10 +8,10 @@
 use mavlink::dialects::common::{
     MISSION_ITEM_DATA, MISSION_ITEM_INT_DATA, MavCmd, MavFrame, MavMissionResult,
 };
-use sitl_link::frames::{Home, NedVector, int, sim_from_ned};
+use sitl_link::frames::{Home, PlaneError, int, plane_point};
 use vehicle_sim::{Target, World};
 
-use super::{PLANE_TOLERANCE_M, Refusal, Waypoint};
+use super::{Refusal, Waypoint};
 
 /// Interprets one item (already in INT form) for `home` and `fence`.
 pub fn interpret(
@@ -23,44 +23,15 @@ pub fn interpret(
         return Ok(None);
     }
     let refuse = |result, reason: String| Refusal { result, reason };
-    let ned = match item.frame {
-        MavFrame::MAV_FRAME_LOCAL_NED => NedVector::new(
-            int::local_from_e4(item.x),
-            int::local_from_e4(item.y),
-            f64::from(item.z),
-        ),
-        MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT | MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT => {
-            home.ned_from_global_relative(
-                int::degrees_from_e7(item.x),
-                int::degrees_from_e7(item.y),
-                f64::from(item.z),
-            )
-        }
-        other => {
-            return Err(refuse(
-                MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME,
-                format!(
-                    "item {}: frame {other:?} unsupported (use 1, 3 or 6)",
-                    item.seq
-                ),
-            ));
-        }
-    };
-    let east_m = ned.y;
-    let sim = sim_from_ned(ned);
+    let sim = plane_point(item.frame, item.x, item.y, item.z, home).map_err(|error| {
+        let result = match error {
+            PlaneError::UnsupportedFrame(_) => MavMissionResult::MAV_MISSION_UNSUPPORTED_FRAME,
+            PlaneError::AltitudeNotANumber => MavMissionResult::MAV_MISSION_INVALID_PARAM7,
+            PlaneError::OffPlane { .. } => MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y,
+        };
+        refuse(result, format!("item {}: {error}", item.seq))
+    })?;
     let (north_m, up_m) = (sim.x, sim.y);
-    if !up_m.is_finite() {
-        return Err(refuse(
-            MavMissionResult::MAV_MISSION_INVALID_PARAM7,
-            format!("item {}: altitude is not a number", item.seq),
-        ));
-    }
-    if east_m.abs() > PLANE_TOLERANCE_M {
-        return Err(refuse(
-            MavMissionResult::MAV_MISSION_INVALID_PARAM6_Y,
-            format!("item {}: {east_m:.2} m east, off the 2D plane", item.seq),
-        ));
-    }
     if !(fence.x_min_m..=fence.x_max_m).contains(&north_m) {
         return Err(refuse(
             MavMissionResult::MAV_MISSION_INVALID_PARAM5_X,
@@ -153,6 +124,7 @@ pub fn item_to_float(item: &MISSION_ITEM_INT_DATA) -> MISSION_ITEM_DATA {
 mod tests {
     use super::*;
     use crate::mission::test_support::local_item;
+    use sitl_link::frames::NedVector;
 
     #[test]
     fn frames_map_onto_the_plane() {

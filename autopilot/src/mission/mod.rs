@@ -5,8 +5,9 @@
 //! Decisions (docs/sitl.md, "Missions and frames"):
 //! - `NAV_WAYPOINT` items are flown; every other command is stored, downloaded as uploaded, and
 //!   skipped when reached (no MISSION_ITEM_REACHED for it).
-//! - Frames 1 (`LOCAL_NED`, INT x/y = metres x 1e4), 3 and 6 (global, relative altitude) are
-//!   accepted; a point more than `PLANE_TOLERANCE_M` east of the plane, or outside the geofence,
+//! - The position frames PX4 takes are accepted (`sitl_link::frames::plane_point`): 0 and 5
+//!   (global, altitude above mean sea level), 3 and 6 (relative to home), 1 (`LOCAL_NED`, INT
+//!   x/y = metres x 1e4); commands without a position may use any frame; a point more than `PLANE_TOLERANCE_M` east of the plane, or outside the geofence,
 //!   is refused with a specific MISSION_ACK and a reason.
 //! - An upload is committed only when its last item arrives valid; until then (and after any
 //!   failure) the stored mission is the old one.
@@ -27,8 +28,7 @@ pub const MAX_MISSION_ITEMS: u16 = 1000;
 /// Acceptance radius when NAV_WAYPOINT's param2 is 0 or NaN, m (the seed's target size): the
 /// default of `[mission] default_acceptance_radius_m` (parameter NAV_ACC_RAD).
 pub const DEFAULT_ACCEPTANCE_RADIUS_M: f64 = 0.1;
-/// How far east of the plane a point may be and still count as on it, m.
-pub const PLANE_TOLERANCE_M: f64 = 0.05;
+pub use sitl_link::frames::PLANE_TOLERANCE_M;
 /// Silence after which an upload re-requests its item, ms.
 pub const UPLOAD_RETRY_MS: u64 = 1_000;
 /// Re-requests before an upload is given up (the old mission stays).

@@ -54,8 +54,9 @@ pub use self::commander::{FORCE_DISARM, FlightMode, px4};
 pub use self::config::{AutopilotConfig, Failsafe, GcsLostAction, LinkTimings};
 pub use self::gcs::SigningRefusals;
 pub use self::policy_watch::POLICY_POLL;
-pub use self::recorder::{NoRecorder, Recorder};
+pub use self::recorder::{NoRecorder, Recorder, Recorders, UlogRecorder};
 pub use self::state_dir::StateDir;
+use crate::tlog::TlogWriter;
 use policy::Policy;
 
 /// The autopilot's component id: MAVSDK only discovers an autopilot speaking from 1.
@@ -109,6 +110,8 @@ pub struct Options {
     pub signing: Option<SigningKey>,
     /// Where parameters and the mission survive a restart. Default none (nothing is kept).
     pub state_dir: Option<StateDir>,
+    /// Where the GCS links' traffic is logged as a tlog (`--tlog`). Default nowhere.
+    pub tlog: Option<Box<dyn std::io::Write + Send>>,
 }
 
 impl std::fmt::Debug for Options {
@@ -117,6 +120,7 @@ impl std::fmt::Debug for Options {
             .field("policy_path", &self.policy_path)
             .field("signing", &self.signing)
             .field("state_dir", &self.state_dir)
+            .field("tlog", &self.tlog.is_some())
             .finish_non_exhaustive()
     }
 }
@@ -128,6 +132,7 @@ impl Default for Options {
             recorder: Box::new(NoRecorder),
             signing: None,
             state_dir: None,
+            tlog: None,
         }
     }
 }
@@ -142,12 +147,13 @@ fn unix_secs() -> f64 {
 /// Runs the autopilot until `shutdown` resolves.
 pub async fn run(
     config: AutopilotConfig,
-    options: Options,
+    mut options: Options,
     policy: Box<dyn Policy>,
     sim: SimLink,
     gcs: Vec<GcsLink>,
     shutdown: impl Future<Output = ()>,
 ) -> ServiceReport {
+    let tlog = options.tlog.take().map(TlogWriter::new);
     let retry = Duration::from_millis(config.link.sim_retry_ms);
     let system_id = config.mavlink.system_id;
     let default_peers = gcs.iter().map(|link| link.default_peer).collect();
@@ -162,6 +168,7 @@ pub async fn run(
         sim_retry: retry,
         last_sim_tx: Instant::now(),
         sockets,
+        tlog,
     };
     let mut ticks = interval(Duration::from_millis(10));
     ticks.set_missed_tick_behavior(MissedTickBehavior::Skip);
@@ -177,7 +184,7 @@ pub async fn run(
                 wiring.on_sim_datagram(len)
             }
             Some((index, bytes, from)) = rx.recv() => {
-                wiring.autopilot.on_gcs_datagram(index, &bytes, from, Instant::now().into_std());
+                wiring.on_gcs_datagram(index, &bytes, from);
                 None
             }
             _ = heartbeat.tick() => Some(wiring.autopilot.heartbeat()),
@@ -186,6 +193,7 @@ pub async fn run(
         wiring.send(to_sim).await;
     }
     readers.abort_all();
+    wiring.finish_tlog();
     let report = wiring.autopilot.finish();
     let refused = report.signing_refused;
     tracing::info!(
@@ -247,9 +255,40 @@ struct Wiring {
     sim_retry: Duration,
     last_sim_tx: Instant,
     sockets: Vec<Arc<UdpSocket>>,
+    tlog: Option<TlogWriter<Box<dyn std::io::Write + Send>>>,
+}
+
+/// The wall clock of a tlog, us since 1970.
+fn unix_usec() -> u64 {
+    (unix_secs() * 1e6) as u64
 }
 
 impl Wiring {
+    /// A datagram from GCS link `index`: logged, then handed to the autopilot.
+    fn on_gcs_datagram(&mut self, index: usize, bytes: &[u8], from: SocketAddr) {
+        self.tlog_write(|tlog| tlog.received(bytes, unix_usec()));
+        self.autopilot
+            .on_gcs_datagram(index, bytes, from, Instant::now().into_std());
+    }
+
+    /// Writes to the tlog; on a failure says so once and stops logging (the flight goes on).
+    fn tlog_write(
+        &mut self,
+        write: impl FnOnce(&mut TlogWriter<Box<dyn std::io::Write + Send>>) -> std::io::Result<()>,
+    ) {
+        if let Some(tlog) = self.tlog.as_mut()
+            && let Err(error) = write(tlog)
+        {
+            tracing::error!(%error, "tlog write failed; no more traffic is logged");
+            self.tlog = None;
+        }
+    }
+
+    /// Flushes the tlog at the end of the run.
+    fn finish_tlog(&mut self) {
+        self.tlog_write(TlogWriter::flush);
+    }
+
     /// A datagram of `len` bytes from the sim (in `sim_buffer`), and every one queued behind
     /// it: the answer to the newest state.
     fn on_sim_datagram(&mut self, len: usize) -> Option<MavMessage> {
@@ -278,6 +317,9 @@ impl Wiring {
             }
         }
         for datagram in self.autopilot.gcs_mut().drain(unix_secs()) {
+            if !datagram.to.is_empty() {
+                self.tlog_write(|tlog| tlog.sent(&datagram.bytes, unix_usec()));
+            }
             for (link, peer) in datagram.to {
                 if let Err(error) = self.sockets[link].send_to(&datagram.bytes, peer).await {
                     self.autopilot.count_send_error();

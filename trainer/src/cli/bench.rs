@@ -21,7 +21,8 @@ pub struct PolicyArgs {
     /// `heuristic` or a policy file.
     #[arg(long)]
     policy: String,
-    /// Target set CSV (`x,y` header).
+    /// Target set: an `x,y` CSV, or a mission file (`.plan`, `.waypoints`, `lat,lon,alt` CSV)
+    /// whose waypoints are placed as the autopilot places them (docs/sitl.md, "Mission files").
     #[arg(long)]
     targets: PathBuf,
     /// Upcoming targets the policy may see, 0-8 (default 8, as the autopilot feeds).
@@ -43,7 +44,7 @@ pub fn run_sim(args: SimArgs, config: &TrainerConfig) -> anyhow::Result<()> {
 }
 
 pub fn run_policy(args: PolicyArgs, config: &TrainerConfig) -> anyhow::Result<()> {
-    let set = read_targets(&args.targets)?;
+    let set = read_targets(&args.targets, config)?;
     let settings = eval_settings(config, None, args.look_ahead)?;
     let mut flier = load_policy(&args.policy, config)?;
     let times = trainer::speed::time_decisions(flier.as_mut(), &config.sim(), &set, &settings);

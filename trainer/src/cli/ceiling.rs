@@ -14,7 +14,8 @@ pub struct Args {
     /// Expert policy file (kind "expert"; a guided one flies with its network).
     #[arg(long)]
     policy: PathBuf,
-    /// Target set CSV (`x,y` header).
+    /// Target set: an `x,y` CSV, or a mission file (`.plan`, `.waypoints`, `lat,lon,alt` CSV)
+    /// whose waypoints are placed as the autopilot places them (docs/sitl.md, "Mission files").
     #[arg(long)]
     targets: PathBuf,
     /// Planner copies tried from each hit (1: the planner's own flight, as `eval`).
@@ -36,7 +37,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
-    let set = read_targets(&args.targets)?;
+    let set = read_targets(&args.targets, config)?;
     let eval = eval_settings(config, args.duration_secs, args.look_ahead)?;
     let policy = &args.policy;
     let PolicyFile::Expert(file) =

@@ -15,7 +15,8 @@ pub struct Args {
     /// `heuristic` (the seed's controller, gains from [heuristic]) or a policy file.
     #[arg(long)]
     policy: String,
-    /// Target set CSV (`x,y` header).
+    /// Target set: an `x,y` CSV, or a mission file (`.plan`, `.waypoints`, `lat,lon,alt` CSV)
+    /// whose waypoints are placed as the autopilot places them (docs/sitl.md, "Mission files").
     #[arg(long)]
     targets: PathBuf,
     /// Flight length, s (default: [eval] duration_secs, 120).
@@ -50,7 +51,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
-    let set = read_targets(&args.targets)?;
+    let set = read_targets(&args.targets, config)?;
     let mut settings = eval_settings(config, args.duration_secs, args.look_ahead)?;
     settings.start_state = args.start_state.or(settings.start_state);
     settings.hold_at_last |= args.hold_at_last;

@@ -6,8 +6,9 @@ use std::path::Path;
 
 use anyhow::Context;
 use policy::{Policy, PolicySource};
+use sitl_link::frames::Home;
 use trainer::{EvalSettings, TrainerConfig};
-use vehicle_sim::{State, Target, targets};
+use vehicle_sim::{State, Target};
 
 /// `heuristic`, or a policy file path.
 pub fn load_policy(name: &str, config: &TrainerConfig) -> anyhow::Result<Box<dyn Policy>> {
@@ -21,10 +22,13 @@ pub fn load_policy(name: &str, config: &TrainerConfig) -> anyhow::Result<Box<dyn
     Ok(policy::load(&source, config.heuristic)?)
 }
 
-pub fn read_targets(path: &Path) -> anyhow::Result<Vec<Target>> {
+/// A target set, or a mission file's waypoints placed against the autopilot's default home
+/// (PX4 SITL's) and checked against the config's world.
+pub fn read_targets(path: &Path, config: &TrainerConfig) -> anyhow::Result<Vec<Target>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("reading target set {}", path.display()))?;
-    targets::parse_csv(&text).with_context(|| format!("target set {}", path.display()))
+    trainer::target_file::parse(path, &text, &config.world, &Home::default())
+        .with_context(|| format!("target set {}", path.display()))
 }
 
 pub fn write_output(out: Option<&Path>, text: &str) -> anyhow::Result<()> {
