@@ -1,4 +1,4 @@
-//! `trainer targets`: a generated target set as CSV.
+//! `trainer targets`: a generated target set as an `x,y` CSV (sim-plane metres).
 
 use std::path::PathBuf;
 
