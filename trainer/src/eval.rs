@@ -351,6 +351,7 @@ pub(crate) struct ThrustActivity {
 }
 
 impl ThrustActivity {
+    #[inline]
     pub(crate) fn add(&mut self, thrusts: vehicle_sim::Thrusts) {
         let (flown, _) = thrusts.clamped();
         let now = [flown.left, flown.right];

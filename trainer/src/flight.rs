@@ -62,6 +62,12 @@ pub struct Flight<'a> {
     state: State,
     delay: DelayLine,
     look_ahead: usize,
+    /// What the controller is shown, kept from step to step: its target and look-ahead change
+    /// only on a hit, so they are looked up then, and the observation is not rebuilt (it is
+    /// 200 bytes with a full look-ahead) every step.
+    seen: Observation,
+    /// The hit count `seen`'s targets are for; `usize::MAX` when they need a look-up.
+    seen_hits: usize,
 }
 
 impl<'a> Flight<'a> {
@@ -73,6 +79,8 @@ impl<'a> Flight<'a> {
             state: State::START,
             delay: DelayLine::new(delay_steps, State::START),
             look_ahead: 0,
+            seen: Observation::new(State::START, Target::ORIGIN),
+            seen_hits: usize::MAX,
         }
     }
 
@@ -80,6 +88,7 @@ impl<'a> Flight<'a> {
     /// `policy::MAX_LOOK_AHEAD`; 0, the default, is the report's: the current target only).
     pub fn with_look_ahead(mut self, look_ahead: usize) -> Self {
         self.look_ahead = look_ahead.min(policy::MAX_LOOK_AHEAD);
+        self.seen_hits = usize::MAX;
         self
     }
 
@@ -90,19 +99,22 @@ impl<'a> Flight<'a> {
         if let Some(&last) = self.queue.targets().last() {
             self.queue = self.queue.ending_at(last);
         }
+        self.seen_hits = usize::MAX;
         self
     }
 
     /// One step: `command` gets what the controller sees and returns the thrusts to fly.
     #[inline]
     pub fn step(&mut self, command: impl FnOnce(&Observation) -> Thrusts) -> Step {
-        let target = self.queue.aim();
-        let seen = self.delay.push(self.state);
-        let thrusts = command(&Observation {
-            state: seen,
-            target,
-            upcoming: self.upcoming(),
-        });
+        let hits = self.queue.hits();
+        if hits != self.seen_hits {
+            self.seen.target = self.queue.aim();
+            self.seen.upcoming = self.upcoming();
+            self.seen_hits = hits;
+        }
+        let target = self.seen.target;
+        self.seen.state = self.delay.push(self.state);
+        let thrusts = command(&self.seen);
         self.state = step(&self.sim.model, &self.state, thrusts);
         let hit = self.queue.update(&self.sim.world, &self.state);
         Step {

@@ -107,6 +107,7 @@ impl State {
     }
 
     /// True when every variable is a finite number.
+    #[inline]
     pub fn is_finite(&self) -> bool {
         self.to_array().iter().all(|v| v.is_finite())
     }
