@@ -4,7 +4,8 @@ Every step is the Rust model's (``vehicle_sim::step``); nothing here simulates i
 
 - ``WaypointEnv`` (registered as ``LearningToFly-v0``) and ``WaypointVectorEnv``: the seed's
   drone chasing targets, observation named by the features policy files use.
-- ``evaluate``: the benchmark of ``trainer eval`` on a policy file or a Python callable.
+- ``evaluate``: the benchmark of ``trainer eval`` on a policy file or a Python callable;
+  ``read_targets`` the target files it reads (target sets, QGroundControl plans, WPL files).
 - ``export_mlp``: a neural policy file from layer weights, flown by the autopilot.
 - ``train``: the trainer's learners (Q-learning, neuroevolution) from Python, for sweeps.
 """
@@ -30,6 +31,7 @@ __all__ = [
     "export_mlp",
     "load_mlp_layers",
     "model_step",
+    "read_targets",
     "targets",
     "to_toml",
     "train",
@@ -48,6 +50,17 @@ def targets(seed, count=200, trainer_config=None):
     from ._config import trainer_toml
 
     return _core.targets(int(seed), int(count), trainer_toml(trainer_config))
+
+
+def read_targets(path, trainer_config=None):
+    """The targets of a file as (x, y) pairs, as ``trainer eval --targets`` reads it: an
+    ``x,y`` CSV, or a mission file (``.plan``, ``.waypoints``, ``lat,lon,alt`` CSV) whose
+    waypoints are placed on the plane as the autopilot places them."""
+    import os
+
+    from ._config import trainer_toml
+
+    return _core.read_targets(os.fspath(path), trainer_toml(trainer_config))
 
 
 if "LearningToFly-v0" not in gymnasium.registry:

@@ -10,15 +10,16 @@ from .envs import DEFAULT_OBSERVATION
 
 def _target_set(targets, toml):
     if isinstance(targets, bool):
-        raise TypeError("targets: expected a seed, a CSV path or (x, y) pairs")
+        raise TypeError("targets: expected a seed, a target set or mission file path, or (x, y) pairs")
     if isinstance(targets, int):
         return _core.targets(targets, 200, toml), f"seed {targets}"
     if isinstance(targets, (str, os.PathLike)):
-        return _core.read_targets(os.fspath(targets)), os.fspath(targets)
+        return _core.read_targets(os.fspath(targets), toml), os.fspath(targets)
     try:
         pairs = [(float(x), float(y)) for x, y in targets]
     except (TypeError, ValueError) as error:
-        raise TypeError(f"targets: expected a seed, a CSV path or (x, y) pairs ({error})") from None
+        raise TypeError(f"targets: expected a seed, a target set or mission file path, or (x, y) pairs "
+                        f"({error})") from None
     return pairs, "<list>"
 
 
@@ -29,7 +30,8 @@ def evaluate(policy, targets=101, duration_secs=None, observation=None, trainer_
     ``policy``: a policy file path, ``"heuristic"``, or a callable taking the observation
     (float32 array of the ``observation`` features, default ``DEFAULT_OBSERVATION``) and
     returning two thrusts in [0, 1]. ``targets``: an evaluation-set seed (generated as
-    ``trainer targets --seed``, 200 targets), a target CSV path, or (x, y) pairs.
+    ``trainer targets --seed``, 200 targets), a target set or mission file path (what ``trainer
+    eval --targets`` reads: an ``x,y`` CSV, a ``.plan``, a ``.waypoints`` file), or (x, y) pairs.
     ``look_ahead``: upcoming targets visible to the policy (``trainer eval --look-ahead``;
     default 8, as the autopilot feeds; 0 the report's setting).
     """

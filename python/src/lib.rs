@@ -312,13 +312,22 @@ fn targets(seed: u64, count: usize, trainer_toml: Option<&str>) -> PyResult<Vec<
         .collect())
 }
 
-/// A target set CSV (`x,y` header), as (x, y) pairs.
+/// A target set as (x, y) pairs: an `x,y` CSV, or a mission file (`.plan`, `.waypoints`,
+/// `lat,lon,alt` CSV) placed as `trainer eval --targets` places it (the default home, the
+/// config's world).
 #[pyfunction]
-fn read_targets(path: &str) -> PyResult<Vec<(f64, f64)>> {
+#[pyo3(signature = (path, trainer_toml=None))]
+fn read_targets(path: &str, trainer_toml: Option<&str>) -> PyResult<Vec<(f64, f64)>> {
+    let config = trainer_config(trainer_toml)?;
     let text = std::fs::read_to_string(path)
         .map_err(|e| PyIOError::new_err(format!("reading target set {path}: {e}")))?;
-    let set = vehicle_sim::targets::parse_csv(&text)
-        .map_err(|e| value_error(&format!("target set {path}"), &e))?;
+    let set = trainer::target_file::parse(
+        std::path::Path::new(path),
+        &text,
+        &config.world,
+        &sitl_link::frames::Home::default(),
+    )
+    .map_err(|e| value_error(&format!("target set {path}"), &e))?;
     Ok(set.into_iter().map(|t| (t.x_m, t.y_m)).collect())
 }
 

@@ -20,6 +20,16 @@ def test_evaluate_gives_trainer_evals_json(trainer, repo, tmp_path, policy):
         k: v for k, v in expected.items() if k != "targets"}
 
 
+def test_a_mission_file_is_evaluated_as_trainer_eval_places_it(trainer, repo):
+    plan = repo / "gcs-scripts" / "demo_mission.plan"
+    expected = trainer_eval(trainer, "heuristic", plan)
+    assert ltf.evaluate("heuristic", targets=plan) == expected
+    assert expected["target_count"] == 8, expected
+    assert len(ltf.read_targets(str(repo / "gcs-scripts" / "demo_mission.waypoints"))) == 8
+    with pytest.raises(ValueError, match="mission item 1: .* off the 2D plane"):
+        ltf.read_targets(str(repo / "tests" / "data" / "qgroundcontrol" / "simple_square.plan"))
+
+
 def chaser(observation):
     """A hand-made P-D controller on the default observation, as a user would write one."""
     dx, dy, vx, vy, pitch, pitch_rate = observation[:6]
