@@ -81,6 +81,8 @@ pub struct MissionResult {
 #[derive(Debug)]
 pub struct UlogWriter<W: Write> {
     out: W,
+    /// A sample's payload, reused: a flight writes six samples a step.
+    payload: Vec<u8>,
 }
 
 /// One message: its 3-byte header and `payload`.
@@ -127,15 +129,24 @@ impl<W: Write> UlogWriter<W> {
             payload.extend_from_slice(name.as_bytes());
             message(&mut out, b'A', &payload)?;
         }
-        Ok(Self { out })
+        Ok(Self {
+            out,
+            payload: Vec::with_capacity(64),
+        })
     }
 
-    fn data(&mut self, id: u16, timestamp_us: u64, fields: &[u8]) -> io::Result<()> {
-        let mut payload = Vec::with_capacity(10 + fields.len());
-        payload.extend_from_slice(&id.to_le_bytes());
-        payload.extend_from_slice(&timestamp_us.to_le_bytes());
-        payload.extend_from_slice(fields);
-        message(&mut self.out, b'D', &payload)
+    /// A `D` message of topic `id`: its timestamp, then what `fields` appends.
+    fn data(
+        &mut self,
+        id: u16,
+        timestamp_us: u64,
+        fields: impl FnOnce(&mut Vec<u8>),
+    ) -> io::Result<()> {
+        self.payload.clear();
+        self.payload.extend_from_slice(&id.to_le_bytes());
+        self.payload.extend_from_slice(&timestamp_us.to_le_bytes());
+        fields(&mut self.payload);
+        message(&mut self.out, b'D', &self.payload)
     }
 
     /// The state after a step, the thrusts that made it and the target chased.
@@ -147,52 +158,53 @@ impl<W: Write> UlogWriter<W> {
         target: Target,
     ) -> io::Result<()> {
         let t = usec(time_secs);
+        let floats = |out: &mut Vec<u8>, values: &[f64]| {
+            for &value in values {
+                out.extend_from_slice(&(value as f32).to_le_bytes());
+            }
+        };
         let position = ned_from_sim(SimVector::new(state.x_m, state.y_m));
         let velocity = ned_from_sim(SimVector::new(state.velocity_x_mps, state.velocity_y_mps));
-        let mut fields = vec![1u8, 1, 1, 1];
-        for value in [
-            position.x, position.y, position.z, velocity.x, velocity.y, velocity.z,
-        ] {
-            fields.extend_from_slice(&(value as f32).to_le_bytes());
-        }
-        fields.extend_from_slice(&0f32.to_le_bytes()); // heading: facing North, always
-        self.data(LOCAL_POSITION, t, &fields)?;
+        self.data(LOCAL_POSITION, t, |out| {
+            out.extend_from_slice(&[1, 1, 1, 1]);
+            let (p, v) = (position, velocity);
+            // Heading last: facing North, always.
+            floats(out, &[p.x, p.y, p.z, v.x, v.y, v.z, 0.0]);
+        })?;
 
         // Nose-up aerospace pitch about the body y axis (East on the plane), roll and yaw 0.
         let half = aerospace_pitch_from_sim(state.pitch_rad) / 2.0;
-        let q = [half.cos(), 0.0, half.sin(), 0.0];
-        let fields: Vec<u8> = q.iter().flat_map(|v| (*v as f32).to_le_bytes()).collect();
-        self.data(ATTITUDE, t, &fields)?;
+        self.data(ATTITUDE, t, |out| {
+            floats(out, &[half.cos(), 0.0, half.sin(), 0.0]);
+        })?;
 
-        let mut fields = 0u16.to_le_bytes().to_vec();
-        let controls = [thrusts.left, thrusts.right];
-        for i in 0..12 {
-            let value = controls.get(i).map_or(f32::NAN, |&c| c as f32);
-            fields.extend_from_slice(&value.to_le_bytes());
-        }
-        self.data(MOTORS, t, &fields)?;
+        self.data(MOTORS, t, |out| {
+            out.extend_from_slice(&0u16.to_le_bytes());
+            floats(out, &[thrusts.left, thrusts.right]);
+            for _ in 2..12 {
+                out.extend_from_slice(&f32::NAN.to_le_bytes());
+            }
+        })?;
 
         let setpoint = ned_from_sim(SimVector::new(target.x_m, target.y_m));
-        let mut fields = vec![1u8, SETPOINT_TYPE_POSITION];
-        for value in [setpoint.x, setpoint.y, setpoint.z] {
-            fields.extend_from_slice(&(value as f32).to_le_bytes());
-        }
-        self.data(SETPOINT, t, &fields)?;
+        self.data(SETPOINT, t, |out| {
+            out.extend_from_slice(&[1, SETPOINT_TYPE_POSITION]);
+            floats(out, &[setpoint.x, setpoint.y, setpoint.z]);
+        })?;
 
-        let mut fields = Vec::with_capacity(16);
-        for value in [thrusts.left, thrusts.right, target.x_m, target.y_m] {
-            fields.extend_from_slice(&(value as f32).to_le_bytes());
-        }
-        self.data(DECISION, t, &fields)
+        self.data(DECISION, t, |out| {
+            floats(out, &[thrusts.left, thrusts.right, target.x_m, target.y_m]);
+        })
     }
 
     /// Where the mission stands.
     pub fn mission(&mut self, time_secs: f64, result: MissionResult) -> io::Result<()> {
-        let mut fields = result.seq_reached.to_le_bytes().to_vec();
-        fields.extend_from_slice(&result.seq_current.to_le_bytes());
-        fields.extend_from_slice(&result.seq_total.to_le_bytes());
-        fields.extend_from_slice(&[1, u8::from(result.finished)]);
-        self.data(MISSION, usec(time_secs), &fields)
+        self.data(MISSION, usec(time_secs), |out| {
+            out.extend_from_slice(&result.seq_reached.to_le_bytes());
+            out.extend_from_slice(&result.seq_current.to_le_bytes());
+            out.extend_from_slice(&result.seq_total.to_le_bytes());
+            out.extend_from_slice(&[1, u8::from(result.finished)]);
+        })
     }
 
     /// An event, as a logged string.
