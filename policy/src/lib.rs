@@ -11,8 +11,11 @@
 //! - [`features`]: the named observation values a network may read.
 //! - [`policy_file`]: the self-describing JSON policy files.
 //! - [`load`]: the one loader (`heuristic` or a file) every binary uses.
+//! - [`batch`]: forward passes for many states at once (the same bits as alone) and the
+//!   policies that fly many flights in lockstep with them.
 //! - [`error`]: why a policy's parameters were refused.
 
+pub mod batch;
 pub mod error;
 pub mod expert;
 pub mod features;
@@ -24,6 +27,7 @@ pub mod observation;
 pub mod policy_file;
 pub mod qtable;
 
+pub use batch::{BatchPolicy, EachAlone, MlpBatch, NeuralBatch};
 pub use error::PolicyError;
 pub use expert::{Expert, PlannerConfig};
 pub use features::Feature;

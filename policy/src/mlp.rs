@@ -43,8 +43,8 @@ impl OutputActivation {
             .find(|a| a.name() == name)
     }
 
-    #[inline]
-    fn apply(self, x: f32) -> f32 {
+    #[inline(always)]
+    pub(crate) fn apply(self, x: f32) -> f32 {
         match self {
             OutputActivation::Sigmoid => sigmoid(x),
             // `clamp` keeps NaN; the parameters are finite, so an output is too.
@@ -163,6 +163,11 @@ impl Mlp {
         &self.parameters
     }
 
+    /// The parameters with each layer's weights input-major ([`weights_by_input`]).
+    pub fn parameters_by_input(&self) -> &[f32] {
+        &self.by_input
+    }
+
     /// Number of inputs.
     pub fn inputs(&self) -> usize {
         self.topology.layers[0]
@@ -213,7 +218,7 @@ impl Mlp {
 
 /// What `Iterator::sum` starts from (-0.0 in today's std, 0.0 in older ones): a dot
 /// product's remainder starts there.
-fn empty_sum() -> f32 {
+pub(crate) fn empty_sum() -> f32 {
     std::iter::empty::<f32>().sum()
 }
 
@@ -302,6 +307,11 @@ impl MlpPolicy {
 
     pub fn mlp(&self) -> &Mlp {
         &self.mlp
+    }
+
+    /// What each input reads.
+    pub fn features(&self) -> &[Feature] {
+        &self.features
     }
 
     /// Takes `other`'s fed-back outputs (the `last_thrust_*` inputs), so a copy flown on a

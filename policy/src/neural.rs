@@ -128,19 +128,42 @@ pub fn tanh(x: f32) -> f32 {
     2.0 / (1.0 + exp_f32(-2.0 * x)) - 1.0
 }
 
+// Inlined everywhere, with `for` loops rather than `for_each` closures (which may stay out of
+// line), so the batched passes' AVX2 copies get AVX2 activations too.
+#[inline(always)]
 pub(crate) fn activate(values: &mut [f32], activation: Activation) {
     // One loop per activation, so each stays a straight vectorisable loop.
     match activation {
-        Activation::Sigmoid => values.iter_mut().for_each(|v| *v = sigmoid(*v)),
-        Activation::Tanh => values.iter_mut().for_each(|v| *v = tanh(*v)),
-        Activation::Relu => values.iter_mut().for_each(|v| *v = v.max(0.0)),
-        Activation::LeakyRelu => values
-            .iter_mut()
-            .for_each(|v| *v = if *v >= 0.0 { *v } else { 0.01 * *v }),
-        Activation::Elu => values
-            .iter_mut()
-            .for_each(|v| *v = if *v > 0.0 { *v } else { exp_f32(*v) - 1.0 }),
-        Activation::Silu => values.iter_mut().for_each(|v| *v *= sigmoid(*v)),
+        Activation::Sigmoid => {
+            for v in values {
+                *v = sigmoid(*v);
+            }
+        }
+        Activation::Tanh => {
+            for v in values {
+                *v = tanh(*v);
+            }
+        }
+        Activation::Relu => {
+            for v in values {
+                *v = v.max(0.0);
+            }
+        }
+        Activation::LeakyRelu => {
+            for v in values {
+                *v = if *v >= 0.0 { *v } else { 0.01 * *v };
+            }
+        }
+        Activation::Elu => {
+            for v in values {
+                *v = if *v > 0.0 { *v } else { exp_f32(*v) - 1.0 };
+            }
+        }
+        Activation::Silu => {
+            for v in values {
+                *v *= sigmoid(*v);
+            }
+        }
         Activation::Identity => {}
     }
 }
@@ -154,6 +177,9 @@ pub(crate) fn activate(values: &mut [f32], activation: Activation) {
 pub struct Network {
     topology: Topology,
     parameters: Vec<f32>,
+    /// `parameters` with `w2` input-major too (`w2[hidden][output]`): the layout the batched
+    /// pass reads ([`crate::batch`]).
+    by_input: Vec<f32>,
 }
 
 impl Network {
@@ -173,10 +199,25 @@ impl Network {
             });
         }
         check_finite(&parameters)?;
+        let h = topology.hidden;
+        let mut by_input = parameters.clone();
+        let w2 = (INPUT_COUNT + 1) * h;
+        for k in 0..OUTPUT_COUNT {
+            for j in 0..h {
+                by_input[w2 + j * OUTPUT_COUNT + k] = parameters[w2 + k * h + j];
+            }
+        }
         Ok(Self {
             topology,
             parameters,
+            by_input,
         })
+    }
+
+    /// The parameters with every layer's weights input-major (`w1[input][hidden]`,
+    /// `b1`, `w2[hidden][output]`, `b2`).
+    pub fn parameters_by_input(&self) -> &[f32] {
+        &self.by_input
     }
 
     pub fn topology(&self) -> Topology {

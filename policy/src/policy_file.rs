@@ -546,6 +546,30 @@ impl PolicyFile {
         text
     }
 
+    /// The policy the file describes flying `lanes` flights in lockstep: networks through
+    /// one batched pass ([`crate::batch`]), the other kinds as a copy per flight.
+    pub fn to_batch_policy(
+        &self,
+        lanes: usize,
+    ) -> Result<Box<dyn crate::BatchPolicy>, PolicyFileError> {
+        Ok(match self {
+            PolicyFile::Neural(f) => match &f.topology {
+                NeuralTopology::Report(topology) => Box::new(crate::NeuralBatch::shared(
+                    &Network::new(*topology, f.parameters.clone())?,
+                    lanes,
+                )),
+                NeuralTopology::Layers(topology) => {
+                    Box::new(crate::MlpBatch::new(&f.to_mlp_policy(topology)?, lanes))
+                }
+            },
+            _ => Box::new(crate::EachAlone::new(
+                (0..lanes)
+                    .map(|_| self.to_policy())
+                    .collect::<Result<Vec<_>, _>>()?,
+            )),
+        })
+    }
+
     /// The policy the file describes.
     pub fn to_policy(&self) -> Result<Box<dyn Policy>, PolicyFileError> {
         Ok(match self {

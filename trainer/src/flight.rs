@@ -1,10 +1,10 @@
 //! The one flight loop every offline flight uses (the benchmark, fitness flights, Q-learning
 //! episodes, bench-sim, the stall-tolerance example): the controller sees a state and the
 //! current target, the model steps, the hit test consumes the target, and the bounds are
-//! checked, in the seed's order.
+//! checked, in the seed's order. [`Flights`] flies many of them in lockstep.
 
-use policy::Observation;
 use policy::observation::{Upcoming, upcoming_after};
+use policy::{BatchPolicy, Observation};
 use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
 
 /// The states a controller sees, `delay_steps` old: the start state until the flight is that
@@ -106,15 +106,29 @@ impl<'a> Flight<'a> {
     /// One step: `command` gets what the controller sees and returns the thrusts to fly.
     #[inline]
     pub fn step(&mut self, command: impl FnOnce(&Observation) -> Thrusts) -> Step {
+        let thrusts = command(self.observe());
+        self.advance(thrusts)
+    }
+
+    /// The first half of [`Flight::step`]: what the controller sees this step. Call
+    /// [`Flight::advance`] with its command next (lockstep flights observe them all first).
+    #[inline]
+    pub fn observe(&mut self) -> &Observation {
         let hits = self.queue.hits();
         if hits != self.seen_hits {
             self.seen.target = self.queue.aim();
             self.seen.upcoming = self.upcoming();
             self.seen_hits = hits;
         }
-        let target = self.seen.target;
         self.seen.state = self.delay.push(self.state);
-        let thrusts = command(&self.seen);
+        &self.seen
+    }
+
+    /// The second half of [`Flight::step`]: flies `thrusts` for one step, then the hit test
+    /// and the bounds.
+    #[inline]
+    pub fn advance(&mut self, thrusts: Thrusts) -> Step {
+        let target = self.seen.target;
         self.state = step(&self.sim.model, &self.state, thrusts);
         let hit = self.queue.update(&self.sim.world, &self.state);
         Step {
@@ -182,6 +196,81 @@ impl<'a> Flight<'a> {
     /// Puts the drone back at the start state; the targets go on where they were.
     pub fn restart_from_start(&mut self) {
         self.state = State::START;
+    }
+}
+
+/// Many flights in lockstep under one [`BatchPolicy`], lane `l` flying flight `l`: each
+/// step observes every flight still flying, decides for all in one batched pass, then
+/// steps each. A flight stopped by its caller stays where it stopped while the others go on,
+/// and each flight's steps are those it flies alone.
+#[derive(Debug, Clone)]
+pub struct Flights<'a> {
+    flights: Vec<Flight<'a>>,
+    flying: Vec<bool>,
+    thrusts: Vec<Thrusts>,
+}
+
+impl<'a> Flights<'a> {
+    pub fn new(flights: Vec<Flight<'a>>) -> Self {
+        let lanes = flights.len();
+        Self {
+            flights,
+            flying: vec![true; lanes],
+            thrusts: vec![Thrusts::HALF; lanes],
+        }
+    }
+
+    /// One step of every flight still flying; `each(lane, flight, step)` sees each.
+    #[inline]
+    pub fn step<P: BatchPolicy + ?Sized>(
+        &mut self,
+        policy: &mut P,
+        mut each: impl FnMut(usize, &Flight<'a>, Step),
+    ) {
+        debug_assert_eq!(policy.lanes(), self.flights.len(), "a lane per flight");
+        for (lane, flight) in self.flights.iter_mut().enumerate() {
+            if self.flying[lane] {
+                policy.observe(lane, flight.observe());
+            }
+        }
+        policy.act(&mut self.thrusts);
+        for (lane, flight) in self.flights.iter_mut().enumerate() {
+            if self.flying[lane] {
+                let step = flight.advance(self.thrusts[lane]);
+                each(lane, flight, step);
+            }
+        }
+    }
+
+    /// Flight `lane` flies no further.
+    pub fn stop(&mut self, lane: usize) {
+        self.flying[lane] = false;
+    }
+
+    pub fn is_flying(&self, lane: usize) -> bool {
+        self.flying[lane]
+    }
+
+    /// Whether any flight is still flying.
+    pub fn any_flying(&self) -> bool {
+        self.flying.contains(&true)
+    }
+
+    pub fn flight(&self, lane: usize) -> &Flight<'a> {
+        &self.flights[lane]
+    }
+
+    /// Puts flight `lane`'s drone back at the start state ([`Flight::restart_from_start`]).
+    pub fn restart_from_start(&mut self, lane: usize) {
+        self.flights[lane].restart_from_start();
+    }
+
+    pub fn len(&self) -> usize {
+        self.flights.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.flights.is_empty()
     }
 }
 

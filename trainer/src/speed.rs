@@ -3,48 +3,82 @@
 use std::hint::black_box;
 use std::time::{Duration, Instant};
 
+use policy::batch::BatchScratch;
 use policy::neural::Activation;
 use policy::{
-    Feature, Heuristic, Mlp, MlpPolicy, MlpTopology, Network, NeuralPolicy, OutputActivation,
-    Policy, Topology,
+    BatchPolicy, Feature, Heuristic, Mlp, MlpBatch, MlpPolicy, MlpTopology, Network, NeuralBatch,
+    NeuralPolicy, OutputActivation, Policy, Topology,
 };
 use serde::Serialize;
 use vehicle_sim::targets::{TargetArea, generate};
 use vehicle_sim::{SimConfig, State, Thrusts, step};
 
-use crate::flight::Flight;
+use crate::flight::{Flight, Flights};
 
-/// Steps per second measured for one configuration.
+/// Steps per second measured for one configuration (for a forward pass alone, a step is one
+/// state's pass; for the peak row, one multiply-add).
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchResult {
-    pub what: &'static str,
+    pub what: String,
+    /// States per batched pass (lockstep flights), when batched.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub batch: Option<usize>,
     pub steps: u64,
     pub wall_secs: f64,
     pub steps_per_sec: f64,
+    /// The network's multiply-adds per second, when a network flies.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub multiply_adds_per_sec: Option<f64>,
+    /// `multiply_adds_per_sec` over the peak row's, measured in the same run.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub of_peak: Option<f64>,
 }
 
 impl std::fmt::Display for BenchResult {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let what = match self.batch {
+            Some(batch) => format!("{} B={batch}", self.what),
+            None => self.what.clone(),
+        };
         write!(
             f,
-            "{:<26} {:>8.2} M steps/s  ({} steps in {:.3} s, one core)",
-            self.what,
+            "{:<40} {:>8.2} M steps/s  ({} steps in {:.3} s, one core)",
+            what,
             self.steps_per_sec / 1e6,
             self.steps,
             self.wall_secs
-        )
+        )?;
+        if let Some(rate) = self.multiply_adds_per_sec {
+            write!(f, "  {:.2} G mul-add/s", rate / 1e9)?;
+        }
+        if let Some(of_peak) = self.of_peak {
+            write!(f, " ({:.0}% of peak)", 100.0 * of_peak)?;
+        }
+        Ok(())
     }
 }
 
-fn measure(what: &'static str, steps: u64, run: impl FnOnce(u64)) -> BenchResult {
+fn measure(what: &str, steps: u64, run: impl FnOnce(u64)) -> BenchResult {
     let start = Instant::now();
     run(steps);
     let wall_secs = start.elapsed().as_secs_f64();
     BenchResult {
-        what,
+        what: what.to_owned(),
+        batch: None,
         steps,
         wall_secs,
         steps_per_sec: steps as f64 / wall_secs,
+        multiply_adds_per_sec: None,
+        of_peak: None,
+    }
+}
+
+impl BenchResult {
+    /// The same row with the network's multiply-adds per step and the batch size.
+    fn with_network(mut self, multiply_adds_per_step: u64, batch: Option<usize>) -> Self {
+        self.multiply_adds_per_sec = Some(self.steps_per_sec * multiply_adds_per_step as f64);
+        self.batch = batch;
+        self
     }
 }
 
@@ -79,31 +113,152 @@ pub fn bench_sim(sim: &SimConfig, steps: u64) -> Vec<BenchResult> {
     let with_heuristic = measure("model+heuristic+hit-test", steps, |n| {
         chase(&mut Heuristic::default(), sim, &targets, n);
     });
-    let network = Network::new(
-        Topology::REPORT,
-        (0..Topology::REPORT.parameter_count())
-            .map(|i| ((i * 7919) % 200) as f32 / 400.0 - 0.25)
-            .collect(),
-    )
-    .expect("finite parameters");
+    let network = report_shape();
+    let report_macs = multiply_adds(&[8, 64, 2]);
     let with_neural = measure("model+neural(8-64-2)", steps / 10, |n| {
         chase(&mut NeuralPolicy::new(network.clone()), sim, &targets, n);
-    });
+    })
+    .with_network(report_macs, None);
     // The distilled networks' shapes (`Mlp`, input-major), what their fine-tuning flies: two
     // hidden layers (`distilled-current.json`'s depth) and three (`distilled.json`).
     let with_mlp = measure("model+mlp(10-64-64-2)", steps / 20, |n| {
         chase(&mut distilled_shape(&[64, 64]), sim, &targets, n);
-    });
+    })
+    .with_network(multiply_adds(&[10, 64, 64, 2]), None);
     let with_deeper_mlp = measure("model+mlp(10-64-64-64-2)", steps / 20, |n| {
         chase(&mut distilled_shape(&[64, 64, 64]), sim, &targets, n);
-    });
-    vec![
+    })
+    .with_network(multiply_adds(&[10, 64, 64, 64, 2]), None);
+    let mut rows = vec![
         model_only,
         with_heuristic,
         with_neural,
         with_mlp,
         with_deeper_mlp,
-    ]
+    ];
+    rows.extend(bench_batched(sim, &targets, steps));
+    rows
+}
+
+/// Multiply-adds of one pass through layers of these widths.
+fn multiply_adds(layers: &[usize]) -> u64 {
+    layers.windows(2).map(|w| (w[0] * w[1]) as u64).sum()
+}
+
+/// The report's 8-64-2 (sigmoid hidden units; `neural.json`'s tanh costs about the same) with
+/// fixed parameters of the size training gives.
+fn report_shape() -> Network {
+    let topology = Topology::REPORT;
+    Network::new(
+        topology,
+        (0..topology.parameter_count())
+            .map(|i| ((i * 7919) % 200) as f32 / 400.0 - 0.25)
+            .collect(),
+    )
+    .expect("finite parameters")
+}
+
+/// The batch sizes of the batched rows.
+pub const BATCH_SIZES: [usize; 4] = [1, 8, 64, 256];
+
+/// The multiply-add peak of this core for the batched passes' code, then each shipped
+/// network shape's batched pass alone at every [`BATCH_SIZES`] (states per second, and its
+/// multiply-adds against the peak), then the model flying lockstep flights with each.
+fn bench_batched(sim: &SimConfig, targets: &[vehicle_sim::Target], steps: u64) -> Vec<BenchResult> {
+    let mut rows = Vec::new();
+    let mut peak = measure("mul+add peak (f32, 12 chains)", steps * 40, |n| {
+        let rounds = n / (12 * policy::batch::LANES as u64);
+        black_box(policy::batch::multiply_add_peak(rounds));
+    });
+    peak.multiply_adds_per_sec = Some(peak.steps_per_sec);
+    let peak_rate = peak.steps_per_sec;
+    rows.push(peak);
+    let against_peak = |mut row: BenchResult| {
+        row.of_peak = row.multiply_adds_per_sec.map(|rate| rate / peak_rate);
+        row
+    };
+    let network = report_shape();
+    let shallow = distilled_shape(&[64, 64]);
+    let deep = distilled_shape(&[64, 64, 64]);
+    let shapes: [(&str, &[usize]); 3] = [
+        ("neural(8-64-2) pass", &[8, 64, 2]),
+        ("mlp(10-64-64-2) pass", &[10, 64, 64, 2]),
+        ("mlp(10-64-64-64-2) pass", &[10, 64, 64, 64, 2]),
+    ];
+    for (what, layers) in shapes {
+        let macs = multiply_adds(layers);
+        for batch in BATCH_SIZES {
+            let groups = policy::batch::groups_for(batch);
+            let inputs = vec![[0.1f32; policy::batch::LANES]; groups * layers[0]];
+            let mut outputs = vec![[[0.0f32; policy::batch::LANES]; 2]; groups];
+            let mut scratch = BatchScratch::default();
+            // About the same work per row: passes of `batch` states.
+            let states = (steps / 4 / macs.max(1) * 10).max(batch as u64);
+            let row = measure(what, states / batch as u64 * batch as u64, |n| {
+                for _ in 0..n / batch as u64 {
+                    match layers.len() {
+                        3 => network.forward_batch(black_box(&inputs), &mut outputs, &mut scratch),
+                        4 => shallow.mlp().forward_batch(
+                            black_box(&inputs),
+                            &mut outputs,
+                            &mut scratch,
+                        ),
+                        _ => {
+                            deep.mlp()
+                                .forward_batch(black_box(&inputs), &mut outputs, &mut scratch)
+                        }
+                    }
+                    black_box(&outputs);
+                }
+            });
+            rows.push(against_peak(row.with_network(macs, Some(batch))));
+        }
+    }
+    // The model, hit test and policy together: lockstep flights of one network.
+    for batch in [8, 64] {
+        let row = measure("model+neural(8-64-2) lockstep", steps / 10, |n| {
+            chase_lockstep(&mut NeuralBatch::shared(&network, batch), sim, targets, n);
+        });
+        rows.push(against_peak(
+            row.with_network(multiply_adds(&[8, 64, 2]), Some(batch)),
+        ));
+        let row = measure("model+mlp(10-64-64-64-2) lockstep", steps / 20, |n| {
+            chase_lockstep(&mut MlpBatch::new(&deep, batch), sim, targets, n);
+        });
+        rows.push(against_peak(
+            row.with_network(multiply_adds(&[10, 64, 64, 64, 2]), Some(batch)),
+        ));
+    }
+    rows
+}
+
+/// [`chase`] for a batch: `policy.lanes()` flights in lockstep, `n` steps in all (each lane
+/// starting at its own target), a flight off screen restarting from the start.
+fn chase_lockstep<P: BatchPolicy>(
+    policy: &mut P,
+    sim: &SimConfig,
+    targets: &[vehicle_sim::Target],
+    n: u64,
+) {
+    let lanes = policy.lanes();
+    let per_lane = targets.len() / lanes;
+    let mut flights = Flights::new(
+        (0..lanes)
+            .map(|lane| Flight::new(sim, &targets[lane * per_lane..(lane + 1) * per_lane], 0))
+            .collect(),
+    );
+    let mut off_screen = Vec::new();
+    for _ in 0..n / lanes as u64 {
+        flights.step(policy, |lane, _, step| {
+            if !step.in_bounds {
+                off_screen.push(lane);
+            }
+        });
+        for lane in off_screen.drain(..) {
+            flights.restart_from_start(lane);
+        }
+    }
+    black_box((flights.flight(0).state(), flights.flight(lanes - 1).hits()));
 }
 
 /// A tanh MLP with these hidden widths reading the look-ahead distilled network's features,

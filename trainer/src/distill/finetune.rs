@@ -2,8 +2,9 @@
 //! parameters (so one noise size suits every input); every `checkpoint_every` generations its
 //! mean is offered to the same selection as the rounds' networks.
 
-use policy::{Feature, MlpPolicy};
+use policy::{Feature, MlpBatch, MlpPolicy};
 use rand_chacha::ChaCha8Rng;
+use rayon::prelude::*;
 use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{TargetArea, generate_with};
 
@@ -12,7 +13,7 @@ use super::regress::Regressor;
 use super::selection::{Selection, Source};
 use crate::curve::CurvePoint;
 use crate::error::ConfigError;
-use crate::neuro::{Adam, Fitness, FitnessFlight, es_step, policy_flights_fitness};
+use crate::neuro::{Adam, Fitness, FitnessFlight, es_step, lockstep_fitness};
 use crate::progress::Progress;
 use crate::streams;
 
@@ -60,7 +61,12 @@ impl Tuning<'_> {
                     look_ahead: student_reads,
                 })
                 .collect();
-            let fitness = |params: &[f32]| self.fitness(params, &flights, tune_steps);
+            let fitness = |candidates: &[Vec<f32>]| {
+                candidates
+                    .par_iter()
+                    .map(|params| self.fitness(params, &flights, tune_steps))
+                    .collect()
+            };
             let stream0 = stream_base + generation * (tune.pairs as u64 + 1);
             let step = es_step(
                 tune.pairs,
@@ -101,25 +107,39 @@ impl Tuning<'_> {
         Ok(steps)
     }
 
-    /// A candidate's fitness: the same flights for every candidate of a generation.
+    /// A candidate's fitness: the same flights for every candidate of a generation, flown
+    /// in lockstep (one batched pass for all of them), summed in order as
+    /// `policy_flights_fitness` sums them.
     fn fitness(&self, params: &[f32], flights: &[FitnessFlight], steps: u64) -> Fitness {
         let student = self
             .net
             .mlp_with(params)
             .and_then(|mlp| MlpPolicy::new(mlp, self.features.to_vec()).ok());
-        let Some(mut student) = student else {
+        let total = Fitness {
+            reward: 0.0,
+            hits: 0,
+            steps: 0,
+        };
+        let Some(student) = student else {
             return Fitness {
                 reward: f64::NEG_INFINITY,
-                hits: 0,
-                steps: 0,
+                ..total
             };
         };
-        policy_flights_fitness(
-            &mut student,
+        let mut batch = MlpBatch::new(&student, flights.len());
+        let flights: Vec<&FitnessFlight> = flights.iter().collect();
+        lockstep_fitness(
+            &mut batch,
             self.sim,
-            flights,
+            &flights,
             steps,
             &self.config.finetune.rewards,
         )
+        .into_iter()
+        .fold(total, |total, f| Fitness {
+            reward: total.reward + f.reward,
+            hits: total.hits + f.hits,
+            steps: total.steps + f.steps,
+        })
     }
 }

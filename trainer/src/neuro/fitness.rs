@@ -1,12 +1,12 @@
 //! Fitness flights: a network flies training targets (on states up to a few steps old if
 //! asked) and is scored by its rewards.
 
-use policy::{Network, NeuralPolicy, Policy};
-use vehicle_sim::SimConfig;
+use policy::{BatchPolicy, Network, NeuralPolicy, Policy};
 use vehicle_sim::targets::Target;
+use vehicle_sim::{SimConfig, State};
 
 use super::config::NeuroRewards;
-use crate::flight::Flight;
+use crate::flight::{Flight, Flights, Step};
 
 /// Cumulative reward of one flight and the steps it took (it may end early).
 #[derive(Debug, Clone, Copy)]
@@ -51,54 +51,132 @@ pub fn policy_fitness<P: Policy>(
     rewards: &NeuroRewards,
 ) -> Fitness {
     policy.reset();
-    let mut flight =
-        Flight::new(sim, &flight.targets, flight.delay_steps).with_look_ahead(flight.look_ahead);
-    let dt = sim.model.dt_secs;
-    let distance_weight = rewards.distance_per_m_s * dt;
-    let out_of_bounds_weight = rewards.out_of_bounds_per_s * dt;
-    let mut reward = 0.0;
-    let mut flown = 0;
-    // The distance to the chased target before the step (none just after a hit).
-    let mut before_m: Option<f64> = None;
-    while flown < steps {
+    let mut scorer = Scorer::new(sim, steps, rewards);
+    let mut flight = flight.flight(sim);
+    if steps == 0 {
+        return scorer.fitness(0);
+    }
+    loop {
         let step = flight.step(|observation| policy.act(observation));
-        let state = flight.state();
-        flown += 1;
+        if !scorer.score(&step, &flight.state()) {
+            return scorer.fitness(flight.hits());
+        }
+    }
+}
+
+/// Flies lane `l` of a batched policy (from its reset state) on `flights[l]`, all in
+/// lockstep, each for up to `steps`: each flight's fitness is what [`policy_fitness`] gives
+/// it alone, bit for bit, however early the others stop.
+pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    flights: &[&FitnessFlight],
+    steps: u64,
+    rewards: &NeuroRewards,
+) -> Vec<Fitness> {
+    policy.reset();
+    let mut scorers = vec![Scorer::new(sim, steps, rewards); flights.len()];
+    let mut hits = vec![0; flights.len()];
+    let mut lockstep = Flights::new(flights.iter().map(|f| f.flight(sim)).collect());
+    let mut stopped = Vec::new();
+    while steps > 0 && lockstep.any_flying() {
+        lockstep.step(policy, |lane, flight, step| {
+            if !scorers[lane].score(&step, &flight.state()) {
+                hits[lane] = flight.hits();
+                stopped.push(lane);
+            }
+        });
+        for lane in stopped.drain(..) {
+            lockstep.stop(lane);
+        }
+    }
+    scorers
+        .iter()
+        .zip(hits)
+        .map(|(scorer, hits)| scorer.fitness(hits))
+        .collect()
+}
+
+impl FitnessFlight {
+    fn flight<'a>(&'a self, sim: &'a SimConfig) -> Flight<'a> {
+        Flight::new(sim, &self.targets, self.delay_steps).with_look_ahead(self.look_ahead)
+    }
+}
+
+/// A fitness flight's running score, step by step.
+#[derive(Debug, Clone)]
+struct Scorer {
+    hit: f64,
+    distance_weight: f64,
+    out_of_bounds_weight: f64,
+    progress_per_m: f64,
+    early_stop_below: f64,
+    steps: u64,
+    reward: f64,
+    flown: u64,
+    /// The distance to the chased target before the step (none just after a hit).
+    before_m: Option<f64>,
+}
+
+impl Scorer {
+    fn new(sim: &SimConfig, steps: u64, rewards: &NeuroRewards) -> Self {
+        let dt = sim.model.dt_secs;
+        Self {
+            hit: rewards.hit,
+            distance_weight: rewards.distance_per_m_s * dt,
+            out_of_bounds_weight: rewards.out_of_bounds_per_s * dt,
+            progress_per_m: rewards.progress_per_m,
+            early_stop_below: rewards.early_stop_below,
+            steps,
+            reward: 0.0,
+            flown: 0,
+            before_m: None,
+        }
+    }
+
+    /// Adds a step that left the drone in `state`; false once the flight is over.
+    #[inline]
+    fn score(&mut self, step: &Step, state: &State) -> bool {
+        self.flown += 1;
         if step.hit {
-            reward += rewards.hit;
+            self.reward += self.hit;
         }
         let (dx, dy) = (step.target.x_m - state.x_m, step.target.y_m - state.y_m);
         let distance_m = (dx * dx + dy * dy).sqrt();
         // Subtracted term by term: the order of these sums is part of the shipped results.
-        reward -= distance_weight * distance_m;
-        if rewards.progress_per_m != 0.0 {
-            if let Some(before_m) = before_m {
-                reward += rewards.progress_per_m * (before_m - distance_m);
+        self.reward -= self.distance_weight * distance_m;
+        if self.progress_per_m != 0.0 {
+            if let Some(before_m) = self.before_m {
+                self.reward += self.progress_per_m * (before_m - distance_m);
             }
-            before_m = (!step.hit).then_some(distance_m);
+            self.before_m = (!step.hit).then_some(distance_m);
         }
         if !step.in_bounds {
-            reward -= out_of_bounds_weight;
+            self.reward -= self.out_of_bounds_weight;
         }
         if !state.is_finite() {
-            reward = f64::NEG_INFINITY;
-            break;
+            self.reward = f64::NEG_INFINITY;
+            return false;
         }
-        if reward < rewards.early_stop_below {
-            let last_step = -distance_weight * distance_m
+        if self.reward < self.early_stop_below {
+            let last_step = -self.distance_weight * distance_m
                 - if step.in_bounds {
                     0.0
                 } else {
-                    out_of_bounds_weight
+                    self.out_of_bounds_weight
                 };
-            reward += last_step * (steps - flown) as f64;
-            break;
+            self.reward += last_step * (self.steps - self.flown) as f64;
+            return false;
         }
+        self.flown < self.steps
     }
-    Fitness {
-        reward,
-        hits: flight.hits(),
-        steps: flown,
+
+    fn fitness(&self, hits: usize) -> Fitness {
+        Fitness {
+            reward: self.reward,
+            hits,
+            steps: self.flown,
+        }
     }
 }
 
@@ -197,6 +275,81 @@ mod tests {
             fly_with(0, &by_distance).reward.to_bits(),
             fly_with(20, &by_distance).reward.to_bits()
         );
+    }
+
+    /// Lockstep flights of one network per lane, different delays and early stops (ragged:
+    /// flights end at different steps), score what each scores alone, bit for bit.
+    #[test]
+    fn lockstep_flights_score_what_each_scores_alone() {
+        let sim = SimConfig::default();
+        let topology = Topology {
+            hidden_activation: policy::neural::Activation::Tanh,
+            ..Topology::REPORT
+        };
+        let mut rng = streams::rng(11, 0);
+        let networks: Vec<Network> = (0..7)
+            .map(|n| {
+                let scale = 0.05 + 0.15 * n as f32;
+                let params = (0..topology.parameter_count())
+                    .map(|_| rng.random_range(-scale..=scale))
+                    .collect();
+                Network::new(topology, params).unwrap()
+            })
+            .collect();
+        let flights: Vec<FitnessFlight> = (0..7)
+            .map(|f| FitnessFlight {
+                targets: generate_with(&mut rng, 40, TargetArea::default()),
+                delay_steps: f % 5,
+                look_ahead: 0,
+            })
+            .collect();
+        let rewards = NeuroRewards {
+            early_stop_below: -2.0,
+            ..NeuroRewards::default()
+        };
+        let steps = 2_000;
+        let refs: Vec<&Network> = networks.iter().collect();
+        let flight_refs: Vec<&FitnessFlight> = flights.iter().collect();
+        let mut batch = policy::NeuralBatch::per_lane(&refs);
+        let together = lockstep_fitness(&mut batch, &sim, &flight_refs, steps, &rewards);
+        let mut lengths = Vec::new();
+        for (lane, (network, flight)) in networks.iter().zip(&flights).enumerate() {
+            let alone = fitness(network, &sim, flight, steps, &rewards);
+            let got = together[lane];
+            assert_eq!(
+                (got.reward.to_bits(), got.hits, got.steps),
+                (alone.reward.to_bits(), alone.hits, alone.steps),
+                "lane {lane}"
+            );
+            lengths.push(alone.steps);
+        }
+        lengths.sort_unstable();
+        lengths.dedup();
+        assert!(
+            lengths.len() > 1 && lengths[0] < steps,
+            "ragged: {lengths:?}"
+        );
+
+        // One network on every lane: the shared batch, and the generation's sum per network.
+        let mut shared = policy::NeuralBatch::shared(&networks[2], flights.len());
+        let shared = lockstep_fitness(&mut shared, &sim, &flight_refs, steps, &rewards);
+        for (lane, flight) in flights.iter().enumerate() {
+            let alone = fitness(&networks[2], &sim, flight, steps, &rewards);
+            assert_eq!(
+                shared[lane].reward.to_bits(),
+                alone.reward.to_bits(),
+                "lane {lane}"
+            );
+        }
+        let summed =
+            crate::neuro::generation_fitness(&networks, &sim, &flights[..3], steps, &rewards);
+        for (network, got) in networks.iter().zip(summed) {
+            let alone = flights_fitness(network, &sim, &flights[..3], steps, &rewards);
+            assert_eq!(
+                (got.reward.to_bits(), got.hits, got.steps),
+                (alone.reward.to_bits(), alone.hits, alone.steps)
+            );
+        }
     }
 
     #[test]

@@ -21,7 +21,7 @@ pub mod fitness;
 pub mod search;
 
 use policy::policy_file::{NeuralFile, Provenance};
-use policy::{Network, NeuralPolicy, PolicyFile};
+use policy::{Network, NeuralBatch, NeuralPolicy, PolicyFile};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
@@ -30,7 +30,8 @@ use vehicle_sim::targets::{Target, TargetArea, generate_with};
 
 pub use self::config::{NeuroConfig, NeuroRewards, Search};
 pub use self::fitness::{
-    Fitness, FitnessFlight, fitness, flights_fitness, policy_fitness, policy_flights_fitness,
+    Fitness, FitnessFlight, fitness, flights_fitness, lockstep_fitness, policy_fitness,
+    policy_flights_fitness,
 };
 use self::search::random_search_step;
 pub use self::search::{Adam, es_step};
@@ -130,11 +131,15 @@ impl Searches<'_> {
             let mutation = decay(config.mutation_start, config.mutation_end);
             let learning_rate = decay(config.es_learning_rate, config.es_learning_rate_end);
             let flights = self.generation_flights();
-            let score = |params: &[f32]| {
-                let network =
-                    Network::new(topology, params.to_vec()).expect("parameters stay finite");
-                flights_fitness(
-                    &network,
+            let score = |candidates: &[Vec<f32>]| {
+                let networks: Vec<Network> = candidates
+                    .iter()
+                    .map(|params| {
+                        Network::new(topology, params.clone()).expect("parameters stay finite")
+                    })
+                    .collect();
+                generation_fitness(
+                    &networks,
                     self.sim,
                     &flights,
                     config.episode_steps,
@@ -205,6 +210,50 @@ impl Searches<'_> {
             })
             .collect()
     }
+}
+
+/// Each network's fitness summed over `flights` (hits and steps too), what
+/// [`flights_fitness`] gives it, bit for bit. Every (network, flight) pair is a lane: eight
+/// lanes fly in lockstep through one batched pass with a network per lane, the groups of
+/// eight in parallel.
+pub fn generation_fitness(
+    networks: &[Network],
+    sim: &SimConfig,
+    flights: &[FitnessFlight],
+    steps: u64,
+    rewards: &NeuroRewards,
+) -> Vec<Fitness> {
+    let pairs: Vec<(usize, usize)> = (0..networks.len())
+        .flat_map(|n| (0..flights.len()).map(move |f| (n, f)))
+        .collect();
+    let flown: Vec<Fitness> = pairs
+        .par_chunks(policy::batch::LANES)
+        .flat_map_iter(|lanes| {
+            let lane_networks: Vec<&Network> = lanes.iter().map(|&(n, _)| &networks[n]).collect();
+            let lane_flights: Vec<&FitnessFlight> =
+                lanes.iter().map(|&(_, f)| &flights[f]).collect();
+            let mut policy = NeuralBatch::per_lane(&lane_networks);
+            lockstep_fitness(&mut policy, sim, &lane_flights, steps, rewards)
+        })
+        .collect();
+    // Summed flight by flight, as `flights_fitness` folds them.
+    flown
+        .chunks(flights.len().max(1))
+        .map(|per_flight| {
+            per_flight.iter().fold(
+                Fitness {
+                    reward: 0.0,
+                    hits: 0,
+                    steps: 0,
+                },
+                |total, f| Fitness {
+                    reward: total.reward + f.reward,
+                    hits: total.hits + f.hits,
+                    steps: total.steps + f.steps,
+                },
+            )
+        })
+        .collect()
 }
 
 /// Each finalist's hits summed over `sets` (120 s flights), and the model steps flown.

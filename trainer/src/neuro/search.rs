@@ -9,6 +9,9 @@ use super::config::NeuroConfig;
 use super::fitness::Fitness;
 use crate::streams;
 
+/// Scores a generation's candidates (parameter vectors), one fitness each, in order.
+pub type Score<'a> = dyn Fn(&[Vec<f32>]) -> Vec<Fitness> + Sync + 'a;
+
 /// What one generation did.
 #[derive(Debug)]
 pub struct GenerationStep {
@@ -28,22 +31,27 @@ pub(super) fn random_search_step(
     best: &mut Vec<f32>,
     mutation: f64,
     stream0: u64,
-    score: &(dyn Fn(&[f32]) -> Fitness + Sync),
+    score: &Score<'_>,
 ) -> GenerationStep {
-    let results: Vec<(Fitness, Option<Vec<f32>>)> = (0..=config.candidates)
+    // The incumbent first, then the mutants.
+    let candidates: Vec<Vec<f32>> = (0..=config.candidates)
         .into_par_iter()
         .map(|index| {
             if index == 0 {
-                return (score(best), None);
+                return best.clone();
             }
             let mut rng = streams::rng(config.seed, stream0 + index as u64);
             let half_width = mutation as f32;
-            let params: Vec<f32> = best
-                .iter()
+            best.iter()
                 .map(|p| p + rng.random_range(-half_width..=half_width))
-                .collect();
-            (score(&params), Some(params))
+                .collect()
         })
+        .collect();
+    let results: Vec<(Fitness, Option<Vec<f32>>)> = score(&candidates)
+        .into_iter()
+        .zip(candidates)
+        .enumerate()
+        .map(|(index, (fitness, params))| (fitness, (index > 0).then_some(params)))
         .collect();
     let steps = results.iter().map(|(f, _)| f.steps).sum::<u64>();
     let incumbent_fitness = results[0].0;
@@ -125,7 +133,7 @@ pub fn es_step(
     adam: &mut Adam,
     (sigma, learning_rate): (f64, f64),
     stream0: u64,
-    score: &(dyn Fn(&[f32]) -> Fitness + Sync),
+    score: &Score<'_>,
 ) -> GenerationStep {
     let count = mean.len();
     // One perturbation per pair, drawn once (each is used by both signs and the gradient).
@@ -135,22 +143,21 @@ pub fn es_step(
             (0..count).map(|_| rng.sample(StandardNormal)).collect()
         })
         .collect();
-    let flown: Vec<Fitness> = (0..=2 * pairs)
-        .into_par_iter()
+    // The mean first, then each pair's + and - perturbations.
+    let candidates: Vec<Vec<f32>> = (0..=2 * pairs)
         .map(|index| {
             if index == 0 {
-                return score(mean);
+                return mean.to_vec();
             }
             let sign = if index % 2 == 1 { 1.0 } else { -1.0 };
             let epsilon = &noises[(index - 1) / 2];
-            let params: Vec<f32> = mean
-                .iter()
+            mean.iter()
                 .zip(epsilon)
                 .map(|(&p, &e)| (f64::from(p) + sign * sigma * e) as f32)
-                .collect();
-            score(&params)
+                .collect()
         })
         .collect();
+    let flown = score(&candidates);
     let steps = flown.iter().map(|f| f.steps).sum::<u64>();
     // A diverged flight scores -inf; ranks order it last without poisoning the arithmetic.
     let ranks = centred_ranks(&flown[1..].iter().map(|f| f.reward).collect::<Vec<_>>());
@@ -193,13 +200,18 @@ mod tests {
         let count = 24;
         let mut mean = vec![0.0f32; count];
         let mut adam = Adam::new(count);
-        let score = |params: &[f32]| Fitness {
-            reward: -params
+        let score = |candidates: &[Vec<f32>]| {
+            candidates
                 .iter()
-                .map(|&p| (f64::from(p) - 0.3).powi(2))
-                .sum::<f64>(),
-            hits: 0,
-            steps: 1,
+                .map(|params| Fitness {
+                    reward: -params
+                        .iter()
+                        .map(|&p| (f64::from(p) - 0.3).powi(2))
+                        .sum::<f64>(),
+                    hits: 0,
+                    steps: 1,
+                })
+                .collect()
         };
         for generation in 0..300 {
             es_step(

@@ -1,0 +1,891 @@
+//! Forward passes for many states at once, and the policies that fly many flights with them.
+//!
+//! A batch is laid out in groups of [`LANES`] states, structure of arrays within a group
+//! (`inputs[group * n_in + i][lane]`): one vector register holds one value of eight states, a
+//! layer's weights are read once per group, and each weight multiplies eight states.
+//!
+//! Every state's arithmetic is what its pass alone does, in the same order (the same
+//! partial sums, the same remainder, the same activation), so a batched flight has the bits
+//! of that flight flown alone; the tests check it for every shipped shape. Where the CPU has
+//! AVX2 (detected at run time) the same code is compiled for it: eight lanes in one register.
+//! Only separate multiplies and adds are used, never fused multiply-adds, because a fused
+//! one rounds once where the single pass rounds twice. Without AVX2 the portable copy does
+//! the same operations on SSE2's four lanes, about half as fast.
+
+use vehicle_sim::Thrusts;
+
+use crate::features::Feature;
+#[cfg(test)]
+use crate::mlp::OutputActivation;
+use crate::mlp::{Mlp, MlpPolicy, empty_sum};
+use crate::neural::{Activation, INPUT_COUNT, Network, NeuralPolicy, activate, sigmoid};
+use crate::neural::{OUTPUT_COUNT, eight_and_remainder};
+use crate::observation::{Observation, Policy};
+
+/// States in one group: the vector lanes (eight `f32` fill one AVX2 register).
+pub const LANES: usize = 8;
+
+/// One value for each state of a group.
+pub type Lanes = [f32; LANES];
+
+/// Groups of [`LANES`] that hold `states` states.
+pub fn groups_for(states: usize) -> usize {
+    states.div_ceil(LANES)
+}
+
+/// Where a layer's weights come from: one set for every lane, or one set per lane.
+trait Weights {
+    /// Parameters `start..start + N` for each lane (one bounds check for the block).
+    fn block<const N: usize>(&self, start: usize) -> [Lanes; N];
+}
+
+/// Every lane flies the same network (flights of one policy).
+struct Shared<'a>(&'a [f32]);
+
+impl Weights for Shared<'_> {
+    #[inline(always)]
+    fn block<const N: usize>(&self, start: usize) -> [Lanes; N] {
+        let values: &[f32; N] = self.0[start..start + N].try_into().expect("N values");
+        // Loops, not `array::map`, here and below: its closure may stay out of line, compiled
+        // without AVX2.
+        let mut block = [[0.0; LANES]; N];
+        for (lanes, &v) in block.iter_mut().zip(values) {
+            *lanes = [v; LANES];
+        }
+        block
+    }
+}
+
+/// Each lane its own network (the candidates of an evolution strategy).
+struct PerLane<'a>(&'a [Lanes]);
+
+impl Weights for PerLane<'_> {
+    #[inline(always)]
+    fn block<const N: usize>(&self, start: usize) -> [Lanes; N] {
+        *<&[Lanes; N]>::try_from(&self.0[start..start + N]).expect("N values")
+    }
+}
+
+/// `out[o] = bias[o] + dot(column o, x)` for one group, with input-major weights (`weights +
+/// i * n_out + o`) and the biases at `biases + o`: the sum [`crate::neural::dot`] makes,
+/// eight partial sums (input `i` into sum `i % 8`) then the remainder.
+#[inline(always)]
+fn dot_layer<W: Weights>(w: &W, weights: usize, biases: usize, x: &[Lanes], out: &mut [Lanes]) {
+    let n_out = out.len();
+    let mut o = 0;
+    // Eight outputs at a time: eight independent chains of additions keep both adders busy.
+    while o + 8 <= n_out {
+        dot_block::<W, 8>(w, weights, biases, o, x, out);
+        o += 8;
+    }
+    while o + 2 <= n_out {
+        dot_block::<W, 2>(w, weights, biases, o, x, out);
+        o += 2;
+    }
+    while o < n_out {
+        dot_block::<W, 1>(w, weights, biases, o, x, out);
+        o += 1;
+    }
+}
+
+#[inline(always)]
+fn dot_block<W: Weights, const OB: usize>(
+    w: &W,
+    weights: usize,
+    biases: usize,
+    first: usize,
+    x: &[Lanes],
+    out: &mut [Lanes],
+) {
+    let n_in = x.len();
+    let n_out = out.len();
+    let whole = n_in / 8 * 8;
+    // Partial sum k gathers inputs k, k + 8, ... in order; one at a time, so the block's
+    // accumulators stay in registers.
+    // (A loop, not `array::from_fn`: its closure is not inlined into the AVX2 copy.)
+    let mut partial = [[[0.0f32; LANES]; OB]; 8];
+    for (k, partial) in partial.iter_mut().enumerate() {
+        let mut acc = [[0.0f32; LANES]; OB];
+        for i in (k..whole).step_by(8) {
+            let xi = x[i];
+            let wv = w.block::<OB>(weights + i * n_out + first);
+            for b in 0..OB {
+                for l in 0..LANES {
+                    acc[b][l] += wv[b][l] * xi[l];
+                }
+            }
+        }
+        *partial = acc;
+    }
+    let mut remainder = [[empty_sum(); LANES]; OB];
+    for (i, xi) in x.iter().enumerate().skip(whole) {
+        let wv = w.block::<OB>(weights + i * n_out + first);
+        for b in 0..OB {
+            for l in 0..LANES {
+                remainder[b][l] += wv[b][l] * xi[l];
+            }
+        }
+    }
+    let bias = w.block::<OB>(biases + first);
+    for b in 0..OB {
+        for l in 0..LANES {
+            out[first + b][l] =
+                bias[b][l] + eight_and_remainder(|k| partial[k][b][l], remainder[b][l]);
+        }
+    }
+}
+
+/// The report network's hidden layer for one group: each unit starts at its bias and adds
+/// input after input (input-major weights at `weights + i * n_out + j`), as
+/// [`Network::forward`] does.
+#[inline(always)]
+fn sequential_layer<W: Weights>(
+    w: &W,
+    weights: usize,
+    biases: usize,
+    x: &[Lanes],
+    out: &mut [Lanes],
+) {
+    let n_out = out.len();
+    let mut j = 0;
+    while j + 8 <= n_out {
+        sequential_block::<W, 8>(w, weights, biases, j, x, out);
+        j += 8;
+    }
+    while j < n_out {
+        sequential_block::<W, 1>(w, weights, biases, j, x, out);
+        j += 1;
+    }
+}
+
+#[inline(always)]
+fn sequential_block<W: Weights, const OB: usize>(
+    w: &W,
+    weights: usize,
+    biases: usize,
+    first: usize,
+    x: &[Lanes],
+    out: &mut [Lanes],
+) {
+    let n_out = out.len();
+    let mut acc = w.block::<OB>(biases + first);
+    for (i, xi) in x.iter().enumerate() {
+        let wv = w.block::<OB>(weights + i * n_out + first);
+        for b in 0..OB {
+            for l in 0..LANES {
+                acc[b][l] += wv[b][l] * xi[l];
+            }
+        }
+    }
+    out[first..first + OB].copy_from_slice(&acc);
+}
+
+#[inline(always)]
+fn activate_lanes(values: &mut [Lanes], activation: Activation) {
+    activate(values.as_flattened_mut(), activation);
+}
+
+/// Scratch for batched passes: two layers' worth of one group's values.
+#[derive(Debug, Clone, Default)]
+pub struct BatchScratch {
+    a: Vec<Lanes>,
+    b: Vec<Lanes>,
+}
+
+impl BatchScratch {
+    fn sized(&mut self, widest: usize) -> (&mut [Lanes], &mut [Lanes]) {
+        self.a.resize(widest, [0.0; LANES]);
+        self.b.resize(widest, [0.0; LANES]);
+        (&mut self.a[..], &mut self.b[..])
+    }
+}
+
+impl Mlp {
+    /// [`Mlp::forward`] for `outputs.len()` groups of states: `inputs[group * n_in + i]`
+    /// holds input `i` of the group's lanes. The outputs are those of each state alone, bit
+    /// for bit (a lane nobody filled gives a value nobody reads).
+    pub fn forward_batch(
+        &self,
+        inputs: &[Lanes],
+        outputs: &mut [[Lanes; 2]],
+        scratch: &mut BatchScratch,
+    ) {
+        assert_eq!(
+            inputs.len(),
+            outputs.len() * self.inputs(),
+            "inputs for every group"
+        );
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            unsafe {
+                mlp_batch_avx2(self, inputs, outputs, scratch)
+            };
+            return;
+        }
+        mlp_batch(self, inputs, outputs, scratch);
+    }
+}
+
+// Each `*_avx2` function is its portable twin compiled for AVX2: the same code (separate
+// multiplies and adds only), so the same bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn mlp_batch_avx2(
+    mlp: &Mlp,
+    inputs: &[Lanes],
+    outputs: &mut [[Lanes; 2]],
+    scratch: &mut BatchScratch,
+) {
+    mlp_batch(mlp, inputs, outputs, scratch);
+}
+
+#[inline(always)]
+fn mlp_batch(mlp: &Mlp, inputs: &[Lanes], outputs: &mut [[Lanes; 2]], scratch: &mut BatchScratch) {
+    let layers = &mlp.topology().layers;
+    let hidden_activation = mlp.topology().hidden_activation;
+    let output_activation = mlp.output_activation();
+    let widest = layers.iter().copied().max().unwrap_or(0);
+    let w = Shared(mlp.parameters_by_input());
+    let n_in = layers[0];
+    let (a, b) = scratch.sized(widest);
+    for (group, out) in outputs.iter_mut().enumerate() {
+        a[..n_in].copy_from_slice(&inputs[group * n_in..(group + 1) * n_in]);
+        let mut offset = 0;
+        let last = layers.len() - 2;
+        for (index, widths) in layers.windows(2).enumerate() {
+            let (n_in, n_out) = (widths[0], widths[1]);
+            let y = &mut b[..n_out];
+            dot_layer(&w, offset, offset + n_in * n_out, &a[..n_in], y);
+            offset += n_in * n_out + n_out;
+            if index < last {
+                activate_lanes(y, hidden_activation);
+            }
+            a[..n_out].copy_from_slice(y);
+        }
+        for (k, out) in out.iter_mut().enumerate() {
+            for (out, &v) in out.iter_mut().zip(&a[k]) {
+                *out = output_activation.apply(v);
+            }
+        }
+    }
+}
+
+impl Network {
+    /// [`Network::forward`] for `outputs.len()` groups of states: `inputs[group * 8 + i]`
+    /// holds input `i` of the group's lanes; the same bits as each state alone.
+    pub fn forward_batch(
+        &self,
+        inputs: &[Lanes],
+        outputs: &mut [[Lanes; 2]],
+        scratch: &mut BatchScratch,
+    ) {
+        assert_eq!(
+            inputs.len(),
+            outputs.len() * INPUT_COUNT,
+            "inputs for every group"
+        );
+        let topology = self.topology();
+        let w = Shared(self.parameters_by_input());
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            for (group, out) in outputs.iter_mut().enumerate() {
+                let x = &inputs[group * INPUT_COUNT..(group + 1) * INPUT_COUNT];
+                // SAFETY: the CPU has AVX2, checked just above.
+                #[allow(unsafe_code)]
+                let group = unsafe {
+                    shared_network_avx2(&w, topology.hidden, topology.hidden_activation, x, scratch)
+                };
+                *out = group;
+            }
+            return;
+        }
+        for (group, out) in outputs.iter_mut().enumerate() {
+            let x = &inputs[group * INPUT_COUNT..(group + 1) * INPUT_COUNT];
+            *out = network_group(&w, topology.hidden, topology.hidden_activation, x, scratch);
+        }
+    }
+}
+
+/// One group through the report's network: the hidden layer from its biases input by input,
+/// then each output `sigmoid(bias + dot(row, hidden))`. Layout as [`Network`]'s parameters.
+#[inline(always)]
+fn network_group<W: Weights>(
+    w: &W,
+    hidden: usize,
+    activation: Activation,
+    x: &[Lanes],
+    scratch: &mut BatchScratch,
+) -> [Lanes; 2] {
+    let (h, _) = scratch.sized(hidden);
+    let h = &mut h[..hidden];
+    sequential_layer(w, 0, INPUT_COUNT * hidden, x, h);
+    activate_lanes(h, activation);
+    let w2 = (INPUT_COUNT + 1) * hidden;
+    let mut outputs = [[0.0; LANES]; OUTPUT_COUNT];
+    dot_layer(w, w2, w2 + OUTPUT_COUNT * hidden, h, &mut outputs);
+    for v in outputs.as_flattened_mut() {
+        *v = sigmoid(*v);
+    }
+    outputs
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn shared_network_avx2(
+    w: &Shared,
+    hidden: usize,
+    activation: Activation,
+    x: &[Lanes],
+    scratch: &mut BatchScratch,
+) -> [Lanes; 2] {
+    network_group(w, hidden, activation, x, scratch)
+}
+
+/// Up to [`LANES`] report networks of one topology, lane `l` flying network `l`: the
+/// candidates of a generation in one pass, their input-major parameters interleaved
+/// (`parameters[p][l]`): a lane's weights are one load, as a shared weight's broadcast is.
+#[derive(Debug, Clone)]
+pub struct NetworkLanes {
+    hidden: usize,
+    activation: Activation,
+    count: usize,
+    parameters: Vec<Lanes>,
+}
+
+impl NetworkLanes {
+    /// Interleaves `networks` (1 to [`LANES`], one topology); missing lanes copy the first.
+    pub fn new(networks: &[&Network]) -> Self {
+        assert!(
+            (1..=LANES).contains(&networks.len()),
+            "1 to {LANES} networks, found {}",
+            networks.len()
+        );
+        let topology = networks[0].topology();
+        assert!(
+            networks.iter().all(|n| n.topology() == topology),
+            "one topology"
+        );
+        let parameters = (0..topology.parameter_count())
+            .map(|p| {
+                std::array::from_fn(|l| {
+                    networks[l.min(networks.len() - 1)].parameters_by_input()[p]
+                })
+            })
+            .collect();
+        Self {
+            hidden: topology.hidden,
+            activation: topology.hidden_activation,
+            count: networks.len(),
+            parameters,
+        }
+    }
+
+    /// How many networks (lanes in use).
+    pub fn count(&self) -> usize {
+        self.count
+    }
+
+    /// Each lane's [`Network::forward`] on its own inputs (`inputs[i][lane]`), the same bits.
+    pub fn forward(&self, inputs: &[Lanes; INPUT_COUNT], scratch: &mut BatchScratch) -> [Lanes; 2] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            let outputs = unsafe { lanes_network_avx2(self, inputs, scratch) };
+            return outputs;
+        }
+        lanes_network(self, inputs, scratch)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn lanes_network_avx2(
+    lanes: &NetworkLanes,
+    inputs: &[Lanes; INPUT_COUNT],
+    scratch: &mut BatchScratch,
+) -> [Lanes; 2] {
+    lanes_network(lanes, inputs, scratch)
+}
+
+#[inline(always)]
+fn lanes_network(
+    lanes: &NetworkLanes,
+    inputs: &[Lanes; INPUT_COUNT],
+    scratch: &mut BatchScratch,
+) -> [Lanes; 2] {
+    network_group(
+        &PerLane(&lanes.parameters),
+        lanes.hidden,
+        lanes.activation,
+        inputs,
+        scratch,
+    )
+}
+
+/// A policy flying many flights in lockstep: each step every flight still flying is
+/// observed ([`BatchPolicy::observe`]), then one call decides for all
+/// ([`BatchPolicy::act`]). Lanes not observed in a step get a command nobody reads.
+pub trait BatchPolicy: Send {
+    /// How many flights it flies.
+    fn lanes(&self) -> usize;
+    /// Forgets every lane's memory, as [`Policy::reset`].
+    fn reset(&mut self);
+    /// What lane `lane` sees this step.
+    fn observe(&mut self, lane: usize, observation: &Observation);
+    /// The thrusts of every lane (`thrusts.len() == lanes()`).
+    fn act(&mut self, thrusts: &mut [Thrusts]);
+}
+
+/// Any [`Policy`], one copy per flight, each acting alone (the heuristic, Q-tables, the
+/// expert): lockstep without a batched pass.
+#[derive(Debug, Clone)]
+pub struct EachAlone<P> {
+    policies: Vec<P>,
+    thrusts: Vec<Thrusts>,
+}
+
+impl<P: Policy> EachAlone<P> {
+    /// Lane `l` flies `policies[l]`.
+    pub fn new(policies: Vec<P>) -> Self {
+        Self {
+            thrusts: vec![Thrusts::HALF; policies.len()],
+            policies,
+        }
+    }
+}
+
+impl<P: Policy> BatchPolicy for EachAlone<P> {
+    fn lanes(&self) -> usize {
+        self.policies.len()
+    }
+
+    fn reset(&mut self) {
+        self.policies.iter_mut().for_each(Policy::reset);
+    }
+
+    fn observe(&mut self, lane: usize, observation: &Observation) {
+        self.thrusts[lane] = self.policies[lane].act(observation);
+    }
+
+    fn act(&mut self, thrusts: &mut [Thrusts]) {
+        thrusts.copy_from_slice(&self.thrusts);
+    }
+}
+
+/// Fed-back outputs and the batch's inputs and outputs, shared by the batched networks.
+#[derive(Debug, Clone)]
+struct Lockstep {
+    lanes: usize,
+    last_outputs: Vec<[f32; 2]>,
+    inputs: Vec<Lanes>,
+    outputs: Vec<[Lanes; 2]>,
+    scratch: BatchScratch,
+}
+
+impl Lockstep {
+    fn new(lanes: usize, n_in: usize) -> Self {
+        let groups = groups_for(lanes);
+        Self {
+            lanes,
+            last_outputs: vec![MlpPolicy::INITIAL_OUTPUTS; lanes],
+            inputs: vec![[0.0; LANES]; groups * n_in],
+            outputs: vec![[[0.0; LANES]; 2]; groups],
+            scratch: BatchScratch::default(),
+        }
+    }
+
+    fn set_input(&mut self, n_in: usize, lane: usize, i: usize, value: f32) {
+        self.inputs[lane / LANES * n_in + i][lane % LANES] = value;
+    }
+
+    /// Each lane's outputs, kept for feedback and written as thrusts.
+    fn finish(&mut self, thrusts: &mut [Thrusts]) {
+        for (lane, (last, thrust)) in self.last_outputs.iter_mut().zip(thrusts).enumerate() {
+            let group = &self.outputs[lane / LANES];
+            let outputs = [group[0][lane % LANES], group[1][lane % LANES]];
+            *last = outputs;
+            *thrust = Thrusts::new(f64::from(outputs[0]), f64::from(outputs[1]));
+        }
+    }
+}
+
+/// [`MlpPolicy`] for many flights: its features per lane, one batched pass.
+#[derive(Debug, Clone)]
+pub struct MlpBatch {
+    mlp: Mlp,
+    features: Vec<Feature>,
+    lockstep: Lockstep,
+}
+
+impl MlpBatch {
+    pub fn new(policy: &MlpPolicy, lanes: usize) -> Self {
+        let mlp = policy.mlp().clone();
+        Self {
+            lockstep: Lockstep::new(lanes, mlp.inputs()),
+            features: policy.features().to_vec(),
+            mlp,
+        }
+    }
+}
+
+impl BatchPolicy for MlpBatch {
+    fn lanes(&self) -> usize {
+        self.lockstep.lanes
+    }
+
+    fn reset(&mut self) {
+        self.lockstep.last_outputs.fill(MlpPolicy::INITIAL_OUTPUTS);
+    }
+
+    #[inline]
+    fn observe(&mut self, lane: usize, observation: &Observation) {
+        let n_in = self.features.len();
+        let last = self.lockstep.last_outputs[lane];
+        for (i, feature) in self.features.iter().enumerate() {
+            let value = feature.value(observation, last) as f32;
+            self.lockstep.set_input(n_in, lane, i, value);
+        }
+    }
+
+    fn act(&mut self, thrusts: &mut [Thrusts]) {
+        let lockstep = &mut self.lockstep;
+        self.mlp.forward_batch(
+            &lockstep.inputs,
+            &mut lockstep.outputs,
+            &mut lockstep.scratch,
+        );
+        lockstep.finish(thrusts);
+    }
+}
+
+/// [`NeuralPolicy`] for many flights of one network, or of up to [`LANES`] networks, one per
+/// lane (the candidates of a generation).
+#[derive(Debug, Clone)]
+pub struct NeuralBatch {
+    networks: Networks,
+    lockstep: Lockstep,
+}
+
+#[derive(Debug, Clone)]
+enum Networks {
+    Shared(Network),
+    PerLane(NetworkLanes),
+}
+
+impl NeuralBatch {
+    /// `lanes` flights of `network`.
+    pub fn shared(network: &Network, lanes: usize) -> Self {
+        Self {
+            networks: Networks::Shared(network.clone()),
+            lockstep: Lockstep::new(lanes, INPUT_COUNT),
+        }
+    }
+
+    /// One flight per network, lane `l` flying `networks[l]` (at most [`LANES`]).
+    pub fn per_lane(networks: &[&Network]) -> Self {
+        Self {
+            networks: Networks::PerLane(NetworkLanes::new(networks)),
+            lockstep: Lockstep::new(networks.len(), INPUT_COUNT),
+        }
+    }
+}
+
+impl BatchPolicy for NeuralBatch {
+    fn lanes(&self) -> usize {
+        self.lockstep.lanes
+    }
+
+    fn reset(&mut self) {
+        self.lockstep.last_outputs.fill(MlpPolicy::INITIAL_OUTPUTS);
+    }
+
+    #[inline]
+    fn observe(&mut self, lane: usize, observation: &Observation) {
+        let inputs = NeuralPolicy::inputs(observation, self.lockstep.last_outputs[lane]);
+        for (i, value) in inputs.into_iter().enumerate() {
+            self.lockstep.set_input(INPUT_COUNT, lane, i, value);
+        }
+    }
+
+    fn act(&mut self, thrusts: &mut [Thrusts]) {
+        let lockstep = &mut self.lockstep;
+        match &self.networks {
+            Networks::Shared(network) => network.forward_batch(
+                &lockstep.inputs,
+                &mut lockstep.outputs,
+                &mut lockstep.scratch,
+            ),
+            Networks::PerLane(lanes) => {
+                let inputs: &[Lanes; INPUT_COUNT] = lockstep.inputs[..INPUT_COUNT]
+                    .try_into()
+                    .expect("one group");
+                lockstep.outputs[0] = lanes.forward(inputs, &mut lockstep.scratch);
+            }
+        }
+        lockstep.finish(thrusts);
+    }
+}
+
+/// The core's multiply-add ceiling for this code: `rounds` rounds of twelve independent
+/// chains of `acc = acc * a + b` over [`LANES`] lanes (separate multiply and add, as the
+/// passes do; twelve chains cover the latency of both), compiled as the passes are (AVX2
+/// when present). Returns the multiply-adds done and a value to keep the work alive.
+pub fn multiply_add_peak(rounds: u64) -> (u64, f32) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        #[allow(unsafe_code)]
+        let value = unsafe { peak_avx2(rounds) };
+        return (rounds * 12 * LANES as u64, value);
+    }
+    (rounds * 12 * LANES as u64, peak(rounds))
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn peak_avx2(rounds: u64) -> f32 {
+    peak(rounds)
+}
+
+#[inline(always)]
+fn peak(rounds: u64) -> f32 {
+    let mut acc = [[1.0f32; LANES]; 12];
+    let (a, b) = std::hint::black_box((0.999_999_9f32, 1e-7f32));
+    for _ in 0..rounds {
+        for chain in &mut acc {
+            for v in chain.iter_mut() {
+                *v = *v * a + b;
+            }
+        }
+    }
+    acc.as_flattened().iter().sum()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mlp::MlpTopology;
+    use crate::neural::Topology;
+
+    fn parameters(count: usize, seed: usize) -> Vec<f32> {
+        (0..count)
+            .map(|i| ((i * 7919 + seed * 104_729) % 200) as f32 / 150.0 - 0.66)
+            .collect()
+    }
+
+    /// Inputs of state `s`: beyond the activations' linear range, negative zeros among them.
+    fn input(s: usize, i: usize) -> f32 {
+        match (i * 31 + s * 17) % 23 {
+            0 => -0.0,
+            v => v as f32 / 7.0 - 1.5,
+        }
+    }
+
+    fn batch_inputs(states: usize, n_in: usize) -> Vec<Lanes> {
+        let mut inputs = vec![[0.0; LANES]; groups_for(states) * n_in];
+        for s in 0..states {
+            for i in 0..n_in {
+                inputs[s / LANES * n_in + i][s % LANES] = input(s, i);
+            }
+        }
+        inputs
+    }
+
+    fn lane(outputs: &[[Lanes; 2]], s: usize) -> [u32; 2] {
+        let group = &outputs[s / LANES];
+        [group[0][s % LANES], group[1][s % LANES]].map(f32::to_bits)
+    }
+
+    /// Every shipped MLP shape (distilled: 10-64-64-64-2; distilled-current, PPO and the
+    /// guide: 8-64-64-2) and odd ones, in batches that end in a part-filled group.
+    #[test]
+    fn a_batched_mlp_pass_has_each_states_bits_alone() {
+        for (layers, hidden, output) in [
+            (
+                &[10, 64, 64, 64, 2][..],
+                Activation::Tanh,
+                OutputActivation::Clip,
+            ),
+            (&[8, 64, 64, 2], Activation::Tanh, OutputActivation::Clip),
+            (
+                &[13, 5, 19, 2],
+                Activation::Relu,
+                OutputActivation::ScaledTanh,
+            ),
+            (&[3, 16, 2], Activation::Silu, OutputActivation::Sigmoid),
+            (&[17, 2], Activation::Elu, OutputActivation::Clip),
+        ] {
+            let topology = MlpTopology {
+                layers: layers.to_vec(),
+                hidden_activation: hidden,
+            };
+            let mlp = Mlp::new(
+                topology.clone(),
+                output,
+                parameters(topology.parameter_count(), 1),
+            )
+            .unwrap();
+            let n_in = layers[0];
+            for states in [1, 8, 13, 64] {
+                let inputs = batch_inputs(states, n_in);
+                let mut outputs = vec![[[0.0; LANES]; 2]; groups_for(states)];
+                let mut portable = outputs.clone();
+                let mut scratch = BatchScratch::default();
+                mlp.forward_batch(&inputs, &mut outputs, &mut scratch);
+                mlp_batch(&mlp, &inputs, &mut portable, &mut scratch);
+                let (mut a, mut b) = (Vec::new(), Vec::new());
+                for s in 0..states {
+                    let alone: Vec<f32> = (0..n_in).map(|i| input(s, i)).collect();
+                    let alone = mlp.forward(&alone, &mut a, &mut b).map(f32::to_bits);
+                    assert_eq!(
+                        lane(&outputs, s),
+                        alone,
+                        "{layers:?}, state {s} of {states}"
+                    );
+                    assert_eq!(lane(&portable, s), alone, "{layers:?} portable, state {s}");
+                }
+            }
+        }
+    }
+
+    /// The report's 8-64-2 (neural.json: tanh) and other widths, one network for all lanes
+    /// and one per lane.
+    #[test]
+    fn a_batched_report_network_has_each_states_bits_alone() {
+        for (hidden, activation) in [
+            (64, Activation::Tanh),
+            (64, Activation::Sigmoid),
+            (12, Activation::Tanh),
+            (5, Activation::Relu),
+        ] {
+            let topology = Topology {
+                hidden,
+                hidden_activation: activation,
+                ..Topology::REPORT
+            };
+            let networks: Vec<Network> = (0..LANES)
+                .map(|seed| {
+                    Network::new(topology, parameters(topology.parameter_count(), seed)).unwrap()
+                })
+                .collect();
+            let alone = |network: &Network, s: usize| {
+                let x: [f32; INPUT_COUNT] = std::array::from_fn(|i| input(s, i));
+                network
+                    .forward(&x, &mut vec![0.0; hidden])
+                    .map(f32::to_bits)
+            };
+            let mut scratch = BatchScratch::default();
+            for states in [1, 8, 21] {
+                let inputs = batch_inputs(states, INPUT_COUNT);
+                let mut outputs = vec![[[0.0; LANES]; 2]; groups_for(states)];
+                networks[0].forward_batch(&inputs, &mut outputs, &mut scratch);
+                for s in 0..states {
+                    assert_eq!(
+                        lane(&outputs, s),
+                        alone(&networks[0], s),
+                        "{hidden} state {s}"
+                    );
+                }
+            }
+            for count in [1, 3, LANES] {
+                let refs: Vec<&Network> = networks[..count].iter().collect();
+                let lanes = NetworkLanes::new(&refs);
+                let inputs = batch_inputs(LANES, INPUT_COUNT);
+                let inputs: &[Lanes; INPUT_COUNT] = inputs[..].try_into().unwrap();
+                let outputs = lanes.forward(inputs, &mut scratch);
+                let portable = lanes_network(&lanes, inputs, &mut scratch);
+                for (l, network) in refs.iter().enumerate() {
+                    assert_eq!(lane(&[outputs], l), alone(network, l), "{hidden}, lane {l}");
+                    assert_eq!(
+                        lane(&[portable], l),
+                        alone(network, l),
+                        "{hidden}, lane {l}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The batched policies act as copies of the policy alone would, feedback included.
+    #[test]
+    fn batched_policies_fly_as_their_single_copies() {
+        use vehicle_sim::{State, Target};
+        let topology = MlpTopology {
+            layers: vec![8, 64, 64, 2],
+            hidden_activation: Activation::Tanh,
+        };
+        let mlp = Mlp::new(
+            topology.clone(),
+            OutputActivation::Clip,
+            parameters(topology.parameter_count(), 3),
+        )
+        .unwrap();
+        let features = crate::neural::INPUT_NAMES
+            .map(|n| Feature::parse(n).unwrap())
+            .to_vec();
+        let single = MlpPolicy::new(mlp, features).unwrap();
+        let network = Network::new(
+            Topology::REPORT,
+            parameters(Topology::REPORT.parameter_count(), 4),
+        )
+        .unwrap();
+        let lanes = 11;
+        let observation = |lane: usize, step: usize| {
+            let mut observation = Observation::new(State::START, Target::new(0.3, -0.1));
+            observation.state.x_m = 0.01 * lane as f64 - 0.002 * step as f64;
+            observation.state.velocity_y_mps = 0.05 * step as f64;
+            observation
+        };
+        // Each batched policy beside one single-state copy per lane.
+        type BatchAndCopies = (Box<dyn BatchPolicy>, Vec<Box<dyn Policy>>);
+        let mut batches: Vec<BatchAndCopies> = vec![
+            (
+                Box::new(MlpBatch::new(&single, lanes)),
+                (0..lanes)
+                    .map(|_| Box::new(single.clone()) as Box<dyn Policy>)
+                    .collect(),
+            ),
+            (
+                Box::new(NeuralBatch::shared(&network, lanes)),
+                (0..lanes)
+                    .map(|_| Box::new(NeuralPolicy::new(network.clone())) as Box<dyn Policy>)
+                    .collect(),
+            ),
+            (
+                Box::new(EachAlone::new(vec![crate::Heuristic::default(); lanes])),
+                (0..lanes)
+                    .map(|_| Box::new(crate::Heuristic::default()) as Box<dyn Policy>)
+                    .collect(),
+            ),
+        ];
+        for (batch, alone) in &mut batches {
+            let mut thrusts = vec![Thrusts::HALF; lanes];
+            for step in 0..5 {
+                for lane in 0..lanes {
+                    batch.observe(lane, &observation(lane, step));
+                }
+                batch.act(&mut thrusts);
+                for (lane, policy) in alone.iter_mut().enumerate() {
+                    assert_eq!(
+                        thrusts[lane],
+                        policy.act(&observation(lane, step)),
+                        "step {step}"
+                    );
+                }
+            }
+            batch.reset();
+            alone.iter_mut().for_each(|p| p.reset());
+            for lane in 0..lanes {
+                batch.observe(lane, &observation(lane, 0));
+            }
+            batch.act(&mut thrusts);
+            assert_eq!(
+                thrusts[lanes - 1],
+                alone[lanes - 1].act(&observation(lanes - 1, 0))
+            );
+        }
+    }
+}
