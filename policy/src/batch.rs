@@ -18,8 +18,8 @@ use crate::features::Feature;
 #[cfg(test)]
 use crate::mlp::OutputActivation;
 use crate::mlp::{Mlp, MlpPolicy, empty_sum};
+use crate::neural::OUTPUT_COUNT;
 use crate::neural::{Activation, INPUT_COUNT, Network, NeuralPolicy, activate, sigmoid};
-use crate::neural::{OUTPUT_COUNT, eight_and_remainder};
 use crate::observation::{Observation, Policy};
 
 /// States in one group: the vector lanes (eight `f32` fill one AVX2 register).
@@ -127,12 +127,24 @@ fn dot_block<W: Weights, const OB: usize>(
         }
     }
     let bias = w.block::<OB>(biases + first);
+    // `neural::eight_and_remainder`'s sum, one vector add at a time (written lane by lane, the
+    // compiler left it scalar).
     for b in 0..OB {
-        for l in 0..LANES {
-            out[first + b][l] =
-                bias[b][l] + eight_and_remainder(|k| partial[k][b][l], remainder[b][l]);
-        }
+        let p = |k: usize| partial[k][b];
+        let low = add(add(p(0), p(4)), add(p(1), p(5)));
+        let high = add(add(p(2), p(6)), add(p(3), p(7)));
+        out[first + b] = add(bias[b], add(add(low, high), remainder[b]));
     }
+}
+
+/// Lane-wise `a + b`.
+#[inline(always)]
+fn add(a: Lanes, b: Lanes) -> Lanes {
+    let mut sum = a;
+    for (s, b) in sum.iter_mut().zip(b) {
+        *s += b;
+    }
+    sum
 }
 
 /// The report network's hidden layer for one group: each unit starts at its bias and adds
