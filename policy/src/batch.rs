@@ -78,14 +78,47 @@ fn dot_layer<W: Weights>(w: &W, weights: usize, biases: usize, x: &[Lanes], out:
         dot_block::<W, 8>(w, weights, biases, o, x, out);
         o += 8;
     }
-    while o + 2 <= n_out {
-        dot_block::<W, 2>(w, weights, biases, o, x, out);
-        o += 2;
-    }
     while o < n_out {
-        dot_block::<W, 1>(w, weights, biases, o, x, out);
+        dot_one(w, weights, biases, o, x, out);
         o += 1;
     }
+}
+
+/// [`dot_block`] for one output (an output layer's two): its eight partial sums advance
+/// together, input `i` into sum `i % 8` as before, so the additions are eight independent
+/// chains instead of one or two waiting on each other.
+#[inline(always)]
+fn dot_one<W: Weights>(
+    w: &W,
+    weights: usize,
+    biases: usize,
+    o: usize,
+    x: &[Lanes],
+    out: &mut [Lanes],
+) {
+    let n_out = out.len();
+    let whole = x.len() / 8 * 8;
+    let mut partial = [[0.0f32; LANES]; 8];
+    for (eight, x) in x[..whole].chunks_exact(8).enumerate() {
+        for (k, (partial, xi)) in partial.iter_mut().zip(x).enumerate() {
+            let [wv] = w.block::<1>(weights + (eight * 8 + k) * n_out + o);
+            for l in 0..LANES {
+                partial[l] += wv[l] * xi[l];
+            }
+        }
+    }
+    let mut remainder = [empty_sum(); LANES];
+    for (i, xi) in x.iter().enumerate().skip(whole) {
+        let [wv] = w.block::<1>(weights + i * n_out + o);
+        for l in 0..LANES {
+            remainder[l] += wv[l] * xi[l];
+        }
+    }
+    let [bias] = w.block::<1>(biases + o);
+    let p = |k: usize| partial[k];
+    let low = add(add(p(0), p(4)), add(p(1), p(5)));
+    let high = add(add(p(2), p(6)), add(p(3), p(7)));
+    out[o] = add(bias, add(add(low, high), remainder));
 }
 
 #[inline(always)]
@@ -194,7 +227,142 @@ fn sequential_block<W: Weights, const OB: usize>(
 
 #[inline(always)]
 fn activate_lanes(values: &mut [Lanes], activation: Activation) {
+    #[cfg(target_arch = "x86_64")]
+    if matches!(activation, Activation::Sigmoid | Activation::Tanh)
+        && std::arch::is_x86_feature_detected!("avx2")
+    {
+        // SAFETY: the CPU has AVX2, checked just above.
+        #[allow(unsafe_code)]
+        unsafe {
+            exp_avx2::activate(values, activation == Activation::Tanh)
+        };
+        return;
+    }
     activate(values.as_flattened_mut(), activation);
+}
+
+/// `sigmoid` and `tanh` of whole groups in AVX2 registers, four groups' `exp` chains side by
+/// side: one chain is some 70 cycles of dependent operations, and one after another the
+/// scheduler sees only a couple of them at once. Written with intrinsics because the
+/// compiler, given the same interleaving in plain code, shuffles lanes between registers.
+/// The operations are [`crate::neural`]'s `exp_f32`, `sigmoid` and `tanh` one for one, so
+/// the bits are theirs (`activations_are_the_scalar_ones_bit_for_bit`).
+#[cfg(target_arch = "x86_64")]
+mod exp_avx2 {
+    use std::arch::x86_64::*;
+
+    use super::Lanes;
+
+    const LOG2_E: f32 = std::f32::consts::LOG2_E;
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const SHIFT: f32 = 12_582_912.0;
+    const POLYNOMIAL: [f32; 6] = [
+        1.987_569_1e-4,
+        1.398_2e-3,
+        8.333_452e-3,
+        4.166_579_6e-2,
+        1.666_666_5e-1,
+        0.5,
+    ];
+
+    /// Each value `v` becomes `tanh(v)` (`tanh`) or `sigmoid(v)`.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn activate(values: &mut [Lanes], tanh: bool) {
+        let (quads, rest) = values.as_chunks_mut::<4>();
+        for quad in quads {
+            apply(quad, tanh);
+        }
+        for group in rest {
+            apply(std::array::from_mut(group), tanh);
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn apply<const K: usize>(groups: &mut [Lanes; K], tanh: bool) {
+        let mut x = [_mm256_setzero_ps(); K];
+        for (x, group) in x.iter_mut().zip(groups.iter()) {
+            // SAFETY: `group` is eight readable `f32`s; `loadu` needs no alignment.
+            #[allow(unsafe_code)]
+            let loaded = unsafe { _mm256_loadu_ps(group.as_ptr()) };
+            *x = loaded;
+        }
+        let y = if tanh {
+            // `2 / (1 + exp(-2 x)) - 1`
+            let mut t = x;
+            for t in &mut t {
+                *t = _mm256_mul_ps(_mm256_set1_ps(-2.0), *t);
+            }
+            let mut e = exp(t);
+            for e in &mut e {
+                let sum = _mm256_add_ps(_mm256_set1_ps(1.0), *e);
+                let quotient = _mm256_div_ps(_mm256_set1_ps(2.0), sum);
+                *e = _mm256_sub_ps(quotient, _mm256_set1_ps(1.0));
+            }
+            e
+        } else {
+            // `1 / (1 + exp(-x))`, the negation a sign flip as `-x` is.
+            let mut t = x;
+            for t in &mut t {
+                *t = _mm256_xor_ps(*t, _mm256_set1_ps(-0.0));
+            }
+            let mut e = exp(t);
+            for e in &mut e {
+                let sum = _mm256_add_ps(_mm256_set1_ps(1.0), *e);
+                *e = _mm256_div_ps(_mm256_set1_ps(1.0), sum);
+            }
+            e
+        };
+        for (group, y) in groups.iter_mut().zip(y) {
+            // SAFETY: `group` is eight writable `f32`s; `storeu` needs no alignment.
+            #[allow(unsafe_code)]
+            unsafe {
+                _mm256_storeu_ps(group.as_mut_ptr(), y)
+            };
+        }
+    }
+
+    /// `exp_f32` of each lane: the same operations in the same order.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn exp<const K: usize>(mut x: [__m256; K]) -> [__m256; K] {
+        let mut shifted = x;
+        let mut r = x;
+        for k in 0..K {
+            // `x.clamp(-87, 88)`: max(min, x) and min(max, x) keep x when it is NaN, as
+            // `clamp` does.
+            x[k] = _mm256_max_ps(_mm256_set1_ps(-87.0), x[k]);
+            x[k] = _mm256_min_ps(_mm256_set1_ps(88.0), x[k]);
+            shifted[k] = _mm256_add_ps(
+                _mm256_mul_ps(x[k], _mm256_set1_ps(LOG2_E)),
+                _mm256_set1_ps(SHIFT),
+            );
+        }
+        for k in 0..K {
+            let n = _mm256_sub_ps(shifted[k], _mm256_set1_ps(SHIFT));
+            let high = _mm256_sub_ps(x[k], _mm256_mul_ps(n, _mm256_set1_ps(LN2_HI)));
+            r[k] = _mm256_sub_ps(high, _mm256_mul_ps(n, _mm256_set1_ps(LN2_LO)));
+        }
+        let mut p = [_mm256_set1_ps(POLYNOMIAL[0]); K];
+        for c in &POLYNOMIAL[1..] {
+            for k in 0..K {
+                p[k] = _mm256_add_ps(_mm256_mul_ps(p[k], r[k]), _mm256_set1_ps(*c));
+            }
+        }
+        for k in 0..K {
+            // `p * r * r + r + 1`, left to right.
+            let prr = _mm256_mul_ps(_mm256_mul_ps(p[k], r[k]), r[k]);
+            let e_r = _mm256_add_ps(_mm256_add_ps(prr, r[k]), _mm256_set1_ps(1.0));
+            let n_bits = _mm256_sub_epi32(
+                _mm256_castps_si256(shifted[k]),
+                _mm256_set1_epi32(SHIFT.to_bits() as i32),
+            );
+            let scale = _mm256_slli_epi32::<23>(_mm256_add_epi32(n_bits, _mm256_set1_epi32(127)));
+            x[k] = _mm256_mul_ps(e_r, _mm256_castsi256_ps(scale));
+        }
+        x
+    }
 }
 
 /// Scratch for batched passes: two layers' worth of one group's values.
@@ -693,6 +861,59 @@ mod tests {
         match (i * 31 + s * 17) % 23 {
             0 => -0.0,
             v => v as f32 / 7.0 - 1.5,
+        }
+    }
+
+    /// Every `f32` class the activations meet: zeros of both signs, tiny, the clamp's edges
+    /// and beyond, huge, infinities and NaN, and a sweep of ordinary values; seven groups
+    /// (a quad and three single groups) of each.
+    #[test]
+    fn activations_are_the_scalar_ones_bit_for_bit() {
+        let mut values = vec![
+            0.0,
+            -0.0,
+            1e-45,
+            -1e-45,
+            1e-38,
+            43.5,
+            -43.5,
+            44.0,
+            -44.0,
+            87.0,
+            -87.0,
+            88.0,
+            -88.0,
+            1e30,
+            -1e30,
+            f32::MAX,
+            f32::MIN,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+        ];
+        let mut x = -50.0f32;
+        while values.len() < 7 * LANES * 40 {
+            values.push(x);
+            x += 0.0917;
+        }
+        for activation in [Activation::Sigmoid, Activation::Tanh] {
+            for chunk in values.chunks(7 * LANES) {
+                let mut groups: Vec<Lanes> = chunk
+                    .chunks(LANES)
+                    .map(|c| std::array::from_fn(|l| c.get(l).copied().unwrap_or(0.5)))
+                    .collect();
+                let mut expected = groups.clone();
+                activate(expected.as_flattened_mut(), activation);
+                activate_lanes(&mut groups, activation);
+                for (got, want) in groups.as_flattened().iter().zip(expected.as_flattened()) {
+                    assert_eq!(
+                        got.to_bits(),
+                        want.to_bits(),
+                        "{activation:?}: {got} against {want}"
+                    );
+                }
+            }
         }
     }
 
