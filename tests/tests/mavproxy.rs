@@ -187,7 +187,14 @@ fn mavproxy_loads_a_wpl_file_with_its_home_in_frame_0_flies_it_and_saves_it_for_
     proxy.console.expect("Detected vehicle 1:1");
     proxy.say(&format!("wp load {}", wpl.display()));
     proxy.console.expect(&format!("Sent all {items} waypoints"));
-    // Accepted whole: the vehicle counts every line, the home included.
+    // Accepted whole: the vehicle counts every line, the home included. MAVProxy says "Sent
+    // all" when the last item leaves it, before the vehicle has stored the mission: wait for
+    // the vehicle's MISSION_CURRENT to carry it.
+    watch
+        .wait_for(WAIT, |m| {
+            matches!(m, MavMessage::MISSION_CURRENT(c) if c.total == items as u16).then_some(())
+        })
+        .expect("MISSION_CURRENT with the whole mission");
     assert_eq!(watch.mission_count(WAIT), items as u16);
     proxy.say("long MISSION_START 0 0");
     let flight = Duration::from_secs(60);
