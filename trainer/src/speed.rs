@@ -166,7 +166,7 @@ pub const BATCH_SIZES: [usize; 4] = [1, 8, 64, 256];
 /// multiply-adds against the peak), then the model flying lockstep flights with each.
 fn bench_batched(sim: &SimConfig, targets: &[vehicle_sim::Target], steps: u64) -> Vec<BenchResult> {
     let mut rows = Vec::new();
-    let mut peak = measure("mul+add peak (f32, 12 chains)", steps * 40, |n| {
+    let mut peak = measure("mul+add peak (f32, 12 chains)", steps * 400, |n| {
         let rounds = n / (12 * policy::batch::LANES as u64);
         black_box(policy::batch::multiply_add_peak(rounds));
     });
@@ -193,7 +193,7 @@ fn bench_batched(sim: &SimConfig, targets: &[vehicle_sim::Target], steps: u64) -
             let mut outputs = vec![[[0.0f32; policy::batch::LANES]; 2]; groups];
             let mut scratch = BatchScratch::default();
             // About the same work per row: passes of `batch` states.
-            let states = (steps / 4 / macs.max(1) * 10).max(batch as u64);
+            let states = (steps * 2 / macs.max(1) * 10).max(batch as u64);
             let row = measure(what, states / batch as u64 * batch as u64, |n| {
                 for _ in 0..n / batch as u64 {
                     match layers.len() {
