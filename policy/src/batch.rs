@@ -659,6 +659,8 @@ impl<P: Policy> BatchPolicy for EachAlone<P> {
 #[derive(Debug, Clone)]
 struct Lockstep {
     lanes: usize,
+    /// What the fed-back inputs hold before the first step (the single policy's).
+    initial_outputs: [f32; 2],
     last_outputs: Vec<[f32; 2]>,
     inputs: Vec<Lanes>,
     outputs: Vec<[Lanes; 2]>,
@@ -666,19 +668,28 @@ struct Lockstep {
 }
 
 impl Lockstep {
-    fn new(lanes: usize, n_in: usize) -> Self {
+    fn new(lanes: usize, n_in: usize, initial_outputs: [f32; 2]) -> Self {
         let groups = groups_for(lanes);
         Self {
             lanes,
-            last_outputs: vec![MlpPolicy::INITIAL_OUTPUTS; lanes],
+            initial_outputs,
+            last_outputs: vec![initial_outputs; lanes],
             inputs: vec![[0.0; LANES]; groups * n_in],
             outputs: vec![[[0.0; LANES]; 2]; groups],
             scratch: BatchScratch::default(),
         }
     }
 
-    fn set_input(&mut self, n_in: usize, lane: usize, i: usize, value: f32) {
-        self.inputs[lane / LANES * n_in + i][lane % LANES] = value;
+    fn reset(&mut self) {
+        self.last_outputs.fill(self.initial_outputs);
+    }
+
+    /// Writes one lane's inputs into its group.
+    fn set_inputs(&mut self, lane: usize, values: &[f32]) {
+        let n_in = values.len();
+        for (i, &value) in values.iter().enumerate() {
+            self.inputs[lane / LANES * n_in + i][lane % LANES] = value;
+        }
     }
 
     /// Each lane's outputs, kept for feedback and written as thrusts.
@@ -697,6 +708,8 @@ impl Lockstep {
 pub struct MlpBatch {
     mlp: Mlp,
     features: Vec<Feature>,
+    /// One lane's inputs, before they go to their group.
+    row: Vec<f32>,
     lockstep: Lockstep,
 }
 
@@ -704,8 +717,9 @@ impl MlpBatch {
     pub fn new(policy: &MlpPolicy, lanes: usize) -> Self {
         let mlp = policy.mlp().clone();
         Self {
-            lockstep: Lockstep::new(lanes, mlp.inputs()),
+            lockstep: Lockstep::new(lanes, mlp.inputs(), MlpPolicy::INITIAL_OUTPUTS),
             features: policy.features().to_vec(),
+            row: vec![0.0; mlp.inputs()],
             mlp,
         }
     }
@@ -717,17 +731,14 @@ impl BatchPolicy for MlpBatch {
     }
 
     fn reset(&mut self) {
-        self.lockstep.last_outputs.fill(MlpPolicy::INITIAL_OUTPUTS);
+        self.lockstep.reset();
     }
 
     #[inline]
     fn observe(&mut self, lane: usize, observation: &Observation) {
-        let n_in = self.features.len();
         let last = self.lockstep.last_outputs[lane];
-        for (i, feature) in self.features.iter().enumerate() {
-            let value = feature.value(observation, last) as f32;
-            self.lockstep.set_input(n_in, lane, i, value);
-        }
+        Feature::fill(&self.features, observation, last, &mut self.row);
+        self.lockstep.set_inputs(lane, &self.row);
     }
 
     fn act(&mut self, thrusts: &mut [Thrusts]) {
@@ -760,7 +771,7 @@ impl NeuralBatch {
     pub fn shared(network: &Network, lanes: usize) -> Self {
         Self {
             networks: Networks::Shared(network.clone()),
-            lockstep: Lockstep::new(lanes, INPUT_COUNT),
+            lockstep: Lockstep::new(lanes, INPUT_COUNT, NeuralPolicy::INITIAL_OUTPUTS),
         }
     }
 
@@ -768,7 +779,7 @@ impl NeuralBatch {
     pub fn per_lane(networks: &[&Network]) -> Self {
         Self {
             networks: Networks::PerLane(NetworkLanes::new(networks)),
-            lockstep: Lockstep::new(networks.len(), INPUT_COUNT),
+            lockstep: Lockstep::new(networks.len(), INPUT_COUNT, NeuralPolicy::INITIAL_OUTPUTS),
         }
     }
 }
@@ -779,15 +790,13 @@ impl BatchPolicy for NeuralBatch {
     }
 
     fn reset(&mut self) {
-        self.lockstep.last_outputs.fill(MlpPolicy::INITIAL_OUTPUTS);
+        self.lockstep.reset();
     }
 
     #[inline]
     fn observe(&mut self, lane: usize, observation: &Observation) {
         let inputs = NeuralPolicy::inputs(observation, self.lockstep.last_outputs[lane]);
-        for (i, value) in inputs.into_iter().enumerate() {
-            self.lockstep.set_input(INPUT_COUNT, lane, i, value);
-        }
+        self.lockstep.set_inputs(lane, &inputs);
     }
 
     fn act(&mut self, thrusts: &mut [Thrusts]) {

@@ -115,31 +115,20 @@ impl Tuning<'_> {
             .net
             .mlp_with(params)
             .and_then(|mlp| MlpPolicy::new(mlp, self.features.to_vec()).ok());
-        let total = Fitness {
-            reward: 0.0,
-            hits: 0,
-            steps: 0,
-        };
         let Some(student) = student else {
             return Fitness {
                 reward: f64::NEG_INFINITY,
-                ..total
+                ..Fitness::ZERO
             };
         };
         let mut batch = MlpBatch::new(&student, flights.len());
         let flights: Vec<&FitnessFlight> = flights.iter().collect();
-        lockstep_fitness(
+        Fitness::sum(lockstep_fitness(
             &mut batch,
             self.sim,
             &flights,
             steps,
             &self.config.finetune.rewards,
-        )
-        .into_iter()
-        .fold(total, |total, f| Fitness {
-            reward: total.reward + f.reward,
-            hits: total.hits + f.hits,
-            steps: total.steps + f.steps,
-        })
+        ))
     }
 }

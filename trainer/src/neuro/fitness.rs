@@ -16,6 +16,25 @@ pub struct Fitness {
     pub steps: u64,
 }
 
+impl Fitness {
+    /// Nothing flown.
+    pub const ZERO: Fitness = Fitness {
+        reward: 0.0,
+        hits: 0,
+        steps: 0,
+    };
+
+    /// Several flights' fitness added up in order, from [`Fitness::ZERO`] (the order of the
+    /// rewards' sum is part of the shipped results).
+    pub fn sum(flights: impl IntoIterator<Item = Fitness>) -> Fitness {
+        flights.into_iter().fold(Fitness::ZERO, |total, f| Fitness {
+            reward: total.reward + f.reward,
+            hits: total.hits + f.hits,
+            steps: total.steps + f.steps,
+        })
+    }
+}
+
 /// One fitness flight: its targets, how old the states the network sees are, and how many
 /// upcoming targets it is shown (0 for the report's network).
 #[derive(Debug, Clone)]
@@ -205,20 +224,10 @@ pub fn policy_flights_fitness<P: Policy>(
     steps: u64,
     rewards: &NeuroRewards,
 ) -> Fitness {
-    flights.iter().fold(
-        Fitness {
-            reward: 0.0,
-            hits: 0,
-            steps: 0,
-        },
-        |total, flight| {
-            let f = policy_fitness(policy, sim, flight, steps, rewards);
-            Fitness {
-                reward: total.reward + f.reward,
-                hits: total.hits + f.hits,
-                steps: total.steps + f.steps,
-            }
-        },
+    Fitness::sum(
+        flights
+            .iter()
+            .map(|flight| policy_fitness(policy, sim, flight, steps, rewards)),
     )
 }
 

@@ -239,20 +239,7 @@ pub fn generation_fitness(
     // Summed flight by flight, as `flights_fitness` folds them.
     flown
         .chunks(flights.len().max(1))
-        .map(|per_flight| {
-            per_flight.iter().fold(
-                Fitness {
-                    reward: 0.0,
-                    hits: 0,
-                    steps: 0,
-                },
-                |total, f| Fitness {
-                    reward: total.reward + f.reward,
-                    hits: total.hits + f.hits,
-                    steps: total.steps + f.steps,
-                },
-            )
-        })
+        .map(|per_flight| Fitness::sum(per_flight.iter().copied()))
         .collect()
 }
 
