@@ -215,6 +215,7 @@ impl ExpertFile {
         let sim = vehicle_sim::SimConfig {
             model: self.model,
             world: self.world,
+            disturbances: vehicle_sim::Disturbances::CALM,
         };
         sim.validate()
             .map_err(|error| PolicyFileError::Model(error.to_string()))

@@ -26,4 +26,7 @@ pub use codec::{DecodeStats, Frame, decode_datagram, encode};
 pub use endpoint::{Endpoint, EndpointError};
 pub use mavlink::dialects::common::MavMessage;
 pub use sender::Sender;
-pub use sim::{actuator_message, parse_actuators, parse_state, state_message};
+pub use sim::{
+    GroundTruth, actuator_message, parse_actuators, parse_ground_truth, parse_state, state_message,
+    state_message_with_truth,
+};

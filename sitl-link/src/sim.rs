@@ -8,6 +8,13 @@
 //!   MAVLink reader sees), `data[6..12]` and `data[13..19]` the rest of each `f64`, and
 //!   `data[12]` = the sim's step index modulo 2^24.
 //!
+//! With disturbances the state is what the vehicle's sensors report, and the message carries
+//! the simulator's ground truth too (as PX4 SITL publishes `vehicle_local_position_groundtruth`
+//! beside the estimate), for logs and replays, never for control: `data[19..37]` the true state,
+//! `data[37..43]` each motor's lagged command, `data[43..49]` the wind (x, y, m/s), `data[49..52]`
+//! the step index, each `f64` as three terms in the layout above, and `data[52]` = 1 when the
+//! block is there ([`GroundTruth`]).
+//!
 //! The rest: an `f64` is sent as three `f32`s, `high = f32(value)`, `middle = f32(value -
 //! high)`, `low = value - high - middle`, whose sum is the `f64` again, bit for bit (three 24-bit
 //! significands hold its 53 bits) for any value of magnitude above ~1e-23 (below, `low` falls
@@ -47,8 +54,51 @@ fn join([high, middle, low]: [f32; 3]) -> f64 {
     }
 }
 
+/// What the simulator knows and the vehicle's sensors do not report (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GroundTruth {
+    /// The true state, in the state's order.
+    pub state: [f64; 6],
+    /// Each motor's lagged command, fraction of full thrust.
+    pub motors: [f64; 2],
+    /// The wind, m/s (x, y).
+    pub wind_mps: [f64; 2],
+    /// The sim's step index.
+    pub step_index: u64,
+}
+
+/// Where the ground-truth block starts in `data`, and its flag.
+const TRUTH_AT: usize = 19;
+const TRUTH_FLAG: usize = 52;
+
+/// `values` as blocks of highs, middles and lows from `data[at]`.
+fn put(data: &mut [f32; 58], at: usize, values: &[f64]) {
+    let n = values.len();
+    for (i, &value) in values.iter().enumerate() {
+        let [high, middle, low] = split(value);
+        data[at + i] = high;
+        data[at + n + i] = middle;
+        data[at + 2 * n + i] = low;
+    }
+}
+
+fn get<const N: usize>(data: &[f32; 58], at: usize) -> [f64; N] {
+    std::array::from_fn(|i| join([data[at + i], data[at + N + i], data[at + 2 * N + i]]))
+}
+
 /// The sim's state message for `time_usec`.
 pub fn state_message(time_usec: u64, step_index: u64, state: &[f64; 6]) -> MavMessage {
+    state_message_with_truth(time_usec, step_index, state, None)
+}
+
+/// [`state_message`] for a disturbed vehicle: `state` as its sensors report it, and the
+/// ground truth beside it.
+pub fn state_message_with_truth(
+    time_usec: u64,
+    step_index: u64,
+    state: &[f64; 6],
+    truth: Option<&GroundTruth>,
+) -> MavMessage {
     let mut data = [0.0f32; 58];
     for (i, &value) in state.iter().enumerate() {
         let [high, middle, low] = split(value);
@@ -57,6 +107,13 @@ pub fn state_message(time_usec: u64, step_index: u64, state: &[f64; 6]) -> MavMe
         data[13 + i] = low;
     }
     data[12] = (step_index % (1 << 24)) as f32;
+    if let Some(truth) = truth {
+        put(&mut data, TRUTH_AT, &truth.state);
+        put(&mut data, TRUTH_AT + 18, &truth.motors);
+        put(&mut data, TRUTH_AT + 24, &truth.wind_mps);
+        put(&mut data, TRUTH_AT + 30, &[truth.step_index as f64]);
+        data[TRUTH_FLAG] = 1.0;
+    }
     MavMessage::DEBUG_FLOAT_ARRAY(DEBUG_FLOAT_ARRAY_DATA {
         time_usec,
         array_id: 0,
@@ -75,6 +132,23 @@ pub fn parse_state(message: &MavMessage) -> Option<(u64, [f64; 6])> {
     }
     let v = |i: usize| join([d.data[i], d.data[6 + i], d.data[13 + i]]);
     Some((d.time_usec, std::array::from_fn(v)))
+}
+
+/// The ground truth of a sim state message, if `message` is one that carries it.
+pub fn parse_ground_truth(message: &MavMessage) -> Option<GroundTruth> {
+    let MavMessage::DEBUG_FLOAT_ARRAY(d) = message else {
+        return None;
+    };
+    if d.name.to_str().ok()? != SIM_STATE_NAME || d.data[TRUTH_FLAG] != 1.0 {
+        return None;
+    }
+    let [step_index] = get::<1>(&d.data, TRUTH_AT + 30);
+    Some(GroundTruth {
+        state: get(&d.data, TRUTH_AT),
+        motors: get(&d.data, TRUTH_AT + 18),
+        wind_mps: get(&d.data, TRUTH_AT + 24),
+        step_index: step_index as u64,
+    })
 }
 
 /// The autopilot's actuator message answering the state at `time_usec`.
@@ -128,6 +202,30 @@ mod tests {
         let (time, decoded) = parse_state(&message).unwrap();
         assert_eq!(time, 1_230_000);
         assert_eq!(decoded.map(f64::to_bits), state.map(f64::to_bits));
+    }
+
+    #[test]
+    fn the_ground_truth_rides_beside_the_state_exactly() {
+        let state = [0.1, -0.2, 0.3, -0.4, 0.05, -0.06];
+        let truth = GroundTruth {
+            state: [0.123_456_789_012_3, -0.3, 1e-9, 0.7, -0.01, 2.5],
+            motors: [0.512_345_678_9, 0.5],
+            wind_mps: [0.1 + 1e-12, -0.03],
+            step_index: 123_456_789,
+        };
+        let message = over_the_wire(&state_message_with_truth(1_000, 77, &state, Some(&truth)));
+        assert_eq!(parse_state(&message), Some((1_000, state)));
+        let decoded = parse_ground_truth(&message).unwrap();
+        assert_eq!(decoded, truth);
+        assert_eq!(
+            decoded.state.map(f64::to_bits),
+            truth.state.map(f64::to_bits)
+        );
+        // A calm sim's message has none.
+        assert_eq!(
+            parse_ground_truth(&over_the_wire(&state_message(0, 0, &state))),
+            None
+        );
     }
 
     #[test]

@@ -82,6 +82,7 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
         policy,
         &dir,
         &targets,
+        &[],
         &["--sim-seconds", &window],
         &["--duration-secs", &secs.to_string()],
     );
@@ -93,19 +94,25 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
     (sitl, offline, text)
 }
 
-/// The mission `targets` flown by `policy` through SITL (lockstep) with upload_mission.py's
-/// `upload_extra`, and replayed by `trainer eval --start-state` with `eval_extra`: each one's
-/// hit steps, as `trainer eval` counts them (0-based from the mission's first step; SITL's
-/// within the replay's length), and the upload script's output.
+/// The mission `targets` flown by `policy` through SITL (lockstep, vehicle-sim with
+/// `sim_args`) with upload_mission.py's `upload_extra`, and replayed by `trainer eval
+/// --start-state` with `eval_extra`: each one's hit steps, as `trainer eval` counts them
+/// (0-based from the mission's first step; SITL's within the replay's length), and the upload
+/// script's output.
 fn sitl_and_replay(
     policy: &str,
     dir: &Path,
     targets: &Path,
+    sim_args: &[&str],
     upload_extra: &[&str],
     eval_extra: &[&str],
 ) -> (Vec<u64>, Vec<u64>, String) {
     let log = dir.join("autopilot.log");
-    let mut stack = Stack::builder(policy).log(&log).trace_decisions().start();
+    let mut stack = Stack::builder(policy)
+        .sim_args(sim_args)
+        .log(&log)
+        .trace_decisions()
+        .start();
     let mut text = upload_exact(&stack, targets, upload_extra);
     // Stopped cleanly, so its log ends with its report (states overtaken, retries): what a
     // failed comparison is read with.
@@ -150,12 +157,10 @@ pub fn replay_mission(
     let log_text = std::fs::read_to_string(log).expect("read the autopilot's log");
     let (start_usec, start_state) = mission_start(&log_text);
     let csv = decisions_csv(log);
-    let mut eval = vec![
-        "--start-state",
-        &start_state,
-        "--decisions-csv",
-        csv.to_str().expect("UTF-8 path"),
-    ];
+    // The state, then (from a disturbed sim) `--disturbance-step K --start-motors L,R`.
+    let mut eval = vec!["--start-state"];
+    eval.extend(start_state.split_whitespace());
+    eval.extend(["--decisions-csv", csv.to_str().expect("UTF-8 path")]);
     eval.extend_from_slice(eval_extra);
     let offline = trainer_eval_with(policy, targets, &eval);
     let steps = offline["steps"].as_u64().expect("steps");
@@ -242,6 +247,7 @@ pub fn assert_sitl_parity_to_the_end(policy: &str, seed: u64, count: usize) -> u
         &dir,
         &targets,
         &[],
+        &[],
         // Longer than any mission it is asked for: the replay holds after its last hit.
         &["--hold-at-last", "--duration-secs", "120"],
     );
@@ -284,6 +290,59 @@ pub fn assert_sitl_parity_for(policy: &str, seed: u64, secs: u32) -> usize {
     assert!(!offline_steps.is_empty(), "{policy} on set {seed}: no hits");
     eprintln!(
         "{policy} on set {seed}: {} hits in {secs} s, each at the same step through SITL and trainer eval",
+        offline_steps.len()
+    );
+    offline_steps.len()
+}
+
+/// Parity in a disturbed world: `policy` on generated set `seed` for `secs` with vehicle-sim
+/// and `trainer eval` both given `--disturbances preset --disturbance-seed disturbance_seed`;
+/// the replay starts from the truth the sim sent with the mission's first state and joins the
+/// disturbances at its step. Every hit at the same step; returns the hits.
+pub fn assert_disturbed_sitl_parity(
+    policy: &str,
+    seed: u64,
+    secs: u32,
+    preset: &str,
+    disturbance_seed: u64,
+) -> usize {
+    let dir = temp_dir(&format!("parity-{preset}-{seed}"));
+    let targets = mission_exact_set(&dir, seed, 200);
+    let disturbance_seed = disturbance_seed.to_string();
+    let disturbances = [
+        "--disturbances",
+        preset,
+        "--disturbance-seed",
+        &disturbance_seed,
+    ];
+    let window = (secs + 1).to_string();
+    let duration = secs.to_string();
+    let mut eval_extra = vec!["--duration-secs", &duration];
+    eval_extra.extend(disturbances);
+    let (sitl_steps, offline_steps, text) = sitl_and_replay(
+        policy,
+        &dir,
+        &targets,
+        &disturbances,
+        &["--sim-seconds", &window],
+        &eval_extra,
+    );
+    assert!(
+        text.contains("--disturbance-step"),
+        "{policy} under {preset}: the autopilot logged no ground truth at the start\n{text}"
+    );
+    assert_eq!(
+        sitl_steps, offline_steps,
+        "{policy} on set {seed} under {preset} (seed {disturbance_seed}): hit steps through \
+         SITL vs trainer eval --start-state --disturbance-step\n{text}"
+    );
+    assert!(
+        !offline_steps.is_empty(),
+        "{policy} on set {seed} under {preset}: no hits"
+    );
+    eprintln!(
+        "{policy} on set {seed} under {preset}: {} hits in {secs} s, each at the same step \
+         through SITL and trainer eval",
         offline_steps.len()
     );
     offline_steps.len()

@@ -4,6 +4,7 @@
 //! ```toml
 //! [model]      # the flight model: see vehicle_sim::ModelParams
 //! [world]      # bounds and hit radius: see vehicle_sim::World
+//! [disturbances] # wind, motors, sensors, vehicle: see vehicle_sim::Disturbances (calm)
 //! [heuristic]  # ky = 1.0, kx = 0.5, abs_pitch_delta = 0.1, abs_thrust_delta = 0.3
 //! [eval]       # duration_secs = 120.0, divergence_radius_m = 10.0, look_ahead = 8,
 //!              # start_state = { x_m, y_m, velocity_x_mps, ... } (default: at rest at home),
@@ -23,7 +24,7 @@ use policy::HeuristicGains;
 use serde::{Deserialize, Serialize};
 use vehicle_sim::model::ModelParams;
 use vehicle_sim::targets::TargetArea;
-use vehicle_sim::{SimConfig, World};
+use vehicle_sim::{Disturbances, SimConfig, World};
 
 use crate::distill::DistillConfig;
 use crate::error::ConfigError;
@@ -36,6 +37,7 @@ use crate::qlearn::QLearnConfig;
 pub struct TrainerConfig {
     pub model: ModelParams,
     pub world: World,
+    pub disturbances: Disturbances,
     pub heuristic: HeuristicGains,
     pub eval: EvalSettings,
     pub targets: TargetArea,
@@ -90,6 +92,7 @@ impl TrainerConfig {
         SimConfig {
             model: self.model,
             world: self.world,
+            disturbances: self.disturbances,
         }
     }
 }

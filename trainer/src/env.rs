@@ -193,6 +193,13 @@ impl WaypointEnv {
         config.validate()?;
         let features = config.features()?;
         sim.validate().map_err(ConfigError::from)?;
+        if !sim.disturbances.is_calm() {
+            // Refused rather than ignored: the environment's step is not disturbed yet.
+            return Err(ConfigError::Invalid(
+                "field `disturbances`: the environments do not take disturbances yet".into(),
+            )
+            .into());
+        }
         let episode_steps = match config.episode {
             Episode::Training => config.episode_steps,
             Episode::Benchmark => step_count(120.0, sim.model.dt_secs),

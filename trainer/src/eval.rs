@@ -5,7 +5,8 @@ use std::fmt::Write as _;
 
 use policy::{Observation, Policy};
 use serde::{Deserialize, Serialize};
-use vehicle_sim::{SimConfig, State, Target};
+use vehicle_sim::disturbance::Truth;
+use vehicle_sim::{Disturbances, SimConfig, State, Target};
 
 use crate::flight::{DelayLine, Flight};
 
@@ -34,6 +35,21 @@ pub struct EvalSettings {
     /// its end.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub hold_at_last: bool,
+    /// With disturbances, the sim step the flight joins them at (its wind, noise and bias
+    /// streams as that many steps left them), and with it `start_state` is the true state.
+    /// Default 0: the flight's start is the disturbances' start. The autopilot logs it with
+    /// the mission's start (`--disturbance-step K`).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub disturbance_step: u64,
+    /// With motor lag, each motor's lagged command at the start (fraction of full thrust).
+    /// Default: none, the hover command (0.5, 0.5). The autopilot logs it with the mission's
+    /// start (`--start-motors L,R`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_motors: Option<[f64; 2]>,
+}
+
+fn is_zero(value: &u64) -> bool {
+    *value == 0
 }
 
 impl Default for EvalSettings {
@@ -44,6 +60,8 @@ impl Default for EvalSettings {
             look_ahead: policy::MAX_LOOK_AHEAD,
             start_state: None,
             hold_at_last: false,
+            disturbance_step: 0,
+            start_motors: None,
         }
     }
 }
@@ -77,6 +95,10 @@ pub struct FlightReport {
     pub saturated_share: f64,
     /// The state after the last step.
     pub final_state: State,
+    /// With disturbances: of the hits (judged on the reported state, as an autopilot judges
+    /// them), those whose true state was inside the radius too. `None` when calm.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub hits_in_truth: Option<usize>,
 }
 
 impl FlightReport {
@@ -107,6 +129,22 @@ impl FlightReport {
             "saturated_share": self.saturated_share,
             "final_state": self.final_state,
         })
+        .tap_truth(self.hits_in_truth)
+    }
+}
+
+/// Adds `hits_in_truth` to a report's JSON when there is one, so a calm flight's JSON is what
+/// it always was.
+trait TapTruth {
+    fn tap_truth(self, hits_in_truth: Option<usize>) -> Self;
+}
+
+impl TapTruth for serde_json::Value {
+    fn tap_truth(mut self, hits_in_truth: Option<usize>) -> Self {
+        if let Some(hits) = hits_in_truth {
+            self["hits_in_truth"] = hits.into();
+        }
+        self
     }
 }
 
@@ -123,6 +161,8 @@ pub struct EvalSummary<'a> {
     pub targets: &'a str,
     pub target_count: usize,
     pub settings: &'a EvalSettings,
+    /// The world's disturbances (printed unless calm).
+    pub disturbances: &'a Disturbances,
 }
 
 impl EvalSummary<'_> {
@@ -139,6 +179,15 @@ impl EvalSummary<'_> {
         }
         if self.settings.hold_at_last {
             out["hold_at_last"] = true.into();
+        }
+        if !self.disturbances.is_calm() {
+            out["disturbances"] = serde_json::json!(self.disturbances);
+            if self.settings.disturbance_step > 0 {
+                out["disturbance_step"] = self.settings.disturbance_step.into();
+            }
+            if let Some(motors) = self.settings.start_motors {
+                out["start_motors"] = serde_json::json!(motors);
+            }
         }
         out
     }
@@ -172,7 +221,20 @@ impl std::fmt::Display for EvalSummary<'_> {
             "duration:           {:.2} s ({} steps)",
             report.duration_secs, report.steps
         )?;
+        if !self.disturbances.is_calm() {
+            writeln!(
+                f,
+                "disturbances:       seed {} (wind, motors, sensors, vehicle as --json prints)",
+                self.disturbances.seed
+            )?;
+        }
         writeln!(f, "hits:               {}", report.hits)?;
+        if let Some(truth) = report.hits_in_truth {
+            writeln!(
+                f,
+                "hits in truth:      {truth} (the rest reported inside, truly not)"
+            )?;
+        }
         writeln!(f, "out of bounds:      {:.2} s", report.out_of_bounds_secs)?;
         match report.mean_secs_per_hit {
             Some(secs) => writeln!(f, "mean time per hit:  {secs:.2} s")?,
@@ -224,10 +286,8 @@ pub fn fly_with_decisions<P: Policy + ?Sized>(
     settings: &EvalSettings,
 ) -> (FlightReport, String) {
     let mut csv = format!("step,{}\n", policy::observation::DECISION_COLUMNS.join(","));
-    // Each record holds the state after its step; the policy acted on the one before.
-    let mut acted_on = settings.start_state.unwrap_or(State::START);
     let report = fly_observed(policy, sim, targets, settings, |record| {
-        let seen = Observation::new(acted_on, record.target);
+        let seen = Observation::new(record.acted_on, record.target);
         // Writing to a String cannot fail.
         let _ = writeln!(
             csv,
@@ -235,7 +295,6 @@ pub fn fly_with_decisions<P: Policy + ?Sized>(
             record.index,
             seen.decision_text(record.thrusts)
         );
-        acted_on = record.state;
     });
     (report, csv)
 }
@@ -245,7 +304,10 @@ pub fn fly_with_decisions<P: Policy + ?Sized>(
 pub struct StepRecord {
     /// Step index (0-based); the state is after it.
     pub index: u64,
+    /// The true state after the step.
     pub state: State,
+    /// The state the policy acted on (before the step; what the vehicle reported).
+    pub acted_on: State,
     pub thrusts: vehicle_sim::Thrusts,
     /// The target chased during the step.
     pub target: Target,
@@ -265,6 +327,13 @@ pub(crate) fn flight_for<'a>(
     }
     if let Some(start) = settings.start_state {
         flight = flight.starting_from(start, DelayLine::new(0, start));
+    }
+    if settings.disturbance_step > 0 || settings.start_motors.is_some() {
+        let mut truth = Truth::at_rest(settings.start_state.unwrap_or(State::START));
+        if let Some(motors) = settings.start_motors {
+            truth.motors = motors;
+        }
+        flight = flight.joining_at(settings.disturbance_step, truth);
     }
     flight
 }
@@ -287,7 +356,10 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let mut hit_steps = Vec::new();
     let mut activity = ThrustActivity::default();
     for index in 0..steps {
-        let step = flight.step(|observation| policy.act(observation));
+        let seen = flight.observe();
+        let acted_on = seen.state;
+        let thrusts = policy.act(seen);
+        let step = flight.advance(thrusts);
         activity.add(step.thrusts);
         if step.hit {
             hit_steps.push(index);
@@ -296,6 +368,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
         observe(&StepRecord {
             index,
             state,
+            acted_on,
             thrusts: step.thrusts,
             target: step.target,
             hits: flight.hits(),
@@ -326,6 +399,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
         thrust_change_per_step: activity.change_per_step(),
         saturated_share: activity.saturated_share(),
         final_state: flight.state(),
+        hits_in_truth: flight.truth_hits(),
     }
 }
 
@@ -422,6 +496,61 @@ mod tests {
         assert!(report.targets_exhausted);
         assert_eq!(report.out_of_bounds_secs, 0.0);
         assert!(!report.diverged);
+    }
+
+    /// What a disturbed SITL replay relies on offline: the flight joined at step k from the
+    /// truth there (`disturbance_step`, `start_state`, `start_motors`) flies on as the whole
+    /// flight does, for every preset; and a calm world's report has no truth count.
+    #[test]
+    fn a_disturbed_flight_joined_midway_flies_on_as_the_whole_flight() {
+        let targets = generate(4, 100, TargetArea::default());
+        let join_at = 1_234u64;
+        for name in vehicle_sim::disturbance::PRESETS {
+            let sim = SimConfig {
+                disturbances: Disturbances::preset(name).unwrap().with_seed(3),
+                ..SimConfig::default()
+            };
+            let whole = EvalSettings {
+                duration_secs: 30.0,
+                ..EvalSettings::default()
+            };
+            let mut truth_at_join = None;
+            let mut motors_at_join = None;
+            let mut hits_before = 0;
+            let mut policy = Heuristic::default();
+            let report = {
+                let mut flight = flight_for(&sim, &targets, &whole);
+                let mut hit_steps = Vec::new();
+                for index in 0..3_000u64 {
+                    if index == join_at {
+                        truth_at_join = Some(flight.state());
+                        motors_at_join = flight.disturbance().map(|d| d.truth().motors);
+                        hits_before = flight.hits();
+                    }
+                    let thrusts = policy.act(flight.observe());
+                    if flight.advance(thrusts).hit && index >= join_at {
+                        hit_steps.push(index - join_at);
+                    }
+                }
+                hit_steps
+            };
+            // The joined flight chases the targets the whole one had left.
+            let rest = &targets[hits_before..];
+            let joined = fly(
+                &mut Heuristic::default(),
+                &sim,
+                rest,
+                &EvalSettings {
+                    duration_secs: (3_000 - join_at) as f64 * 0.01,
+                    start_state: truth_at_join,
+                    disturbance_step: join_at,
+                    start_motors: motors_at_join,
+                    ..EvalSettings::default()
+                },
+            );
+            assert_eq!(joined.hit_steps, report, "{name}");
+            assert_eq!(joined.hits_in_truth.is_some(), name != "calm", "{name}");
+        }
     }
 
     #[test]

@@ -5,7 +5,8 @@
 
 use policy::observation::{Upcoming, upcoming_after};
 use policy::{BatchPolicy, Observation};
-use vehicle_sim::{SimConfig, State, Target, TargetQueue, Thrusts, step};
+use vehicle_sim::disturbance::Truth;
+use vehicle_sim::{Disturbance, SimConfig, State, Target, TargetQueue, Thrusts, step};
 
 /// The states a controller sees, `delay_steps` old: the start state until the flight is that
 /// old. With no delay it is the current state.
@@ -68,6 +69,12 @@ pub struct Flight<'a> {
     seen: Observation,
     /// The hit count `seen`'s targets are for; `usize::MAX` when they need a look-up.
     seen_hits: usize,
+    /// The world's disturbances (`sim.disturbances`), `None` when calm: then every step is
+    /// the seed's. Boxed: a calm flight stays small.
+    disturbance: Option<Box<Disturbance>>,
+    /// Hits whose true state was inside the radius too (disturbed flights judge hits on the
+    /// reported state).
+    truth_hits: usize,
 }
 
 impl<'a> Flight<'a> {
@@ -81,7 +88,20 @@ impl<'a> Flight<'a> {
             look_ahead: 0,
             seen: Observation::new(State::START, Target::ORIGIN),
             seen_hits: usize::MAX,
+            disturbance: Self::disturbance_for(sim, 0, Truth::at_rest(State::START)),
+            truth_hits: 0,
         }
+    }
+
+    fn disturbance_for(sim: &SimConfig, step_index: u64, truth: Truth) -> Option<Box<Disturbance>> {
+        (!sim.disturbances.is_calm()).then(|| {
+            Box::new(Disturbance::at_step(
+                &sim.disturbances,
+                &sim.model,
+                step_index,
+                truth,
+            ))
+        })
     }
 
     /// The same flight with `look_ahead` upcoming targets in every observation (at most
@@ -120,7 +140,7 @@ impl<'a> Flight<'a> {
             self.seen.upcoming = self.upcoming();
             self.seen_hits = hits;
         }
-        self.seen.state = self.delay.push(self.state);
+        self.seen.state = self.delay.push(self.sensed());
         &self.seen
     }
 
@@ -129,8 +149,21 @@ impl<'a> Flight<'a> {
     #[inline]
     pub fn advance(&mut self, thrusts: Thrusts) -> Step {
         let target = self.seen.target;
-        self.state = step(&self.sim.model, &self.state, thrusts);
-        let hit = self.queue.update(&self.sim.world, &self.state);
+        let hit = match &mut self.disturbance {
+            None => {
+                self.state = step(&self.sim.model, &self.state, thrusts);
+                self.queue.update(&self.sim.world, &self.state)
+            }
+            Some(disturbance) => {
+                self.state = disturbance.step(thrusts);
+                // Judged on what the vehicle reports, as an autopilot judges it.
+                let hit = self.queue.update(&self.sim.world, &disturbance.sensed());
+                if hit && self.sim.world.is_hit(&self.state, target) {
+                    self.truth_hits += 1;
+                }
+                hit
+            }
+        };
         Step {
             thrusts,
             target,
@@ -139,9 +172,29 @@ impl<'a> Flight<'a> {
         }
     }
 
-    /// The state now.
+    /// The true state now.
     pub fn state(&self) -> State {
         self.state
+    }
+
+    /// The state the vehicle reports now: the truth unless the sensors are disturbed.
+    #[inline]
+    pub fn sensed(&self) -> State {
+        match &self.disturbance {
+            None => self.state,
+            Some(disturbance) => disturbance.sensed(),
+        }
+    }
+
+    /// The disturbance process, when the world is not calm.
+    pub fn disturbance(&self) -> Option<&Disturbance> {
+        self.disturbance.as_deref()
+    }
+
+    /// Of the hits, those whose true state was inside the radius too; `None` when calm (every
+    /// hit is a true one then).
+    pub fn truth_hits(&self) -> Option<usize> {
+        self.disturbance.as_ref().map(|_| self.truth_hits)
     }
 
     /// The target now (the origin once the set is used up, as in the seed, unless holding at
@@ -154,7 +207,7 @@ impl<'a> Flight<'a> {
     /// goes), as an undelayed controller would see them.
     pub fn observation(&self) -> Observation {
         Observation {
-            state: self.state,
+            state: self.sensed(),
             target: self.queue.aim(),
             upcoming: self.upcoming(),
         }
@@ -190,12 +243,26 @@ impl<'a> Flight<'a> {
     pub fn starting_from(mut self, state: State, delay: DelayLine) -> Self {
         self.state = state;
         self.delay = delay;
+        self.disturbance = Self::disturbance_for(self.sim, 0, Truth::at_rest(state));
         self
     }
 
-    /// Puts the drone back at the start state; the targets go on where they were.
+    /// The same flight joining its disturbances at step `step_index` with the truth there
+    /// (a SITL mission started after a hold: its disturbances had run since the sim's
+    /// start). Nothing changes in a calm world.
+    pub fn joining_at(mut self, step_index: u64, truth: Truth) -> Self {
+        self.state = truth.state;
+        self.disturbance = Self::disturbance_for(self.sim, step_index, truth);
+        self
+    }
+
+    /// Puts the drone back at the start state; the targets go on where they were (and the
+    /// disturbances, from the same step).
     pub fn restart_from_start(&mut self) {
         self.state = State::START;
+        if let Some(disturbance) = &mut self.disturbance {
+            disturbance.restart_from(State::START);
+        }
     }
 }
 

@@ -17,24 +17,45 @@
 //! y_min_m = -0.5
 //! y_max_m = 0.5
 //! hit_radius_m = 0.1
+//!
+//! [disturbances]   # calm: see vehicle_sim::disturbance and docs/disturbances.md
+//! seed = 0
+//! [disturbances.wind]
+//! mean_x_mps = 0.0
+//! gust_sigma_mps = 0.0
 //! ```
 
 use serde::{Deserialize, Serialize};
 
+use crate::disturbance::Disturbances;
 use crate::model::ModelParams;
 use crate::world::World;
 
-/// The `[model]` and `[world]` tables. Other programs embed these tables in their own configs.
+/// The `[model]`, `[world]` and `[disturbances]` tables. Other programs embed these tables in
+/// their own configs.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     pub model: ModelParams,
     pub world: World,
+    /// Off (calm) by default: the seed's world.
+    pub disturbances: Disturbances,
 }
 
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum SimConfigError {
+    #[error("--disturbances {arg}: not a preset ({presets}) and not a readable file: {source}")]
+    DisturbancesArg {
+        arg: String,
+        presets: String,
+        source: std::io::Error,
+    },
+    #[error("disturbances file {path}: {source}")]
+    DisturbancesFile {
+        path: String,
+        source: Box<SimConfigError>,
+    },
     // Transparent: the parser's message is printed once in an error chain.
     #[error(transparent)]
     Toml(#[from] toml::de::Error),
@@ -57,7 +78,8 @@ impl SimConfig {
     /// Checks the values a flight cannot run with (the TOML parser checks types and names).
     pub fn validate(&self) -> Result<(), SimConfigError> {
         self.model.validate()?;
-        self.world.validate()
+        self.world.validate()?;
+        self.disturbances.validate()
     }
 }
 
@@ -150,6 +172,109 @@ impl World {
     }
 }
 
+impl Disturbances {
+    /// The `[disturbances]` table's fields as TOML text (`seed`, `[wind]`, `[motors]`,
+    /// `[sensors]`, `[vehicle]`), validated; absent fields are calm.
+    pub fn from_toml_str(text: &str) -> Result<Self, SimConfigError> {
+        let disturbances: Disturbances = toml::from_str(text)?;
+        disturbances.validate()?;
+        Ok(disturbances)
+    }
+
+    /// What `--disturbances PRESET|FILE` names: a preset, else a file of the table's fields.
+    /// The one place the binaries read it (a config file's reading, like `--config`'s).
+    pub fn from_arg(arg: &str) -> Result<Self, SimConfigError> {
+        if let Some(preset) = Self::preset(arg) {
+            return Ok(preset);
+        }
+        let text =
+            std::fs::read_to_string(arg).map_err(|source| SimConfigError::DisturbancesArg {
+                arg: arg.to_owned(),
+                presets: crate::disturbance::PRESETS.join(", "),
+                source,
+            })?;
+        Self::from_toml_str(&text).map_err(|source| SimConfigError::DisturbancesFile {
+            path: arg.to_owned(),
+            source: Box::new(source),
+        })
+    }
+
+    pub fn validate(&self) -> Result<(), SimConfigError> {
+        let non_negative = [
+            ("disturbances.wind.gust_sigma_mps", self.wind.gust_sigma_mps),
+            ("disturbances.wind.gust_tau_secs", self.wind.gust_tau_secs),
+            ("disturbances.motors.lag_tau_secs", self.motors.lag_tau_secs),
+            ("disturbances.motors.noise_sigma", self.motors.noise_sigma),
+            (
+                "disturbances.sensors.position_sigma_m",
+                self.sensors.position_sigma_m,
+            ),
+            (
+                "disturbances.sensors.velocity_sigma_mps",
+                self.sensors.velocity_sigma_mps,
+            ),
+            (
+                "disturbances.sensors.pitch_sigma_rad",
+                self.sensors.pitch_sigma_rad,
+            ),
+            (
+                "disturbances.sensors.pitch_rate_sigma_radps",
+                self.sensors.pitch_rate_sigma_radps,
+            ),
+            (
+                "disturbances.sensors.position_bias_m",
+                self.sensors.position_bias_m,
+            ),
+            (
+                "disturbances.sensors.velocity_bias_mps",
+                self.sensors.velocity_bias_mps,
+            ),
+            (
+                "disturbances.sensors.pitch_bias_rad",
+                self.sensors.pitch_bias_rad,
+            ),
+            (
+                "disturbances.sensors.pitch_rate_bias_radps",
+                self.sensors.pitch_rate_bias_radps,
+            ),
+            (
+                "disturbances.sensors.bias_tau_secs",
+                self.sensors.bias_tau_secs,
+            ),
+        ];
+        for (field, value) in non_negative {
+            check(field, value, value >= 0.0, "must be >= 0")?;
+        }
+        check(
+            "disturbances.wind.mean_x_mps",
+            self.wind.mean_x_mps,
+            true,
+            "must be finite",
+        )?;
+        check(
+            "disturbances.wind.mean_y_mps",
+            self.wind.mean_y_mps,
+            true,
+            "must be finite",
+        )?;
+        let spreads = [
+            ("disturbances.motors.gain_spread", self.motors.gain_spread),
+            ("disturbances.vehicle.mass_spread", self.vehicle.mass_spread),
+            ("disturbances.vehicle.drag_spread", self.vehicle.drag_spread),
+            ("disturbances.vehicle.arm_spread", self.vehicle.arm_spread),
+        ];
+        for (field, value) in spreads {
+            check(
+                field,
+                value,
+                (0.0..1.0).contains(&value),
+                "must be in [0, 1)",
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -184,5 +309,14 @@ mod tests {
         assert!(err.to_string().contains("mass"), "{err}");
         let err = SimConfig::from_toml_str("[world]\nhit_radius_m = \"big\"\n").unwrap_err();
         assert!(err.to_string().contains("hit_radius_m"), "{err}");
+        let err =
+            SimConfig::from_toml_str("[disturbances.vehicle]\nmass_spread = 1.5\n").unwrap_err();
+        assert!(
+            err.to_string().contains("disturbances.vehicle.mass_spread"),
+            "{err}"
+        );
+        let err =
+            SimConfig::from_toml_str("[disturbances.wind]\ngust_sigma_mps = -1\n").unwrap_err();
+        assert!(err.to_string().contains("gust_sigma_mps"), "{err}");
     }
 }

@@ -6,6 +6,7 @@
 //! - [`model`]: vehicle state, model parameters, thrust command and the seed's integrator.
 //! - [`world`]: screen bounds, the hit test and the queue of targets a flight consumes.
 //! - [`targets`]: seeded target-set generation and the `x,y` CSV format.
+//! - [`disturbance`]: wind, motors, sensors and vehicle randomisation, seeded, off by default.
 //! - [`config`]: the TOML configuration (`[model]`, `[world]`) with the seed's defaults.
 //! - `service` (feature `service`): the simulator as a MAVLink UDP service (the link itself is
 //!   the `sitl-link` crate); the only module here with I/O and async.
@@ -14,6 +15,7 @@
 //! positive pitch tilting the thrust towards +x. Units are metres, seconds, radians.
 
 pub mod config;
+pub mod disturbance;
 pub mod model;
 #[cfg(feature = "service")]
 pub mod service;
@@ -22,6 +24,7 @@ pub mod trig;
 pub mod world;
 
 pub use config::{SimConfig, SimConfigError};
-pub use model::{ModelParams, State, Thrusts, step};
+pub use disturbance::{Disturbance, Disturbances};
+pub use model::{ModelParams, State, Thrusts, step, step_in_wind};
 pub use targets::{Target, TargetSetError};
 pub use world::{Band, TargetQueue, World};

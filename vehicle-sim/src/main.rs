@@ -19,6 +19,16 @@ struct Cli {
     /// TOML with [model] and [world]; the seed's values when absent.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// Fly in a disturbed world: a preset (calm, breeze, gusty, noisy, sluggish, heavy,
+    /// storm) or a TOML file of the [disturbances] table's fields; replaces the config's
+    /// [disturbances] (docs/disturbances.md). The state sent is then what the sensors report,
+    /// with the ground truth beside it.
+    #[arg(long)]
+    disturbances: Option<String>,
+    /// Seed of the disturbances' draws (default: the table's `seed`, 0), as `trainer
+    /// --disturbance-seed` takes it: the same seed is the same wind at the same step.
+    #[arg(long)]
+    disturbance_seed: Option<u64>,
     /// Where to listen for the autopilot (udpin:HOST:PORT; port 0 picks a free one). Default
     /// udpin:0.0.0.0:4560+instance.
     #[arg(long)]
@@ -47,7 +57,7 @@ fn main() -> ExitCode {
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
-    let sim = match &cli.config {
+    let mut sim = match &cli.config {
         Some(path) => {
             let text = std::fs::read_to_string(path)
                 .with_context(|| format!("reading config {}", path.display()))?;
@@ -55,6 +65,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         None => SimConfig::default(),
     };
+    if let Some(arg) = &cli.disturbances {
+        sim.disturbances = vehicle_sim::Disturbances::from_arg(arg)?;
+    }
+    if let Some(seed) = cli.disturbance_seed {
+        sim.disturbances.seed = seed;
+    }
     let listen = cli
         .listen
         .clone()

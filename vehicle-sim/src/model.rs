@@ -158,6 +158,20 @@ fn clamp_fraction(value: f64) -> f64 {
 /// non-finite state by itself.
 #[inline(always)]
 pub fn step(params: &ModelParams, state: &State, thrusts: Thrusts) -> State {
+    // `v - 0.0` is `v` for every float, so still air is the seed's step, bit for bit (and the
+    // compiler drops the subtraction).
+    step_in_wind(params, state, thrusts, [0.0, 0.0])
+}
+
+/// [`step`] in a wind of `wind_mps` (x, y): the linear drag acts on the velocity relative to
+/// the air, `drag * (velocity - wind)`.
+#[inline(always)]
+pub fn step_in_wind(
+    params: &ModelParams,
+    state: &State,
+    thrusts: Thrusts,
+    wind_mps: [f64; 2],
+) -> State {
     let (thrusts, _) = thrusts.clamped();
     let half_dt = params.dt_secs / 2.0;
     let mass = params.mass_kg;
@@ -172,8 +186,8 @@ pub fn step(params: &ModelParams, state: &State, thrusts: Thrusts) -> State {
     let torque = (thrust_left - thrust_right) * params.turning_constant_m;
 
     // Drag terms are evaluated once, from the start-of-step velocities (the seed's choice).
-    let drag_x = params.linear_drag_per_s * state.velocity_x_mps;
-    let drag_y = params.linear_drag_per_s * state.velocity_y_mps;
+    let drag_x = params.linear_drag_per_s * (state.velocity_x_mps - wind_mps[0]);
+    let drag_y = params.linear_drag_per_s * (state.velocity_y_mps - wind_mps[1]);
     let pitch_acc =
         torque * inverse_mass - params.pitch_drag_per_s * state.pitch_velocity_radps.abs();
 

@@ -12,6 +12,10 @@
 //!   factor drops) rather than bursting the missed steps open loop: a 25 ms stall at 20x
 //!   would otherwise fly 50 steps on one stale command, enough to tumble the drone.
 //!
+//! With disturbances (`sim.disturbances`, calm by default) the sim steps them as every
+//! offline flight does ([`Disturbance`]), sends what the sensors report as the state, and the
+//! ground truth beside it (the true state, the motors, the wind; `sitl_link::GroundTruth`).
+//!
 //! The peer is whoever spoke last (udpin semantics).
 
 use std::future::Future;
@@ -23,6 +27,7 @@ use sitl_link::{DecodeStats, MavMessage, Sender};
 use tokio::net::UdpSocket;
 use tokio::time::{Instant, MissedTickBehavior, interval, interval_at, sleep_until};
 
+use crate::disturbance::Disturbance;
 use crate::{SimConfig, State, Thrusts, step};
 
 /// How the simulator advances time.
@@ -106,11 +111,16 @@ struct Sim {
     peer: Option<SocketAddr>,
     sender: Sender,
     report: ServiceReport,
+    /// `None` when calm.
+    disturbance: Option<Disturbance>,
 }
 
 impl Sim {
     fn new(config: ServiceConfig) -> Self {
+        let sim = &config.sim;
         Self {
+            disturbance: (!sim.disturbances.is_calm())
+                .then(|| Disturbance::new(&sim.disturbances, &sim.model, State::START)),
             sender: Sender::new(config.system_id, config.component_id, None),
             config,
             state: State::START,
@@ -130,7 +140,10 @@ impl Sim {
         if changed {
             self.report.clamped_commands += 1;
         }
-        self.state = step(&self.config.sim.model, &self.state, clamped);
+        self.state = match &mut self.disturbance {
+            None => step(&self.config.sim.model, &self.state, clamped),
+            Some(disturbance) => disturbance.step(clamped),
+        };
         self.index += 1;
     }
 
@@ -156,7 +169,24 @@ impl Sim {
     }
 
     async fn publish(&mut self, socket: &UdpSocket) {
-        let message = sitl_link::state_message(self.now_usec(), self.index, &self.state.to_array());
+        let message = match &self.disturbance {
+            None => sitl_link::state_message(self.now_usec(), self.index, &self.state.to_array()),
+            Some(disturbance) => {
+                let truth = disturbance.truth();
+                let ground_truth = sitl_link::GroundTruth {
+                    state: truth.state.to_array(),
+                    motors: truth.motors,
+                    wind_mps: disturbance.wind_mps(),
+                    step_index: self.index,
+                };
+                sitl_link::state_message_with_truth(
+                    self.now_usec(),
+                    self.index,
+                    &disturbance.sensed().to_array(),
+                    Some(&ground_truth),
+                )
+            }
+        };
         self.send(socket, &message).await;
     }
 

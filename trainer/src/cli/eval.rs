@@ -10,6 +10,21 @@ use super::io::{
     eval_settings, load_policy, open_log, parse_start_state, read_targets, write_output,
 };
 
+/// `--start-motors L,R`: two numbers in [0, 1].
+fn parse_motors(text: &str) -> Result<[f64; 2], String> {
+    let values = text
+        .split(',')
+        .map(|v| match v.trim().parse::<f64>() {
+            Ok(value) if (0.0..=1.0).contains(&value) => Ok(value),
+            _ => Err(format!("{v:?} is not a number in [0, 1]")),
+        })
+        .collect::<Result<Vec<f64>, String>>()?;
+    let count = values.len();
+    values
+        .try_into()
+        .map_err(|_| format!("{count} values, expected 2: LEFT,RIGHT"))
+}
+
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// `heuristic` (the seed's controller, gains from [heuristic]) or a policy file.
@@ -36,6 +51,14 @@ pub struct Args {
     /// the seed). With --start-state it replays a short SITL mission to its end.
     #[arg(long)]
     hold_at_last: bool,
+    /// With --disturbances: join them at this sim step (the true --start-state there), as
+    /// the autopilot logs it when a mission starts, to replay a disturbed SITL flight.
+    #[arg(long)]
+    disturbance_step: Option<u64>,
+    /// With motor lag: each motor's lagged command at the start, L,R (fraction of full
+    /// thrust; default 0.5,0.5), as the autopilot logs it when a mission starts.
+    #[arg(long, value_parser = parse_motors)]
+    start_motors: Option<[f64; 2]>,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -55,6 +78,8 @@ pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
     let mut settings = eval_settings(config, args.duration_secs, args.look_ahead)?;
     settings.start_state = args.start_state.or(settings.start_state);
     settings.hold_at_last |= args.hold_at_last;
+    settings.disturbance_step = args.disturbance_step.unwrap_or(settings.disturbance_step);
+    settings.start_motors = args.start_motors.or(settings.start_motors);
     let mut flier = load_policy(&args.policy, config)?;
     let sim = config.sim();
     let report: FlightReport = match (&args.rerun_save, &args.decisions_csv) {
@@ -77,6 +102,7 @@ pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
         targets: &targets,
         target_count: set.len(),
         settings: &settings,
+        disturbances: &sim.disturbances,
     };
     if args.json {
         println!("{}", summary.to_json());

@@ -23,6 +23,14 @@ pub struct Cli {
     /// the seed's and the report's values.
     #[arg(long, global = true)]
     config: Option<PathBuf>,
+    /// `eval` in a disturbed world: a preset (calm, breeze, gusty, noisy, sluggish,
+    /// heavy, storm) or a TOML file of the [disturbances] table's fields; replaces the
+    /// config's [disturbances] (docs/disturbances.md).
+    #[arg(long, global = true)]
+    disturbances: Option<String>,
+    /// Seed of the disturbances' draws (default: the table's `seed`, 0).
+    #[arg(long, global = true)]
+    disturbance_seed: Option<u64>,
     #[command(subcommand)]
     command: Command,
 }
@@ -53,7 +61,22 @@ enum Command {
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
-    let config = TrainerConfig::load(cli.config.as_deref())?;
+    let mut config = TrainerConfig::load(cli.config.as_deref())?;
+    if let Some(arg) = &cli.disturbances {
+        config.disturbances = vehicle_sim::Disturbances::from_arg(arg)?;
+    }
+    if let Some(seed) = cli.disturbance_seed {
+        config.disturbances.seed = seed;
+    }
+    // Only the benchmark flight steps the disturbances everywhere it steps the model; the
+    // learners' own loops (Q-learning's episodes, the teacher's labels) do not yet, and a
+    // half-disturbed training run would mislead.
+    if !config.disturbances.is_calm() && !matches!(cli.command, Command::Eval(_)) {
+        anyhow::bail!(
+            "disturbances (--disturbances or [disturbances]) are flown by `trainer eval` only \
+             so far; the learners do not take them yet"
+        );
+    }
     match cli.command {
         Command::Targets(args) => targets::run(args, &config),
         Command::Train { algorithm } => train::run(algorithm, &config),

@@ -64,6 +64,9 @@ pub(super) struct Autopilot {
     /// A mission was started and the policy reset: the next state it acts on is logged, so the
     /// flight can be replayed offline (`trainer eval --start-state`).
     log_mission_start: bool,
+    /// The sim's ground truth for the state in hand, when a disturbed sim sends it: logged
+    /// and recorded, never flown on.
+    ground_truth: Option<sitl_link::GroundTruth>,
 }
 
 fn level(severity: MavSeverity) -> Level {
@@ -118,6 +121,7 @@ impl Autopilot {
             state_dir: options.state_dir,
             report: ServiceReport::default(),
             log_mission_start: false,
+            ground_truth: None,
         };
         let name = format!("Policy {}", autopilot.policy.name());
         autopilot.recorder.policy(0.0, &name);

@@ -14,12 +14,28 @@ use crate::service::commander::FlightMode;
 use crate::service::gcs::Dest;
 use crate::service::recorder::Level;
 
+/// One state message from the sim: its time, the state (as the sensors report it), and the
+/// ground truth when a disturbed sim sends it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimReading {
+    pub time_usec: u64,
+    pub state: [f64; 6],
+    pub truth: Option<sitl_link::GroundTruth>,
+}
+
 impl Autopilot {
     /// The states in one datagram from the sim (bad frames counted).
-    pub fn decode_states(&mut self, bytes: &[u8]) -> Vec<(u64, [f64; 6])> {
+    pub fn decode_states(&mut self, bytes: &[u8]) -> Vec<SimReading> {
         sitl_link::decode_datagram(bytes, &mut self.sim_decode)
             .iter()
-            .filter_map(|frame| sitl_link::parse_state(&frame.message))
+            .filter_map(|frame| {
+                let (time_usec, state) = sitl_link::parse_state(&frame.message)?;
+                Some(SimReading {
+                    time_usec,
+                    state,
+                    truth: sitl_link::parse_ground_truth(&frame.message),
+                })
+            })
             .collect()
     }
 
@@ -29,14 +45,16 @@ impl Autopilot {
     /// is not newer.
     pub fn on_sim_states(
         &mut self,
-        mut states: Vec<(u64, [f64; 6])>,
+        mut states: Vec<SimReading>,
         now: Instant,
     ) -> Option<MavMessage> {
-        states.dedup_by_key(|(time_usec, _)| *time_usec);
+        states.dedup_by_key(|reading| reading.time_usec);
         let last = states.len().saturating_sub(1);
         let mut answer = None;
-        for (index, (time_usec, values)) in states.into_iter().enumerate() {
-            let state = State::from_array(values);
+        for (index, reading) in states.into_iter().enumerate() {
+            let state = State::from_array(reading.state);
+            let time_usec = reading.time_usec;
+            self.ground_truth = reading.truth;
             answer = self
                 .on_sim_state(time_usec, state, index == last, now)
                 .or(answer);
@@ -148,10 +166,22 @@ impl Autopilot {
         if std::mem::take(&mut self.log_mission_start) {
             // Rust prints an f64 as the shortest text that parses back to it: the offline
             // flight starts from exactly this state.
-            let values = state.to_array().map(|v| v.to_string()).join(",");
-            tracing::info!(
-                "mission flown from sim time {time_usec} us, state: --start-state {values}"
-            );
+            let text = |values: &[f64]| values.iter().map(f64::to_string).collect::<Vec<_>>();
+            match self.ground_truth {
+                None => tracing::info!(
+                    "mission flown from sim time {time_usec} us, state: --start-state {}",
+                    text(&state.to_array()).join(",")
+                ),
+                // A disturbed sim: the replay starts from the truth and joins the
+                // disturbances where the sim's are.
+                Some(truth) => tracing::info!(
+                    "mission flown from sim time {time_usec} us, state: --start-state {} \
+                     --disturbance-step {} --start-motors {}",
+                    text(&truth.state).join(","),
+                    truth.step_index,
+                    text(&truth.motors).join(",")
+                ),
+            }
         }
         let observation = Observation {
             state,
