@@ -24,6 +24,12 @@ struct Cli {
     /// TOML with [home], [geofence], [heuristic], [link]; defaults when absent.
     #[arg(long)]
     config: Option<PathBuf>,
+    /// The vehicle's sensors, as a disturbances preset (`noisy`, `storm`) or file names them
+    /// (its [sensors] part; replaces the config's [sensors]): with any noise the estimator
+    /// runs between the sim's readings and the policy. Give it the vehicle-sim's
+    /// --disturbances (docs/disturbances.md).
+    #[arg(long)]
+    sensors: Option<String>,
     /// `heuristic` (the seed's controller) or a policy file (JSON) from `trainer train`. A file
     /// is watched: replace it (rename or rewrite) and the new policy flies from then on.
     #[arg(long, default_value = "heuristic")]
@@ -119,6 +125,9 @@ fn setup(cli: Cli) -> anyhow::Result<Setup> {
         Some(path) => read_config(path)?,
         None => AutopilotConfig::default(),
     };
+    if let Some(arg) = &cli.sensors {
+        config.sensors = vehicle_sim::Disturbances::from_arg(arg)?.sensors;
+    }
     let source = PolicySource::parse(&cli.policy);
     let policy = policy::load(&source, config.heuristic)?;
     let signing = cli

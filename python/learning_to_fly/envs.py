@@ -26,7 +26,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import _core
-from ._config import trainer_toml
+from ._config import disturbances_arg, trainer_toml
 
 # The report network's eight inputs (policy::neural::INPUT_NAMES).
 DEFAULT_OBSERVATION = tuple(_core.default_observation())
@@ -80,12 +80,13 @@ class WaypointEnv(gym.Env):
     def __init__(self, render_mode=None, observation=None, episode="training",
                  episode_steps=6000, targets_per_episode=100, benchmark_seed=101,
                  divergence_radius_m=10.0, rewards=None, trainer_config=None,
-                 render_size=(600, 400), look_ahead=8):
+                 render_size=(600, 400), look_ahead=8, disturbances=None):
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode {render_mode!r}: only 'rgb_array' is supported")
         config, n = _config_json(observation, episode, episode_steps, targets_per_episode,
                                  benchmark_seed, divergence_radius_m, rewards, look_ahead)
-        self._core = _core.Env(config, trainer_toml(trainer_config))
+        self._core = _core.Env(config, trainer_toml(trainer_config),
+                               disturbances_arg(disturbances))
         self.observation_names = tuple(self._core.observation_names)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (n,), np.float32)
         self.action_space = gym.spaces.Box(0.0, 1.0, (2,), np.float32)
@@ -94,7 +95,16 @@ class WaypointEnv(gym.Env):
         self._obs = np.zeros(n, dtype=np.float32)
 
     def _info(self, hit=False):
-        return {"hits": self._core.hits, "steps": self._core.steps, "hit": hit}
+        info = {"hits": self._core.hits, "steps": self._core.steps, "hit": hit}
+        drawn = self._core.disturbance
+        if drawn is not None:
+            seed, (mass, drag, arm), gains, wind, truth = drawn
+            info["disturbance"] = {
+                "seed": seed, "mass_kg": mass, "linear_drag_per_s": drag,
+                "turning_constant_m": arm, "motor_gains": tuple(gains),
+                "wind_mps": tuple(wind), "true_state": tuple(truth),
+            }
+        return info
 
     def reset(self, *, seed=None, options=None):
         if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
@@ -140,7 +150,8 @@ class WaypointVectorEnv(VectorEnv):
     def __init__(self, num_envs, autoreset_mode=AutoresetMode.NEXT_STEP, copy=True,
                  observation=None, episode="training", episode_steps=6000,
                  targets_per_episode=100, benchmark_seed=101, divergence_radius_m=10.0,
-                 rewards=None, trainer_config=None, render_mode=None, look_ahead=8):
+                 rewards=None, trainer_config=None, render_mode=None, look_ahead=8,
+                 disturbances=None):
         if render_mode is not None:
             raise ValueError("WaypointVectorEnv does not render; use WaypointEnv")
         if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -152,7 +163,8 @@ class WaypointVectorEnv(VectorEnv):
                                  benchmark_seed, divergence_radius_m, rewards, look_ahead)
         self._core = _core.VecEnv(int(num_envs), config,
                                   autoreset_mode == AutoresetMode.SAME_STEP,
-                                  trainer_toml(trainer_config))
+                                  trainer_toml(trainer_config),
+                                  disturbances_arg(disturbances))
         self.num_envs = int(num_envs)
         self.metadata = {"autoreset_mode": autoreset_mode}
         self.render_mode = None
@@ -175,7 +187,9 @@ class WaypointVectorEnv(VectorEnv):
         if seed is not None and not (isinstance(seed, (int, np.integer)) and seed >= 0):
             raise ValueError(f"seed {seed!r}: expected a non-negative integer (env i gets seed + i)")
         self._core.reset(self._obs, None if seed is None else int(seed))
-        return self._out(self._obs), {}
+        seeds = self._core.disturbance_seeds()
+        infos = {} if seeds is None else {"disturbance_seed": np.array(seeds, dtype=np.uint64)}
+        return self._out(self._obs), infos
 
     def step(self, actions):
         a = _as_actions(actions, (self.num_envs, 2))

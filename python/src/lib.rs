@@ -18,7 +18,7 @@ use pyo3::exceptions::{PyIOError, PyValueError};
 use pyo3::prelude::*;
 use trainer::TrainerConfig;
 use trainer::env::{Autoreset, EnvConfig, VecBuffers, VecEnv as CoreVecEnv, WaypointEnv};
-use vehicle_sim::{SimConfig, State, Thrusts};
+use vehicle_sim::{Disturbances, SimConfig, State, Thrusts};
 
 /// A `ValueError` with the whole error chain.
 pub(crate) fn value_error(context: &str, error: &dyn std::error::Error) -> PyErr {
@@ -47,6 +47,47 @@ fn env_config(json: &str) -> PyResult<EnvConfig> {
 
 fn sim_for(trainer_toml: Option<&str>) -> PyResult<SimConfig> {
     Ok(trainer_config(trainer_toml)?.sim())
+}
+
+/// [`sim_for`] with `disturbances` (a preset name or the `[disturbances]` table's fields as
+/// TOML) replacing the config's.
+fn disturbed_sim(trainer_toml: Option<&str>, disturbances: Option<&str>) -> PyResult<SimConfig> {
+    let mut sim = sim_for(trainer_toml)?;
+    if let Some(text) = disturbances {
+        sim.disturbances = match Disturbances::preset(text) {
+            Some(preset) => preset,
+            None => Disturbances::from_toml_str(text).map_err(|e| {
+                value_error(
+                    &format!(
+                        "disturbances (not a preset: {})",
+                        vehicle_sim::disturbance::PRESETS.join(", ")
+                    ),
+                    &e,
+                )
+            })?,
+        };
+    }
+    Ok(sim)
+}
+
+/// This episode's disturbance draws: (seed, (mass_kg, linear_drag_per_s, turning_constant_m),
+/// motor gains, wind m/s now, true state now); `None` when calm.
+type DisturbanceInfo = (u64, [f64; 3], [f64; 2], [f64; 2], [f64; 6]);
+
+fn disturbance_info(env: &WaypointEnv) -> Option<DisturbanceInfo> {
+    let d = env.disturbance()?;
+    let model = d.model();
+    Some((
+        d.settings().seed,
+        [
+            model.mass_kg,
+            model.linear_drag_per_s,
+            model.turning_constant_m,
+        ],
+        d.gains(),
+        d.wind_mps(),
+        env.state().to_array(),
+    ))
 }
 
 fn slice_mut<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
@@ -78,9 +119,14 @@ struct Env {
 #[pymethods]
 impl Env {
     #[new]
-    #[pyo3(signature = (config_json, trainer_toml=None))]
-    fn new(config_json: &str, trainer_toml: Option<&str>) -> PyResult<Self> {
-        let inner = WaypointEnv::new(env_config(config_json)?, sim_for(trainer_toml)?)
+    #[pyo3(signature = (config_json, trainer_toml=None, disturbances=None))]
+    fn new(
+        config_json: &str,
+        trainer_toml: Option<&str>,
+        disturbances: Option<&str>,
+    ) -> PyResult<Self> {
+        let sim = disturbed_sim(trainer_toml, disturbances)?;
+        let inner = WaypointEnv::new(env_config(config_json)?, sim)
             .map_err(|e| value_error("environment config", &e))?;
         Ok(Self { inner })
     }
@@ -130,6 +176,12 @@ impl Env {
     #[getter]
     fn state(&self) -> [f64; 6] {
         self.inner.state().to_array()
+    }
+
+    /// This episode's disturbance draws ([`DisturbanceInfo`]), `None` when calm.
+    #[getter]
+    fn disturbance(&self) -> Option<DisturbanceInfo> {
+        disturbance_info(&self.inner)
     }
 
     #[getter]
@@ -182,12 +234,13 @@ struct VecEnv {
 #[pymethods]
 impl VecEnv {
     #[new]
-    #[pyo3(signature = (num_envs, config_json, same_step=false, trainer_toml=None))]
+    #[pyo3(signature = (num_envs, config_json, same_step=false, trainer_toml=None, disturbances=None))]
     fn new(
         num_envs: usize,
         config_json: &str,
         same_step: bool,
         trainer_toml: Option<&str>,
+        disturbances: Option<&str>,
     ) -> PyResult<Self> {
         let autoreset = if same_step {
             Autoreset::SameStep
@@ -197,7 +250,7 @@ impl VecEnv {
         let inner = CoreVecEnv::new(
             num_envs,
             env_config(config_json)?,
-            sim_for(trainer_toml)?,
+            disturbed_sim(trainer_toml, disturbances)?,
             autoreset,
         )
         .map_err(|e| value_error("environment config", &e))?;
@@ -284,6 +337,15 @@ impl VecEnv {
     /// Targets hit in each environment's current episode.
     fn hits(&self) -> Vec<usize> {
         self.inner.envs().iter().map(WaypointEnv::hits).collect()
+    }
+
+    /// Each environment's episode disturbance seed; `None` when calm.
+    fn disturbance_seeds(&self) -> Option<Vec<u64>> {
+        self.inner
+            .envs()
+            .iter()
+            .map(|e| e.disturbance().map(|d| d.settings().seed))
+            .collect()
     }
 }
 

@@ -17,6 +17,8 @@ START = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     {"episode": "benchmark"},
     {"observation": ["x_m", "y_m", "distance_m", "dx_m", "dy_m", "pitch_rad"],
      "rewards": {"progress_per_m": 5.0, "out_of_bounds_per_s": 1.0}},
+    {"disturbances": "storm"},
+    {"episode": "benchmark", "disturbances": {"seed": 4, "wind": {"gust_sigma_mps": 0.2}}},
 ])
 def test_the_registered_env_passes_gymnasiums_checker(kwargs):
     env = gym.make("LearningToFly-v0", **kwargs)
@@ -125,3 +127,37 @@ def test_the_next_target_is_visible_with_look_ahead():
     assert np.array_equal(obs[:2], obs[2:]), "without look-ahead the next target is the current one"
     report = ltf.evaluate("heuristic", targets=101, look_ahead=0)
     assert report == ltf.evaluate("heuristic", targets=101), "a policy that does not look ahead"
+
+
+def test_disturbances_are_drawn_per_episode_seeded_and_reported_in_info():
+    env = ltf.WaypointEnv(disturbances="storm")
+    vector = ltf.WaypointVectorEnv(2, disturbances="storm")
+    _, info = env.reset(seed=5)
+    _, vinfo = vector.reset(seed=5)
+    drawn = info["disturbance"]
+    assert drawn["seed"] == 5 and list(vinfo["disturbance_seed"]) == [5, 6]
+    assert drawn["mass_kg"] != 1.0 and drawn["motor_gains"] != (1.0, 1.0)
+    for a in random_actions(300):
+        obs, _, _, _, info = env.step(a)
+        vobs, *_ = vector.step(np.stack([a, a]))
+        assert np.array_equal(vobs[0], obs)
+        assert tuple(vector.states()[0]) == env.state == info["disturbance"]["true_state"]
+    # The sensors report something else than the truth.
+    assert tuple(obs[:2]) != tuple(np.float32(v) for v in env.state[:2])
+    # The next episode draws anew; the seed brings the first back.
+    _, again = env.reset()
+    assert again["disturbance"]["seed"] != 5
+    assert again["disturbance"]["mass_kg"] != drawn["mass_kg"]
+    _, first = env.reset(seed=5)
+    assert first["disturbance"]["mass_kg"] == drawn["mass_kg"]
+    calm_obs, calm = ltf.WaypointEnv().reset(seed=5)
+    assert "disturbance" not in calm
+
+
+def test_bad_disturbances_are_refused_by_name():
+    with pytest.raises(ValueError, match="not a preset: calm, breeze"):
+        ltf.WaypointEnv(disturbances="hurricane")
+    with pytest.raises(ValueError, match="gust_sigma_mps"):
+        ltf.WaypointEnv(disturbances={"wind": {"gust_sigma_mps": -1.0}})
+    with pytest.raises(TypeError, match="disturbances"):
+        ltf.WaypointVectorEnv(2, disturbances=3)

@@ -5,7 +5,9 @@
 //! its learning curve. Entity paths:
 //! - `world/bounds`: the screen (static); `world/drone`: the drone as a box rotated by its
 //!   pitch, with `world/drone/thrust` its thrust vector; `world/trail`: the recent path;
-//!   `world/waypoints`: the mission, reached green / current orange / ahead grey.
+//!   `world/waypoints`: the mission, reached green / current orange / ahead grey. From a
+//!   disturbed sim, `world/truth`: the true drone in grey beside the believed one, and
+//!   `world/truth/wind`: the wind as an arrow from it (0.5 m drawn per m/s).
 //! - `plots/thrust/left`, `plots/thrust/right`, `plots/pitch_rad`, `plots/pitch_rate_radps`,
 //!   `plots/distance_m` (to the current target).
 //! - `events`: mission events and STATUSTEXTs; `policy`: the policy in use.
@@ -231,6 +233,24 @@ impl FlightLog {
         ] {
             log_quietly(self.rec.log(path, &rerun::Scalars::single(value)));
         }
+    }
+
+    /// A disturbed sim's ground truth: the true drone (grey, beside `world/drone`, which is
+    /// what the autopilot believes) and the wind.
+    pub fn truth(&mut self, time_secs: f64, state: &State, wind_mps: [f64; 2]) {
+        self.rec.set_duration_secs("sim_time", time_secs);
+        let body = rerun::LineStrips2D::new([rerun::components::LineStrip2D::from_iter(
+            body_outline(&sim_from_body(state)),
+        )])
+        .with_colors([Color::from_rgb(120, 120, 120)]);
+        log_quietly(self.rec.log("world/truth", &body));
+        let wind = rerun::Arrows2D::from_vectors([(
+            (wind_mps[0] * 0.5) as f32,
+            (wind_mps[1] * 0.5) as f32,
+        )])
+        .with_origins([(state.x_m as f32, state.y_m as f32)])
+        .with_colors([Color::from_rgb(60, 170, 190)]);
+        log_quietly(self.rec.log("world/truth/wind", &wind));
     }
 
     /// The mission's waypoints with their radii and status.

@@ -82,7 +82,7 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
         policy,
         &dir,
         &targets,
-        &[],
+        [&[], &[]],
         &["--sim-seconds", &window],
         &["--duration-secs", &secs.to_string()],
     );
@@ -94,22 +94,23 @@ pub fn sitl_and_eval_hits(policy: &str, seed: u64, secs: u32) -> (Vec<u64>, Vec<
     (sitl, offline, text)
 }
 
-/// The mission `targets` flown by `policy` through SITL (lockstep, vehicle-sim with
-/// `sim_args`) with upload_mission.py's `upload_extra`, and replayed by `trainer eval
-/// --start-state` with `eval_extra`: each one's hit steps, as `trainer eval` counts them
-/// (0-based from the mission's first step; SITL's within the replay's length), and the upload
-/// script's output.
+/// The mission `targets` flown by `policy` through SITL (lockstep, vehicle-sim and the
+/// autopilot with `sim_args` and `autopilot_args`) with upload_mission.py's `upload_extra`,
+/// and replayed by `trainer eval --start-state` with `eval_extra`: each one's hit steps, as
+/// `trainer eval` counts them (0-based from the mission's first step; SITL's within the
+/// replay's length), and the upload script's output.
 fn sitl_and_replay(
     policy: &str,
     dir: &Path,
     targets: &Path,
-    sim_args: &[&str],
+    [sim_args, autopilot_args]: [&[&str]; 2],
     upload_extra: &[&str],
     eval_extra: &[&str],
 ) -> (Vec<u64>, Vec<u64>, String) {
     let log = dir.join("autopilot.log");
     let mut stack = Stack::builder(policy)
         .sim_args(sim_args)
+        .autopilot_args(autopilot_args)
         .log(&log)
         .trace_decisions()
         .start();
@@ -246,7 +247,7 @@ pub fn assert_sitl_parity_to_the_end(policy: &str, seed: u64, count: usize) -> u
         policy,
         &dir,
         &targets,
-        &[],
+        [&[], &[]],
         &[],
         // Longer than any mission it is asked for: the replay holds after its last hit.
         &["--hold-at-last", "--duration-secs", "120"],
@@ -296,9 +297,11 @@ pub fn assert_sitl_parity_for(policy: &str, seed: u64, secs: u32) -> usize {
 }
 
 /// Parity in a disturbed world: `policy` on generated set `seed` for `secs` with vehicle-sim
-/// and `trainer eval` both given `--disturbances preset --disturbance-seed disturbance_seed`;
-/// the replay starts from the truth the sim sent with the mission's first state and joins the
-/// disturbances at its step. Every hit at the same step; returns the hits.
+/// and `trainer eval` both given `--disturbances preset --disturbance-seed disturbance_seed`
+/// and the autopilot `--sensors preset` (with noisy sensors, its estimator runs); the replay
+/// starts from the truth the sim sent with the mission's first state, joins the disturbances
+/// at its step and the estimator at the autopilot's estimate. Every hit at the same step;
+/// returns the hits.
 pub fn assert_disturbed_sitl_parity(
     policy: &str,
     seed: u64,
@@ -323,13 +326,20 @@ pub fn assert_disturbed_sitl_parity(
         policy,
         &dir,
         &targets,
-        &disturbances,
+        // The autopilot knows its sensors (their noise sets its estimator's).
+        [&disturbances, &["--sensors", preset]],
         &["--sim-seconds", &window],
         &eval_extra,
     );
     assert!(
         text.contains("--disturbance-step"),
         "{policy} under {preset}: the autopilot logged no ground truth at the start\n{text}"
+    );
+    let noisy = vehicle_sim::Disturbances::preset(preset).is_some_and(|d| d.senses_noisily());
+    assert_eq!(
+        text.contains("--start-estimate"),
+        noisy,
+        "{policy} under {preset}: the estimator runs exactly when the sensors are noisy\n{text}"
     );
     assert_eq!(
         sitl_steps, offline_steps,

@@ -9,8 +9,9 @@ use policy::Feature;
 use policy::features::UnknownFeature;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
+use vehicle_sim::estimator::Estimator;
 use vehicle_sim::targets::{TargetArea, generate, generate_with};
-use vehicle_sim::{SimConfig, State, Target, Thrusts, step};
+use vehicle_sim::{Disturbance, SimConfig, State, Target, Thrusts, step};
 
 use crate::benchmark::EVALUATION_SET_SIZE;
 use crate::error::ConfigError;
@@ -186,6 +187,22 @@ pub struct WaypointEnv {
     steps: u64,
     episode_steps: u64,
     divergence_radius_sq: f64,
+    /// This episode's disturbances; `None` when `sim.disturbances` is calm.
+    disturbance: Option<Disturbance>,
+    /// The seed episodes' disturbance seeds derive from ([`episode_disturbance_seed`]): the
+    /// table's, or the last `reset`'s.
+    disturbance_seed: u64,
+    /// Episodes started since that seed.
+    episodes: u64,
+    /// With noisy sensors, the autopilot's filter: the observation is its estimate.
+    estimator: Option<Estimator>,
+}
+
+/// The disturbance seed of episode `episode` after a reset with `seed`: `seed` itself for the
+/// first, so episode 0 of `reset(seed=N)` flies what `trainer eval --disturbance-seed N`
+/// flies; then a step of the golden ratio's 64-bit constant per episode.
+pub fn episode_disturbance_seed(seed: u64, episode: u64) -> u64 {
+    seed ^ episode.wrapping_mul(0x9E37_79B9_7F4A_7C15)
 }
 
 impl WaypointEnv {
@@ -193,13 +210,6 @@ impl WaypointEnv {
         config.validate()?;
         let features = config.features()?;
         sim.validate().map_err(ConfigError::from)?;
-        if !sim.disturbances.is_calm() {
-            // Refused rather than ignored: the environment's step is not disturbed yet.
-            return Err(ConfigError::Invalid(
-                "field `disturbances`: the environments do not take disturbances yet".into(),
-            )
-            .into());
-        }
         let episode_steps = match config.episode {
             Episode::Training => config.episode_steps,
             Episode::Benchmark => step_count(120.0, sim.model.dt_secs),
@@ -215,6 +225,10 @@ impl WaypointEnv {
             last_thrusts: policy::MlpPolicy::INITIAL_OUTPUTS,
             steps: 0,
             episode_steps,
+            disturbance: None,
+            estimator: None,
+            disturbance_seed: sim.disturbances.seed,
+            episodes: 0,
             config,
         };
         env.start_episode();
@@ -238,8 +252,25 @@ impl WaypointEnv {
         &self.sim
     }
 
+    /// The true state.
     pub fn state(&self) -> State {
         self.state
+    }
+
+    /// What the observation is made of, as `trainer::Flight::sensed`: the truth when calm,
+    /// the reading under disturbances, the estimate when the sensors are noisy.
+    #[inline]
+    pub fn sensed(&self) -> State {
+        match (&self.disturbance, &self.estimator) {
+            (None, _) => self.state,
+            (Some(_), Some(estimator)) => estimator.state(),
+            (Some(disturbance), None) => disturbance.sensed(),
+        }
+    }
+
+    /// This episode's disturbance process, when the world is not calm.
+    pub fn disturbance(&self) -> Option<&Disturbance> {
+        self.disturbance.as_ref()
     }
 
     /// The target being chased (the origin once the set is used up, as in the seed).
@@ -271,6 +302,8 @@ impl WaypointEnv {
     pub fn reset(&mut self, seed: Option<u64>, observation: &mut [f32]) {
         if let Some(seed) = seed {
             self.rng = streams::rng(seed, streams::TRAINING);
+            self.disturbance_seed = seed;
+            self.episodes = 0;
         }
         self.start_episode();
         self.observe(observation);
@@ -293,13 +326,24 @@ impl WaypointEnv {
         self.state = State::START;
         self.last_thrusts = policy::MlpPolicy::INITIAL_OUTPUTS;
         self.steps = 0;
+        let disturbances = self.sim.disturbances;
+        self.disturbance = (!disturbances.is_calm()).then(|| {
+            let seed = episode_disturbance_seed(self.disturbance_seed, self.episodes);
+            Disturbance::new(&disturbances.with_seed(seed), &self.sim.model, State::START)
+        });
+        self.estimator = self
+            .disturbance
+            .as_ref()
+            .filter(|_| disturbances.senses_noisily())
+            .map(|d| Estimator::new(&self.sim.model, &disturbances.sensors, d.sensed()));
+        self.episodes += 1;
     }
 
     /// Writes the observation now into `out` (`observation_len` values).
     #[inline]
     pub fn observe(&self, out: &mut [f32]) {
         let observation = policy::Observation {
-            state: self.state,
+            state: self.sensed(),
             target: self.target(),
             upcoming: policy::observation::upcoming_after(
                 &self.targets,
@@ -349,14 +393,26 @@ impl WaypointEnv {
         };
         let before_m = distance(&self.state);
         let thrusts = Thrusts::new(f64::from(action[0]), f64::from(action[1]));
-        self.state = step(&self.sim.model, &self.state, thrusts);
+        self.state = match &mut self.disturbance {
+            None => step(&self.sim.model, &self.state, thrusts),
+            Some(disturbance) => {
+                let truth = disturbance.step(thrusts);
+                if let Some(estimator) = &mut self.estimator {
+                    estimator.step(thrusts, disturbance.sensed());
+                }
+                truth
+            }
+        };
         self.last_thrusts = action;
         self.steps += 1;
+        // The shaping terms are on the truth; a hit is judged on what the autopilot believes,
+        // as `trainer eval` and the autopilot judge it.
         let after_m = distance(&self.state);
+        let seen = self.sensed();
         let hit = self
             .targets
             .get(self.next_target)
-            .is_some_and(|&t| self.sim.world.is_hit(&self.state, t));
+            .is_some_and(|&t| self.sim.world.is_hit(&seen, t));
         if hit {
             self.next_target += 1;
         }
@@ -517,11 +573,44 @@ mod tests {
     /// The environment flies exactly the trainer's flight loop: same states, same hits.
     #[test]
     fn an_episode_is_the_flight_loop_bit_for_bit() {
+        assert_episode_is_the_flight_loop(&SimConfig::default(), 5);
+    }
+
+    /// Disturbed, too: episode 0 after `reset(seed=3)` is `trainer eval --disturbance-seed 3`.
+    #[test]
+    fn a_disturbed_episode_is_the_disturbed_flight_loop_bit_for_bit() {
+        let storm = vehicle_sim::Disturbances::preset("storm").unwrap();
+        let sim = SimConfig {
+            disturbances: storm.with_seed(3),
+            ..SimConfig::default()
+        };
+        assert_episode_is_the_flight_loop(&sim, 1);
+        // The next episode has its own draws, and a reset with the seed brings the first back.
+        let mut env = WaypointEnv::new(EnvConfig::default(), sim).unwrap();
+        let mut obs = vec![0.0; env.observation_len()];
+        env.reset(Some(3), &mut obs);
+        let first = *env.disturbance().unwrap().model();
+        env.reset(None, &mut obs);
+        assert_ne!(*env.disturbance().unwrap().model(), first);
+        assert_eq!(
+            env.disturbance().unwrap().settings().seed,
+            episode_disturbance_seed(3, 1)
+        );
+        env.reset(Some(3), &mut obs);
+        assert_eq!(*env.disturbance().unwrap().model(), first);
+    }
+
+    /// A benchmark episode after `reset(seed=3)` against `Flight` on `sim` (its disturbances
+    /// at seed 3): every observation, state bit and hit; at least `min_hits` hits.
+    fn assert_episode_is_the_flight_loop(sim: &SimConfig, min_hits: usize) {
         let config = EnvConfig {
             episode: Episode::Benchmark,
             ..EnvConfig::default()
         };
-        let sim = SimConfig::default();
+        let sim = SimConfig {
+            disturbances: sim.disturbances.with_seed(3),
+            ..*sim
+        };
         let mut env = WaypointEnv::new(config, sim).unwrap();
         let mut obs = vec![0.0; env.observation_len()];
         env.reset(Some(3), &mut obs);
@@ -544,11 +633,17 @@ mod tests {
             );
             assert_eq!(env.hits(), flight.hits());
             assert_eq!(outcome.truncated, k == 11_999);
-            assert!(!outcome.terminated);
+            assert!(
+                !outcome.terminated || !sim.disturbances.is_calm(),
+                "a calm flight of the heuristic never diverges"
+            );
+            if outcome.terminated {
+                break;
+            }
             last = a;
         }
         assert!(
-            env.hits() >= 5,
+            env.hits() >= min_hits,
             "the heuristic hits targets: {}",
             env.hits()
         );

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 use policy::{Observation, Policy};
 use serde::{Deserialize, Serialize};
 use vehicle_sim::disturbance::Truth;
+use vehicle_sim::estimator::Estimate;
 use vehicle_sim::{Disturbances, SimConfig, State, Target};
 
 use crate::flight::{DelayLine, Flight};
@@ -46,6 +47,15 @@ pub struct EvalSettings {
     /// start (`--start-motors L,R`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub start_motors: Option<[f64; 2]>,
+    /// With noisy sensors, the estimator's mean and covariance at the start. Default: none,
+    /// a fresh filter at the first reading. The autopilot logs it with the mission's start
+    /// (`--start-estimate`, 44 numbers); not a config field.
+    #[serde(skip)]
+    pub start_estimate: Option<Estimate>,
+    /// Fly noisy sensors' readings as they come, without the estimator (as an autopilot
+    /// without `--sensors` does). Default false.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub raw_readings: bool,
 }
 
 fn is_zero(value: &u64) -> bool {
@@ -62,6 +72,8 @@ impl Default for EvalSettings {
             hold_at_last: false,
             disturbance_step: 0,
             start_motors: None,
+            start_estimate: None,
+            raw_readings: false,
         }
     }
 }
@@ -187,6 +199,9 @@ impl EvalSummary<'_> {
             }
             if let Some(motors) = self.settings.start_motors {
                 out["start_motors"] = serde_json::json!(motors);
+            }
+            if self.disturbances.senses_noisily() {
+                out["estimator"] = (!self.settings.raw_readings).into();
             }
         }
         out
@@ -328,12 +343,18 @@ pub(crate) fn flight_for<'a>(
     if let Some(start) = settings.start_state {
         flight = flight.starting_from(start, DelayLine::new(0, start));
     }
-    if settings.disturbance_step > 0 || settings.start_motors.is_some() {
+    if settings.disturbance_step > 0
+        || settings.start_motors.is_some()
+        || settings.start_estimate.is_some()
+    {
         let mut truth = Truth::at_rest(settings.start_state.unwrap_or(State::START));
         if let Some(motors) = settings.start_motors {
             truth.motors = motors;
         }
-        flight = flight.joining_at(settings.disturbance_step, truth);
+        flight = flight.joining_at(settings.disturbance_step, truth, settings.start_estimate);
+    }
+    if settings.raw_readings {
+        flight = flight.without_estimator();
     }
     flight
 }
@@ -516,6 +537,7 @@ mod tests {
             };
             let mut truth_at_join = None;
             let mut motors_at_join = None;
+            let mut estimate_at_join = None;
             let mut hits_before = 0;
             let mut policy = Heuristic::default();
             let report = {
@@ -525,6 +547,7 @@ mod tests {
                     if index == join_at {
                         truth_at_join = Some(flight.state());
                         motors_at_join = flight.disturbance().map(|d| d.truth().motors);
+                        estimate_at_join = flight.estimator().map(|e| *e.estimate());
                         hits_before = flight.hits();
                     }
                     let thrusts = policy.act(flight.observe());
@@ -545,6 +568,7 @@ mod tests {
                     start_state: truth_at_join,
                     disturbance_step: join_at,
                     start_motors: motors_at_join,
+                    start_estimate: estimate_at_join,
                     ..EvalSettings::default()
                 },
             );

@@ -6,6 +6,7 @@
 use policy::observation::{Upcoming, upcoming_after};
 use policy::{BatchPolicy, Observation};
 use vehicle_sim::disturbance::Truth;
+use vehicle_sim::estimator::{Estimate, Estimator};
 use vehicle_sim::{Disturbance, SimConfig, State, Target, TargetQueue, Thrusts, step};
 
 /// The states a controller sees, `delay_steps` old: the start state until the flight is that
@@ -75,6 +76,9 @@ pub struct Flight<'a> {
     /// Hits whose true state was inside the radius too (disturbed flights judge hits on the
     /// reported state).
     truth_hits: usize,
+    /// With noisy sensors, the autopilot's filter between the readings and the controller
+    /// (and the hit test).
+    estimator: Option<Box<Estimator>>,
 }
 
 impl<'a> Flight<'a> {
@@ -88,9 +92,29 @@ impl<'a> Flight<'a> {
             look_ahead: 0,
             seen: Observation::new(State::START, Target::ORIGIN),
             seen_hits: usize::MAX,
-            disturbance: Self::disturbance_for(sim, 0, Truth::at_rest(State::START)),
+            disturbance: None,
             truth_hits: 0,
+            estimator: None,
         }
+        .disturbed_from(0, Truth::at_rest(State::START), None)
+    }
+
+    /// The flight's disturbances joined at `step_index` with `truth` there, and its estimator
+    /// from `estimate` (or from the first reading).
+    fn disturbed_from(mut self, step_index: u64, truth: Truth, estimate: Option<Estimate>) -> Self {
+        self.disturbance = Self::disturbance_for(self.sim, step_index, truth);
+        self.estimator = self.disturbance.as_ref().and_then(|disturbance| {
+            let disturbances = &self.sim.disturbances;
+            disturbances.senses_noisily().then(|| {
+                let estimator =
+                    Estimator::new(&self.sim.model, &disturbances.sensors, disturbance.sensed());
+                Box::new(match estimate {
+                    Some(estimate) => estimator.with_estimate(estimate),
+                    None => estimator,
+                })
+            })
+        });
+        self
     }
 
     fn disturbance_for(sim: &SimConfig, step_index: u64, truth: Truth) -> Option<Box<Disturbance>> {
@@ -156,8 +180,13 @@ impl<'a> Flight<'a> {
             }
             Some(disturbance) => {
                 self.state = disturbance.step(thrusts);
-                // Judged on what the vehicle reports, as an autopilot judges it.
-                let hit = self.queue.update(&self.sim.world, &disturbance.sensed());
+                let reading = disturbance.sensed();
+                if let Some(estimator) = &mut self.estimator {
+                    estimator.step(thrusts, reading);
+                }
+                // Judged on what the autopilot believes, as it judges it.
+                let believed = self.estimator.as_ref().map_or(reading, |e| e.state());
+                let hit = self.queue.update(&self.sim.world, &believed);
                 if hit && self.sim.world.is_hit(&self.state, target) {
                     self.truth_hits += 1;
                 }
@@ -177,13 +206,27 @@ impl<'a> Flight<'a> {
         self.state
     }
 
-    /// The state the vehicle reports now: the truth unless the sensors are disturbed.
+    /// What the controller is given now: the truth in a calm world, the reading under
+    /// disturbances, the estimate when the sensors are noisy.
     #[inline]
     pub fn sensed(&self) -> State {
-        match &self.disturbance {
-            None => self.state,
-            Some(disturbance) => disturbance.sensed(),
+        match (&self.disturbance, &self.estimator) {
+            (None, _) => self.state,
+            (Some(_), Some(estimator)) => estimator.state(),
+            (Some(disturbance), None) => disturbance.sensed(),
         }
+    }
+
+    /// The same flight flying the readings as they come (no estimator, whatever the
+    /// sensors).
+    pub fn without_estimator(mut self) -> Self {
+        self.estimator = None;
+        self
+    }
+
+    /// The estimator, when the sensors are noisy.
+    pub fn estimator(&self) -> Option<&Estimator> {
+        self.estimator.as_deref()
     }
 
     /// The disturbance process, when the world is not calm.
@@ -243,17 +286,16 @@ impl<'a> Flight<'a> {
     pub fn starting_from(mut self, state: State, delay: DelayLine) -> Self {
         self.state = state;
         self.delay = delay;
-        self.disturbance = Self::disturbance_for(self.sim, 0, Truth::at_rest(state));
-        self
+        self.disturbed_from(0, Truth::at_rest(state), None)
     }
 
     /// The same flight joining its disturbances at step `step_index` with the truth there
     /// (a SITL mission started after a hold: its disturbances had run since the sim's
-    /// start). Nothing changes in a calm world.
-    pub fn joining_at(mut self, step_index: u64, truth: Truth) -> Self {
+    /// start), its estimator at `estimate` (what the autopilot's was there). Nothing changes
+    /// in a calm world.
+    pub fn joining_at(mut self, step_index: u64, truth: Truth, estimate: Option<Estimate>) -> Self {
         self.state = truth.state;
-        self.disturbance = Self::disturbance_for(self.sim, step_index, truth);
-        self
+        self.disturbed_from(step_index, truth, estimate)
     }
 
     /// Puts the drone back at the start state; the targets go on where they were (and the

@@ -248,6 +248,12 @@ impl Disturbances {
         Self { seed, ..self }
     }
 
+    /// True when the sensors report something other than the truth: then an autopilot needs
+    /// its estimator.
+    pub fn senses_noisily(&self) -> bool {
+        self.sensors != Self::CALM.sensors
+    }
+
     /// True when nothing is disturbed (the seed does not matter then).
     pub fn is_calm(&self) -> bool {
         self.with_seed(0) == Self::CALM

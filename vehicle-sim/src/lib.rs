@@ -7,6 +7,7 @@
 //! - [`world`]: screen bounds, the hit test and the queue of targets a flight consumes.
 //! - [`targets`]: seeded target-set generation and the `x,y` CSV format.
 //! - [`disturbance`]: wind, motors, sensors and vehicle randomisation, seeded, off by default.
+//! - [`estimator`]: the autopilot's extended Kalman filter (state and wind) on the model.
 //! - [`config`]: the TOML configuration (`[model]`, `[world]`) with the seed's defaults.
 //! - `service` (feature `service`): the simulator as a MAVLink UDP service (the link itself is
 //!   the `sitl-link` crate); the only module here with I/O and async.
@@ -16,6 +17,7 @@
 
 pub mod config;
 pub mod disturbance;
+pub mod estimator;
 pub mod model;
 #[cfg(feature = "service")]
 pub mod service;

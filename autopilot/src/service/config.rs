@@ -17,6 +17,8 @@
 //! [failsafe]
 //! gcs_lost_secs = 5.0           # no GCS HEARTBEAT for this long (wall clock): GCS lost
 //! gcs_lost_action = "continue"  # or "hold": pause the mission and hold position
+//! [sensors]     # the sensors' noise the estimator assumes, as [disturbances.sensors]; all 0
+//!               # (the default): no estimator, the sim's state is flown as it comes
 //! ```
 
 use serde::{Deserialize, Serialize};
@@ -130,6 +132,9 @@ pub struct AutopilotConfig {
     pub mission: MissionConfig,
     pub link: LinkTimings,
     pub failsafe: Failsafe,
+    /// The sensors the vehicle has: with any noise, the estimator runs between their readings
+    /// and the policy (`vehicle_sim::estimator`). Default perfect (no estimator).
+    pub sensors: vehicle_sim::disturbance::SensorSettings,
 }
 
 /// Why a configuration was refused.
@@ -147,6 +152,16 @@ impl AutopilotConfig {
         let config: Self = toml::from_str(text)?;
         config.geofence.validate().map_err(|e| {
             AutopilotConfigError::Invalid(e.to_string().replace("world.", "geofence."))
+        })?;
+        vehicle_sim::Disturbances {
+            sensors: config.sensors,
+            ..vehicle_sim::Disturbances::CALM
+        }
+        .validate()
+        .map_err(|e| {
+            AutopilotConfigError::Invalid(
+                e.to_string().replace("disturbances.sensors.", "sensors."),
+            )
         })?;
         config
             .heuristic

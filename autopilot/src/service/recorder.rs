@@ -32,6 +32,8 @@ pub trait Recorder: Send {
     fn event(&mut self, _time_secs: f64, _level: Level, _text: &str) {}
     /// The policy now flying.
     fn policy(&mut self, _time_secs: f64, _description: &str) {}
+    /// A disturbed sim's ground truth beside the step: the true state and the wind, m/s.
+    fn truth(&mut self, _time_secs: f64, _state: &State, _wind_mps: [f64; 2]) {}
 }
 
 /// Records nothing.
@@ -44,6 +46,10 @@ impl Recorder for NoRecorder {}
 impl Recorder for recording::FlightLog {
     fn step(&mut self, time_secs: f64, state: &State, thrusts: Thrusts, target: Target) {
         recording::FlightLog::step(self, time_secs, state, thrusts, target);
+    }
+
+    fn truth(&mut self, time_secs: f64, state: &State, wind_mps: [f64; 2]) {
+        recording::FlightLog::truth(self, time_secs, state, wind_mps);
     }
 
     fn waypoints(&mut self, time_secs: f64, waypoints: &[(Target, f64, WaypointStatus)]) {
@@ -83,6 +89,12 @@ impl Recorder for Recorders {
     fn step(&mut self, time_secs: f64, state: &State, thrusts: Thrusts, target: Target) {
         for recorder in &mut self.0 {
             recorder.step(time_secs, state, thrusts, target);
+        }
+    }
+
+    fn truth(&mut self, time_secs: f64, state: &State, wind_mps: [f64; 2]) {
+        for recorder in &mut self.0 {
+            recorder.truth(time_secs, state, wind_mps);
         }
     }
 

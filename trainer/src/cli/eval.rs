@@ -10,6 +10,23 @@ use super::io::{
     eval_settings, load_policy, open_log, parse_start_state, read_targets, write_output,
 };
 
+/// `--start-estimate V1,...,V44`: finite numbers, a whole estimate.
+fn parse_estimate(text: &str) -> Result<vehicle_sim::estimator::Estimate, String> {
+    let values = text
+        .split(',')
+        .map(|v| match v.trim().parse::<f64>() {
+            Ok(value) if value.is_finite() => Ok(value),
+            _ => Err(format!("{v:?} is not a finite number")),
+        })
+        .collect::<Result<Vec<f64>, String>>()?;
+    vehicle_sim::estimator::Estimate::from_values(&values).ok_or_else(|| {
+        format!(
+            "{} values, expected 44: the mean (8), then the covariance's upper triangle (36)",
+            values.len()
+        )
+    })
+}
+
 /// `--start-motors L,R`: two numbers in [0, 1].
 fn parse_motors(text: &str) -> Result<[f64; 2], String> {
     let values = text
@@ -59,6 +76,14 @@ pub struct Args {
     /// thrust; default 0.5,0.5), as the autopilot logs it when a mission starts.
     #[arg(long, value_parser = parse_motors)]
     start_motors: Option<[f64; 2]>,
+    /// With noisy sensors: the estimator's state at the start, 44 numbers (mean, then the
+    /// covariance's upper triangle), as the autopilot logs it when a mission starts.
+    #[arg(long, value_parser = parse_estimate, allow_hyphen_values = true)]
+    start_estimate: Option<vehicle_sim::estimator::Estimate>,
+    /// With noisy sensors, fly their readings as they come, without the estimator (as the
+    /// autopilot does without --sensors).
+    #[arg(long)]
+    raw_readings: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -80,6 +105,8 @@ pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
     settings.hold_at_last |= args.hold_at_last;
     settings.disturbance_step = args.disturbance_step.unwrap_or(settings.disturbance_step);
     settings.start_motors = args.start_motors.or(settings.start_motors);
+    settings.start_estimate = args.start_estimate;
+    settings.raw_readings |= args.raw_readings;
     let mut flier = load_policy(&args.policy, config)?;
     let sim = config.sim();
     let report: FlightReport = match (&args.rerun_save, &args.decisions_csv) {

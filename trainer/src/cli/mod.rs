@@ -45,7 +45,8 @@ enum Command {
         algorithm: train::Algorithm,
     },
     /// Fly the benchmark: a policy through a target set for 120 s.
-    Eval(eval::Args),
+    // Boxed: its start estimate is 576 bytes.
+    Eval(Box<eval::Args>),
     /// Time every decision of a policy over a benchmark flight (p50, p99, max per 10 ms step),
     /// in wall time and in the thread's CPU time.
     BenchPolicy(bench::PolicyArgs),
@@ -80,7 +81,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Targets(args) => targets::run(args, &config),
         Command::Train { algorithm } => train::run(algorithm, &config),
-        Command::Eval(args) => eval::run(args, &config),
+        Command::Eval(args) => eval::run(*args, &config),
         Command::BenchPolicy(args) => bench::run_policy(args, &config),
         Command::Ceiling(args) => ceiling::run(args, &config),
         Command::Guide(args) => guide::run(args),

@@ -31,6 +31,12 @@ impl Autopilot {
             if let Some(message) = self.snapshot().message(id) {
                 self.gcs.push(Dest::All, message);
             }
+            // With the status streams: the estimator's wind, when it runs.
+            if id == crate::service::telemetry::ids::SYS_STATUS
+                && let Some(message) = self.wind_cov()
+            {
+                self.gcs.push(Dest::All, message);
+            }
         }
         self.poll_policy(now);
         for event in self.commander.check(now, &self.config.failsafe) {

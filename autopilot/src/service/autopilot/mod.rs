@@ -67,6 +67,9 @@ pub(super) struct Autopilot {
     /// The sim's ground truth for the state in hand, when a disturbed sim sends it: logged
     /// and recorded, never flown on.
     ground_truth: Option<sitl_link::GroundTruth>,
+    /// With noisy sensors (`config.sensors`), the filter between the sim's readings and
+    /// everything that uses the state; started at the first reading.
+    estimator: Option<vehicle_sim::estimator::Estimator>,
 }
 
 fn level(severity: MavSeverity) -> Level {
@@ -122,6 +125,7 @@ impl Autopilot {
             report: ServiceReport::default(),
             log_mission_start: false,
             ground_truth: None,
+            estimator: None,
         };
         let name = format!("Policy {}", autopilot.policy.name());
         autopilot.recorder.policy(0.0, &name);

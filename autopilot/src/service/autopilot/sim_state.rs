@@ -80,6 +80,7 @@ impl Autopilot {
             return None;
         }
         self.sim_time_usec = Some(time_usec);
+        let state = self.estimate(state);
         self.state = state;
         let time_secs = time_usec as f64 / 1e6;
         self.advance_mission(&state, time_secs);
@@ -99,9 +100,64 @@ impl Autopilot {
         };
         self.last_actuator = Some((time_usec, thrusts));
         self.recorder.step(time_secs, &state, thrusts, target);
+        if let Some(truth) = self.ground_truth {
+            self.recorder
+                .truth(time_secs, &State::from_array(truth.state), truth.wind_mps);
+        }
         Some(sitl_link::actuator_message(
             time_usec,
             [thrusts.left, thrusts.right],
+        ))
+    }
+
+    /// What the autopilot believes the state is: the reading itself, or with noisy sensors
+    /// the estimator's state once it has predicted under the last command sent (what the sim
+    /// flew since the reading before) and taken this reading in.
+    fn estimate(&mut self, reading: State) -> State {
+        let sensors = &self.config.sensors;
+        if *sensors == vehicle_sim::Disturbances::CALM.sensors {
+            return reading;
+        }
+        let command = self
+            .last_actuator
+            .map_or(Thrusts::new(0.0, 0.0), |(_, thrusts)| thrusts);
+        match &mut self.estimator {
+            // The first reading starts the filter, as `trainer eval`'s flight starts it.
+            None => {
+                let estimator = vehicle_sim::estimator::Estimator::new(
+                    &vehicle_sim::ModelParams::default(),
+                    sensors,
+                    reading,
+                );
+                let state = estimator.state();
+                self.estimator = Some(estimator);
+                state
+            }
+            Some(estimator) => {
+                estimator.step(command, reading);
+                estimator.state()
+            }
+        }
+    }
+
+    /// WIND_COV from the estimator (NED: north is the sim's x, down its -y), as PX4's EKF2
+    /// reports its wind estimate; `None` without an estimator.
+    pub(super) fn wind_cov(&self) -> Option<MavMessage> {
+        let estimator = self.estimator.as_ref()?;
+        let [wind_x, wind_y] = estimator.wind_mps();
+        let [var_x, var_y] = estimator.wind_variance();
+        Some(MavMessage::WIND_COV(
+            mavlink::dialects::common::WIND_COV_DATA {
+                time_usec: self.sim_time_usec.unwrap_or(0),
+                wind_x: wind_x as f32,
+                wind_y: 0.0,
+                wind_z: -wind_y as f32,
+                var_horiz: var_x as f32,
+                var_vert: var_y as f32,
+                wind_alt: f32::NAN,
+                horiz_accuracy: var_x.sqrt() as f32,
+                vert_accuracy: var_y.sqrt() as f32,
+            },
         ))
     }
 
@@ -116,6 +172,8 @@ impl Autopilot {
                 false
             }
             Some(known) if time_usec < known => {
+                // A new flight: the filter starts over at its first reading.
+                self.estimator = None;
                 self.status(
                     MavSeverity::MAV_SEVERITY_WARNING,
                     &format!(
@@ -174,13 +232,21 @@ impl Autopilot {
                 ),
                 // A disturbed sim: the replay starts from the truth and joins the
                 // disturbances where the sim's are.
-                Some(truth) => tracing::info!(
-                    "mission flown from sim time {time_usec} us, state: --start-state {} \
-                     --disturbance-step {} --start-motors {}",
-                    text(&truth.state).join(","),
-                    truth.step_index,
-                    text(&truth.motors).join(",")
-                ),
+                Some(truth) => {
+                    let estimate = self.estimator.as_ref().map_or(String::new(), |e| {
+                        format!(
+                            " --start-estimate {}",
+                            text(&e.estimate().to_values()).join(",")
+                        )
+                    });
+                    tracing::info!(
+                        "mission flown from sim time {time_usec} us, state: --start-state {} \
+                         --disturbance-step {} --start-motors {}{estimate}",
+                        text(&truth.state).join(","),
+                        truth.step_index,
+                        text(&truth.motors).join(",")
+                    );
+                }
             }
         }
         let observation = Observation {
