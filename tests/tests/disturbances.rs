@@ -5,6 +5,13 @@
 //! `--disturbance-step`, `--start-motors`). One test per family, then all of them together.
 //! Each flies 30 s of the mission: enough for a dozen hits; every hit at the same step.
 
+#![allow(
+    clippy::unwrap_used,
+    reason = "a panic in a test helper is a test failure"
+)]
+
+use std::time::Duration;
+
 use sitl_tests::*;
 
 /// The network taught by the expert: the policy the presets are calibrated on.
@@ -35,4 +42,40 @@ fn a_randomised_vehicle_through_sitl_hits_what_trainer_eval_replays() {
 #[test]
 fn a_storm_through_sitl_hits_what_trainer_eval_replays() {
     assert_disturbed_sitl_parity(&distilled(), 102, 30, "storm", 11);
+}
+
+/// The autopilot's estimator reports its wind as PX4's EKF2 does: WIND_COV, north and down.
+/// A steady breeze of 0.1 m/s along x with noisy sensors; the heuristic holds home.
+#[test]
+fn the_estimators_wind_reaches_the_ground_station_in_wind_cov() {
+    let dir = temp_dir("wind-cov");
+    let world = dir.join("breeze-noisy.toml");
+    let noisy = vehicle_sim::Disturbances::preset("noisy").unwrap().sensors;
+    let text = format!(
+        "seed = 3\n[wind]\nmean_x_mps = 0.1\n[sensors]\nposition_sigma_m = {}\n\
+         velocity_sigma_mps = {}\npitch_sigma_rad = {}\npitch_rate_sigma_radps = {}\n",
+        noisy.position_sigma_m,
+        noisy.velocity_sigma_mps,
+        noisy.pitch_sigma_rad,
+        noisy.pitch_rate_sigma_radps
+    );
+    std::fs::write(&world, text).unwrap();
+    let world = world.to_str().unwrap();
+    let stack = Stack::builder("heuristic")
+        .sim_args(&["--disturbances", world])
+        .autopilot_args(&["--sensors", world])
+        .start();
+    let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
+    // The filter needs a few seconds of sim time to find the wind; the sim runs faster than
+    // real time, WIND_COV comes at 1 Hz of wall time.
+    let settled = gcs.wait_for(Duration::from_secs(60), |message| match message {
+        sitl_link::MavMessage::WIND_COV(w) if w.time_usec > 20_000_000 => Some(w.clone()),
+        _ => None,
+    });
+    let wind = settled.expect("a WIND_COV after 20 s of sim time");
+    assert!(
+        (wind.wind_x - 0.1).abs() < 0.03 && wind.wind_y == 0.0 && wind.wind_z.abs() < 0.03,
+        "{wind:?}"
+    );
+    assert!(wind.var_horiz > 0.0 && wind.var_horiz < 0.01, "{wind:?}");
 }

@@ -65,11 +65,34 @@ fn autopilot_records_a_sitl_flight() {
         "accepted, started, 3 reached/complete: {rows:?}"
     );
     assert!(rows["/world/waypoints"] >= 4, "{rows:?}");
+    assert!(
+        !rows.contains_key("/world/truth"),
+        "a calm sim sends no truth"
+    );
     assert_eq!(
         recording_views(&rrd),
         flight_views(),
         "the layout it opens with"
     );
+}
+
+/// From a disturbed sim the recording also holds the truth beside the belief: the true drone
+/// and the wind, one row a step, and none from a calm sim (the flight above).
+#[test]
+fn a_disturbed_flight_records_the_truth_and_the_wind_beside_the_estimate() {
+    let dir = temp_dir("rrd-truth");
+    let rrd = dir.join("storm.rrd");
+    let mut stack = Stack::builder(&shipped_policy("neural"))
+        .sim_args(&["--disturbances", "storm"])
+        .autopilot_args(&["--sensors", "storm", "--rerun-save", rrd.to_str().unwrap()])
+        .start();
+    stack.fly_mission(&dir, &[(0.2, 0.1)]);
+    assert!(stack.stop_autopilot().success(), "clean exit on SIGTERM");
+    let rows = recording_rows(&rrd);
+    let steps = rows["/world/drone"];
+    assert!(steps > 100, "{steps} steps recorded");
+    assert_eq!(rows.get("/world/truth"), Some(&steps), "{rows:?}");
+    assert_eq!(rows.get("/world/truth/wind"), Some(&steps), "{rows:?}");
 }
 
 #[test]

@@ -20,7 +20,6 @@ use crate::model::{ModelParams, State, Thrusts, step_in_wind};
 pub type Vector8 = SVector<f64, 8>;
 pub type Matrix8 = SMatrix<f64, 8, 8>;
 type Matrix6 = SMatrix<f64, 6, 6>;
-type Matrix6x8 = SMatrix<f64, 6, 8>;
 type Matrix8x6 = SMatrix<f64, 8, 6>;
 
 /// Standard deviations of what one step adds to each estimated variable, in its unit per
@@ -187,20 +186,21 @@ impl Estimator {
     }
 
     fn update(&mut self, reading: State) {
-        let h = Matrix6x8::identity();
+        // The readings are the first six states (H = [I 0]), so H P is P's first six rows and
+        // the innovation's covariance is P's top-left block plus R.
         let p = self.estimate.covariance;
+        let p_rows = p.fixed_rows::<6>(0).into_owned();
         let z = SVector::<f64, 6>::from(reading.to_array());
-        let innovation = z - h * self.estimate.mean;
-        let s = h * p * h.transpose() + self.measurement;
-        let Some(s_inverse) = s.try_inverse() else {
+        let innovation = z - self.estimate.mean.fixed_rows::<6>(0);
+        let s = p.fixed_view::<6, 6>(0, 0) + self.measurement;
+        let Some(cholesky) = s.cholesky() else {
             // Not positive definite (a non-finite reading): keep the prediction.
             return;
         };
-        let gain: Matrix8x6 = p * h.transpose() * s_inverse;
+        // K = P Hᵀ S⁻¹, solved rather than inverted: Kᵀ = S⁻¹ (H P).
+        let gain: Matrix8x6 = cholesky.solve(&p_rows).transpose();
         let mean = self.estimate.mean + gain * innovation;
-        // Joseph form: stays symmetric and positive semi-definite in floating point.
-        let keep = Matrix8::identity() - gain * h;
-        let covariance = keep * p * keep.transpose() + gain * self.measurement * gain.transpose();
+        let covariance = p - gain * p_rows;
         self.estimate = Estimate {
             mean,
             covariance: symmetric(covariance),
