@@ -79,6 +79,9 @@ pub struct Flight<'a> {
     /// With noisy sensors, the autopilot's filter between the readings and the controller
     /// (and the hit test).
     estimator: Option<Box<Estimator>>,
+    /// The world's disturbances (`sim.disturbances`, or reseeded by
+    /// [`Flight::with_disturbance_seed`]).
+    disturbances: vehicle_sim::Disturbances,
 }
 
 impl<'a> Flight<'a> {
@@ -95,6 +98,7 @@ impl<'a> Flight<'a> {
             disturbance: None,
             truth_hits: 0,
             estimator: None,
+            disturbances: sim.disturbances,
         }
         .disturbed_from(0, Truth::at_rest(State::START), None)
     }
@@ -102,9 +106,9 @@ impl<'a> Flight<'a> {
     /// The flight's disturbances joined at `step_index` with `truth` there, and its estimator
     /// from `estimate` (or from the first reading).
     fn disturbed_from(mut self, step_index: u64, truth: Truth, estimate: Option<Estimate>) -> Self {
-        self.disturbance = Self::disturbance_for(self.sim, step_index, truth);
+        self.disturbance = Self::disturbance_for(self.sim, &self.disturbances, step_index, truth);
         self.estimator = self.disturbance.as_ref().and_then(|disturbance| {
-            let disturbances = &self.sim.disturbances;
+            let disturbances = &self.disturbances;
             disturbances.senses_noisily().then(|| {
                 let estimator =
                     Estimator::new(&self.sim.model, &disturbances.sensors, disturbance.sensed());
@@ -117,10 +121,15 @@ impl<'a> Flight<'a> {
         self
     }
 
-    fn disturbance_for(sim: &SimConfig, step_index: u64, truth: Truth) -> Option<Box<Disturbance>> {
-        (!sim.disturbances.is_calm()).then(|| {
+    fn disturbance_for(
+        sim: &SimConfig,
+        disturbances: &vehicle_sim::Disturbances,
+        step_index: u64,
+        truth: Truth,
+    ) -> Option<Box<Disturbance>> {
+        (!disturbances.is_calm()).then(|| {
             Box::new(Disturbance::at_step(
-                &sim.disturbances,
+                disturbances,
                 &sim.model,
                 step_index,
                 truth,
@@ -215,6 +224,14 @@ impl<'a> Flight<'a> {
             (Some(_), Some(estimator)) => estimator.state(),
             (Some(disturbance), None) => disturbance.sensed(),
         }
+    }
+
+    /// The same flight with its disturbances drawn from `seed` (from its start; nothing
+    /// changes in a calm world).
+    pub fn with_disturbance_seed(mut self, seed: u64) -> Self {
+        self.disturbances = self.disturbances.with_seed(seed);
+        let start = self.state;
+        self.disturbed_from(0, Truth::at_rest(start), None)
     }
 
     /// The same flight flying the readings as they come (no estimator, whatever the
@@ -451,5 +468,35 @@ mod tests {
             assert_eq!(flight.target(), end, "hold {hold}");
             assert!(upcoming(&flight).is_empty(), "hold {hold}");
         }
+    }
+
+    /// Domain randomisation's seeds: a flight's own seed gives it its own wind, the same seed
+    /// the same flight, and a calm world ignores it.
+    #[test]
+    fn a_disturbance_seed_gives_a_flight_its_own_draws() {
+        let gusty = SimConfig {
+            disturbances: vehicle_sim::Disturbances::preset("gusty").unwrap(),
+            ..SimConfig::default()
+        };
+        let targets = [Target::new(0.3, 0.2)];
+        let fly = |sim: &SimConfig, seed: Option<u64>| {
+            let mut flight = Flight::new(sim, &targets, 0);
+            if let Some(seed) = seed {
+                flight = flight.with_disturbance_seed(seed);
+            }
+            for _ in 0..200 {
+                flight.step(|_| Thrusts::HALF);
+            }
+            flight.state()
+        };
+        assert_eq!(fly(&gusty, Some(5)), fly(&gusty, Some(5)));
+        assert_ne!(fly(&gusty, Some(5)), fly(&gusty, Some(6)));
+        assert_eq!(
+            fly(&gusty, Some(0)),
+            fly(&gusty, None),
+            "seed 0 is the table's"
+        );
+        let calm = SimConfig::default();
+        assert_eq!(fly(&calm, Some(5)), fly(&calm, None));
     }
 }

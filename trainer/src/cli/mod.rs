@@ -23,7 +23,7 @@ pub struct Cli {
     /// the seed's and the report's values.
     #[arg(long, global = true)]
     config: Option<PathBuf>,
-    /// `eval` in a disturbed world: a preset (calm, breeze, gusty, noisy, sluggish,
+    /// `eval` (or `train neuro`, each fitness flight its own draws) in a disturbed world: a preset (calm, breeze, gusty, noisy, sluggish,
     /// heavy, storm) or a TOML file of the [disturbances] table's fields; replaces the
     /// config's [disturbances] (docs/disturbances.md).
     #[arg(long, global = true)]
@@ -69,13 +69,20 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     if let Some(seed) = cli.disturbance_seed {
         config.disturbances.seed = seed;
     }
-    // Only the benchmark flight steps the disturbances everywhere it steps the model; the
-    // learners' own loops (Q-learning's episodes, the teacher's labels) do not yet, and a
-    // half-disturbed training run would mislead.
-    if !config.disturbances.is_calm() && !matches!(cli.command, Command::Eval(_)) {
+    // Only the benchmark flight and the evolution strategy's fitness flights step the
+    // disturbances everywhere they step the model; the other learners' loops (Q-learning's
+    // episodes, the teacher's labels) do not yet, and a half-disturbed run would mislead.
+    let disturbed_ok = matches!(
+        cli.command,
+        Command::Eval(_)
+            | Command::Train {
+                algorithm: train::Algorithm::Neuro(_)
+            }
+    );
+    if !config.disturbances.is_calm() && !disturbed_ok {
         anyhow::bail!(
-            "disturbances (--disturbances or [disturbances]) are flown by `trainer eval` only \
-             so far; the learners do not take them yet"
+            "disturbances (--disturbances or [disturbances]) are flown by `trainer eval` and \
+             `trainer train neuro` only so far; the other learners do not take them yet"
         );
     }
     match cli.command {

@@ -98,12 +98,12 @@ fn train_neuro(args: &TrainArgs, config: &TrainerConfig) -> anyhow::Result<Train
     let outcome = neuro::train(&n, &config.sim(), config.targets, &bar);
     bar.finish();
     tracing::info!(selection_hits = ?outcome.restart_selection_hits, "finalists compared (restarts, checkpoints)");
-    let provenance = provenance(
-        "neuroevolution",
-        n.seed,
-        serde_json::to_value(&n)?,
-        outcome.steps,
-    );
+    let mut hyperparameters = serde_json::to_value(&n)?;
+    if !config.disturbances.is_calm() {
+        // Domain randomisation: the world it was trained in is part of how it was made.
+        hyperparameters["disturbances"] = serde_json::to_value(config.disturbances)?;
+    }
+    let provenance = provenance("neuroevolution", n.seed, hyperparameters, outcome.steps);
     Ok(Trained {
         file: neuro::policy_file(&outcome, provenance),
         steps: outcome.steps,
@@ -179,7 +179,12 @@ fn finish(
     wall_secs: f64,
     config: &TrainerConfig,
 ) -> anyhow::Result<()> {
-    let sim = config.sim();
+    // The benchmark in the provenance is the report's, in still air, whatever the training
+    // world was.
+    let sim = vehicle_sim::SimConfig {
+        disturbances: vehicle_sim::Disturbances::CALM,
+        ..config.sim()
+    };
     let mut policy = trained.file.to_policy()?;
     let summary = benchmark::evaluate(policy.as_mut(), &sim, config.targets, &config.eval);
     if let Some(provenance) = trained.file.provenance_mut() {

@@ -59,6 +59,7 @@ impl Tuning<'_> {
                     targets: generate_with(targets_rng, config.targets_per_flight, self.area),
                     delay_steps: 0,
                     look_ahead: student_reads,
+                    disturbance_seed: None,
                 })
                 .collect();
             let fitness = |candidates: &[Vec<f32>]| {

@@ -443,6 +443,7 @@ fn fitness_flights_carrying_only_what_the_student_reads_score_the_same_bits() {
                 targets: targets.clone(),
                 delay_steps: 0,
                 look_ahead,
+                disturbance_seed: None,
             })
             .collect();
         let fitness = policy_flights_fitness(student, &sim, &flights, 2_000, &rewards);

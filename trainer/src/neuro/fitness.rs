@@ -42,6 +42,9 @@ pub struct FitnessFlight {
     pub targets: Vec<Target>,
     pub delay_steps: usize,
     pub look_ahead: usize,
+    /// In a disturbed world, this flight's disturbance seed (domain randomisation: each
+    /// flight its own wind, motors and vehicle); `None`: the world's table as it is.
+    pub disturbance_seed: Option<u64>,
 }
 
 /// Flies a network for up to `steps` and scores it with `rewards`.
@@ -118,7 +121,12 @@ pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
 
 impl FitnessFlight {
     fn flight<'a>(&'a self, sim: &'a SimConfig) -> Flight<'a> {
-        Flight::new(sim, &self.targets, self.delay_steps).with_look_ahead(self.look_ahead)
+        let flight =
+            Flight::new(sim, &self.targets, self.delay_steps).with_look_ahead(self.look_ahead);
+        match self.disturbance_seed {
+            Some(seed) => flight.with_disturbance_seed(seed),
+            None => flight,
+        }
     }
 }
 
@@ -263,6 +271,7 @@ mod tests {
                 targets: targets.clone(),
                 delay_steps,
                 look_ahead: 0,
+                disturbance_seed: None,
             };
             fitness(&network, &sim, &flight, 3_000, rewards)
         };
@@ -310,6 +319,7 @@ mod tests {
                 targets: generate_with(&mut rng, 40, TargetArea::default()),
                 delay_steps: f % 5,
                 look_ahead: 0,
+                disturbance_seed: None,
             })
             .collect();
         let rewards = NeuroRewards {
@@ -380,6 +390,7 @@ mod tests {
             targets: targets.clone(),
             delay_steps: 0,
             look_ahead: 0,
+            disturbance_seed: None,
         };
         let scored = policy_fitness(&mut pilot, &sim, &flight, steps, &rewards);
         assert!(scored.hits >= 2, "{scored:?}");

@@ -202,10 +202,14 @@ impl Searches<'_> {
                 } else {
                     0
                 };
+                // Drawn only in a disturbed world, so calm runs keep their streams.
+                let disturbance_seed =
+                    (!self.sim.disturbances.is_calm()).then(|| self.targets_rng.random::<u64>());
                 FitnessFlight {
                     targets,
                     delay_steps,
                     look_ahead: 0,
+                    disturbance_seed,
                 }
             })
             .collect()
