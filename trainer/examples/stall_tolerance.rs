@@ -10,6 +10,8 @@
 //! POLICY.json ...]` (default: the shipped Q-table, network and distilled network; every 3rd
 //! step of the 4 s as a phase, 134 of them; the experts plan thousands of rollouts a step, so
 //! measure them with a coarser `--phase-step`, 27: 15 phases). The phases fly in parallel.
+//! `--disturbances PRESET|FILE [--disturbance-seed N]` flies every flight in that world (with
+//! noisy sensors through the estimator, as `trainer eval` does).
 
 use clap::Parser;
 use policy::{Policy, PolicySource};
@@ -31,14 +33,14 @@ struct Outcome {
 /// (shifted by `phase`), `gap` steps on the held command; until it is finished or 300 s.
 fn fly(
     policy: &mut dyn Policy,
+    sim: &SimConfig,
     targets: &[Target],
     delay: usize,
     gap: usize,
     phase: usize,
 ) -> Outcome {
-    let sim = SimConfig::default();
     policy.reset();
-    let mut flight = Flight::new(&sim, targets, delay);
+    let mut flight = Flight::new(sim, targets, delay);
     let mut held = Thrusts::HALF;
     let mut off_screen_steps = 0u32;
     for index in 0..MAX_STEPS {
@@ -69,6 +71,12 @@ struct Args {
     /// Only the constant delays, no stalls.
     #[arg(long)]
     delays_only: bool,
+    /// A disturbances preset or file (docs/disturbances.md); default calm.
+    #[arg(long)]
+    disturbances: Option<String>,
+    /// Seed of the disturbances' draws (default: the table's).
+    #[arg(long)]
+    disturbance_seed: Option<u64>,
     /// Policy files (default: the shipped Q-table, network and distilled network).
     paths: Vec<String>,
 }
@@ -81,6 +89,14 @@ fn main() -> anyhow::Result<()> {
         args.phase_step,
         STALL_EVERY_STEPS - 1
     );
+    let mut sim = SimConfig::default();
+    if let Some(arg) = &args.disturbances {
+        sim.disturbances = vehicle_sim::Disturbances::from_arg(arg)?;
+    }
+    if let Some(seed) = args.disturbance_seed {
+        sim.disturbances.seed = seed;
+    }
+    let sim = &sim;
     let corners = [(0.4, 0.25), (-0.4, 0.25), (-0.4, -0.25), (0.4, -0.25)];
     let targets: Vec<Target> = (0..40)
         .map(|i| Target {
@@ -100,7 +116,7 @@ fn main() -> anyhow::Result<()> {
         let load = || policy::load(&source, Default::default());
         let mut policy = load()?;
         for delay in [0, 2, 4, 6, 8, 15, 30] {
-            let outcome = fly(policy.as_mut(), &targets, delay, 0, 0);
+            let outcome = fly(policy.as_mut(), sim, &targets, delay, 0, 0);
             if outcome.finished {
                 println!("{name}: constant delay {delay:>3} steps: finishes");
             } else {
@@ -120,7 +136,7 @@ fn main() -> anyhow::Result<()> {
         for &gap in gaps {
             let failed = phases
                 .par_iter()
-                .map(|&phase| Ok(!fly(load()?.as_mut(), &targets, 0, gap, phase).finished))
+                .map(|&phase| Ok(!fly(load()?.as_mut(), sim, &targets, 0, gap, phase).finished))
                 .collect::<Result<Vec<bool>, policy::LoadError>>()?
                 .into_iter()
                 .filter(|&failed| failed)
