@@ -45,13 +45,14 @@ pub struct SimConfig {
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum SimConfigError {
-    #[error("--disturbances {arg}: not a preset ({presets}) and not a readable file: {source}")]
+    // The source is printed by the error chain, once.
+    #[error("--disturbances {arg}: not a preset ({presets}) and not a readable file")]
     DisturbancesArg {
         arg: String,
         presets: String,
         source: std::io::Error,
     },
-    #[error("disturbances file {path}: {source}")]
+    #[error("disturbances file {path}")]
     DisturbancesFile {
         path: String,
         source: Box<SimConfigError>,
@@ -298,6 +299,34 @@ mod tests {
         assert_eq!(
             SimConfig::from_toml_str(&example).unwrap(),
             SimConfig::default()
+        );
+    }
+
+    /// `--disturbances` names the presets when it is neither a preset nor a file, and the file
+    /// and the field when the file is wrong; each cause once in the chain.
+    #[test]
+    fn a_disturbances_argument_is_a_preset_or_a_file_named_in_errors() {
+        assert_eq!(
+            Disturbances::from_arg("storm").unwrap(),
+            Disturbances::preset("storm").unwrap()
+        );
+        let err = Disturbances::from_arg("hurricane").unwrap_err();
+        assert!(err.to_string().contains("hurricane") && err.to_string().contains("breeze"));
+        let dir = std::env::temp_dir().join(format!("disturbances-arg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("bad.toml");
+        std::fs::write(&file, "[motors]\ngain_spread = 2.0\n").unwrap();
+        let err = Disturbances::from_arg(file.to_str().unwrap()).unwrap_err();
+        let source = std::error::Error::source(&err).map(ToString::to_string);
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert!(err.to_string().contains("bad.toml"), "{err}");
+        assert!(
+            !err.to_string().contains("gain_spread"),
+            "the cause is the source's: {err}"
+        );
+        assert!(
+            source.is_some_and(|s| s.contains("disturbances.motors.gain_spread")),
+            "{err:?}"
         );
     }
 
