@@ -261,11 +261,11 @@ impl WaypointEnv {
     /// the reading under disturbances, the estimate when the sensors are noisy.
     #[inline]
     pub fn sensed(&self) -> State {
-        match (&self.disturbance, &self.estimator) {
-            (None, _) => self.state,
-            (Some(_), Some(estimator)) => estimator.state(),
-            (Some(disturbance), None) => disturbance.sensed(),
-        }
+        vehicle_sim::estimator::believed(
+            self.state,
+            self.disturbance.as_ref(),
+            self.estimator.as_ref(),
+        )
     }
 
     /// This episode's disturbance process, when the world is not calm.

@@ -219,11 +219,11 @@ impl<'a> Flight<'a> {
     /// disturbances, the estimate when the sensors are noisy.
     #[inline]
     pub fn sensed(&self) -> State {
-        match (&self.disturbance, &self.estimator) {
-            (None, _) => self.state,
-            (Some(_), Some(estimator)) => estimator.state(),
-            (Some(disturbance), None) => disturbance.sensed(),
-        }
+        vehicle_sim::estimator::believed(
+            self.state,
+            self.disturbance.as_deref(),
+            self.estimator.as_deref(),
+        )
     }
 
     /// The same flight with its disturbances drawn from `seed` (from its start; nothing

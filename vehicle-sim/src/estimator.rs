@@ -85,6 +85,22 @@ impl Estimate {
     }
 }
 
+/// What a controller is given: the truth in a calm world, the reading under disturbances,
+/// the estimate when an estimator runs (the one rule `trainer::Flight` and the environment
+/// share).
+#[inline]
+pub fn believed(
+    truth: State,
+    disturbance: Option<&crate::Disturbance>,
+    estimator: Option<&Estimator>,
+) -> State {
+    match (disturbance, estimator) {
+        (None, _) => truth,
+        (Some(_), Some(estimator)) => estimator.state(),
+        (Some(disturbance), None) => disturbance.sensed(),
+    }
+}
+
 /// `(m + mᵀ) / 2`: symmetric bit for bit (the products above are not quite), so the upper
 /// triangle is the whole matrix and a logged estimate replays exactly.
 fn symmetric(m: Matrix8) -> Matrix8 {

@@ -7,18 +7,13 @@ use trainer::{FlightReport, TrainerConfig};
 use vehicle_sim::State;
 
 use super::io::{
-    eval_settings, load_policy, open_log, parse_start_state, read_targets, write_output,
+    eval_settings, load_policy, open_log, parse_finite_list, parse_start_state, read_targets,
+    write_output,
 };
 
 /// `--start-estimate V1,...,V44`: finite numbers, a whole estimate.
 fn parse_estimate(text: &str) -> Result<vehicle_sim::estimator::Estimate, String> {
-    let values = text
-        .split(',')
-        .map(|v| match v.trim().parse::<f64>() {
-            Ok(value) if value.is_finite() => Ok(value),
-            _ => Err(format!("{v:?} is not a finite number")),
-        })
-        .collect::<Result<Vec<f64>, String>>()?;
+    let values = parse_finite_list(text)?;
     vehicle_sim::estimator::Estimate::from_values(&values).ok_or_else(|| {
         format!(
             "{} values, expected 44: the mean (8), then the covariance's upper triangle (36)",
@@ -29,13 +24,10 @@ fn parse_estimate(text: &str) -> Result<vehicle_sim::estimator::Estimate, String
 
 /// `--start-motors L,R`: two numbers in [0, 1].
 fn parse_motors(text: &str) -> Result<[f64; 2], String> {
-    let values = text
-        .split(',')
-        .map(|v| match v.trim().parse::<f64>() {
-            Ok(value) if (0.0..=1.0).contains(&value) => Ok(value),
-            _ => Err(format!("{v:?} is not a number in [0, 1]")),
-        })
-        .collect::<Result<Vec<f64>, String>>()?;
+    let values = parse_finite_list(text)?;
+    if let Some(v) = values.iter().find(|v| !(0.0..=1.0).contains(*v)) {
+        return Err(format!("{v} is not a number in [0, 1]"));
+    }
     let count = values.len();
     values
         .try_into()

@@ -67,15 +67,19 @@ pub fn eval_settings(
     Ok(settings)
 }
 
-/// `--start-state X,Y,VX,VY,PITCH,PITCH_RATE`: six finite numbers.
-pub fn parse_start_state(text: &str) -> Result<State, String> {
-    let values = text
-        .split(',')
+/// A comma-separated list of finite numbers (the command line's states and estimates).
+pub fn parse_finite_list(text: &str) -> Result<Vec<f64>, String> {
+    text.split(',')
         .map(|v| match v.trim().parse::<f64>() {
             Ok(value) if value.is_finite() => Ok(value),
             _ => Err(format!("{v:?} is not a finite number")),
         })
-        .collect::<Result<Vec<f64>, String>>()?;
+        .collect()
+}
+
+/// `--start-state X,Y,VX,VY,PITCH,PITCH_RATE`: six finite numbers.
+pub fn parse_start_state(text: &str) -> Result<State, String> {
+    let values = parse_finite_list(text)?;
     let count = values.len();
     let values: [f64; 6] = values
         .try_into()
