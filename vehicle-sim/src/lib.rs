@@ -18,6 +18,7 @@
 pub mod config;
 pub mod disturbance;
 pub mod estimator;
+pub mod lanes;
 pub mod model;
 #[cfg(feature = "service")]
 pub mod service;
@@ -27,6 +28,6 @@ pub mod world;
 
 pub use config::{SimConfig, SimConfigError};
 pub use disturbance::{Disturbance, Disturbances};
-pub use model::{ModelParams, State, Thrusts, step, step_in_wind};
+pub use model::{Drive, Kinematics, ModelParams, State, Thrusts, step, step_in_wind, step_lanes};
 pub use targets::{Target, TargetSetError};
 pub use world::{Band, TargetQueue, World};

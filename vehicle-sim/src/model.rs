@@ -9,6 +9,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::lanes::{F64s, Real};
+
 /// Parameters of the flight model. Defaults are the seed's values.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -172,29 +174,148 @@ pub fn step_in_wind(
     thrusts: Thrusts,
     wind_mps: [f64; 2],
 ) -> State {
-    let (thrusts, _) = thrusts.clamped();
-    let half_dt = params.dt_secs / 2.0;
-    let mass = params.mass_kg;
+    let drive = Drive::new(params, thrusts);
+    integrate(params, &Kinematics::from(*state), &drive, wind_mps).into()
+}
 
-    let thrust_left = thrusts.left * params.max_thrust_n;
-    let thrust_right = thrusts.right * params.max_thrust_n;
-    // Multiplying by 1/mass keeps the division off the step-to-step dependency chain (the
-    // thrusts depend on the state through the policy). At the seed's mass of 1 this is
-    // bit-identical to the seed's `(thrust * sin) / mass`; at other masses within an ulp.
-    let inverse_mass = 1.0 / mass;
-    let thrust_per_mass = (thrust_left + thrust_right) * inverse_mass;
-    let torque = (thrust_left - thrust_right) * params.turning_constant_m;
+/// [`step`] of `N` flights side by side, lane `l` flying `drives` lane `l` in still air: each
+/// lane's state is the bits [`step`] gives it alone. Compiled where wide vector units are
+/// enabled, the lanes share instructions.
+#[inline(always)]
+pub fn step_lanes<const N: usize>(
+    params: &ModelParams,
+    states: &Kinematics<F64s<N>>,
+    drives: &Drive<F64s<N>>,
+) -> Kinematics<F64s<N>> {
+    integrate(params, states, drives, [F64s::splat(0.0); 2])
+}
+
+/// A [`State`]'s six variables in any [`Real`]: one flight's, or lanes of several.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Kinematics<R> {
+    pub x_m: R,
+    pub y_m: R,
+    pub velocity_x_mps: R,
+    pub velocity_y_mps: R,
+    pub pitch_rad: R,
+    pub pitch_velocity_radps: R,
+}
+
+impl From<State> for Kinematics<f64> {
+    #[inline(always)]
+    fn from(s: State) -> Self {
+        Self {
+            x_m: s.x_m,
+            y_m: s.y_m,
+            velocity_x_mps: s.velocity_x_mps,
+            velocity_y_mps: s.velocity_y_mps,
+            pitch_rad: s.pitch_rad,
+            pitch_velocity_radps: s.pitch_velocity_radps,
+        }
+    }
+}
+
+impl From<Kinematics<f64>> for State {
+    #[inline(always)]
+    fn from(k: Kinematics<f64>) -> Self {
+        Self {
+            x_m: k.x_m,
+            y_m: k.y_m,
+            velocity_x_mps: k.velocity_x_mps,
+            velocity_y_mps: k.velocity_y_mps,
+            pitch_rad: k.pitch_rad,
+            pitch_velocity_radps: k.pitch_velocity_radps,
+        }
+    }
+}
+
+impl<const N: usize> Kinematics<F64s<N>> {
+    /// Every lane at `state`.
+    #[inline(always)]
+    pub fn splat(state: State) -> Self {
+        Self {
+            x_m: F64s::splat(state.x_m),
+            y_m: F64s::splat(state.y_m),
+            velocity_x_mps: F64s::splat(state.velocity_x_mps),
+            velocity_y_mps: F64s::splat(state.velocity_y_mps),
+            pitch_rad: F64s::splat(state.pitch_rad),
+            pitch_velocity_radps: F64s::splat(state.pitch_velocity_radps),
+        }
+    }
+
+    /// Lane `lane`'s state.
+    #[inline(always)]
+    pub fn lane(&self, lane: usize) -> State {
+        State {
+            x_m: self.x_m.lane(lane),
+            y_m: self.y_m.lane(lane),
+            velocity_x_mps: self.velocity_x_mps.lane(lane),
+            velocity_y_mps: self.velocity_y_mps.lane(lane),
+            pitch_rad: self.pitch_rad.lane(lane),
+            pitch_velocity_radps: self.pitch_velocity_radps.lane(lane),
+        }
+    }
+}
+
+/// What a command does, per unit mass: the thrust along the body axis and the torque, from
+/// the clamped command. It stays the same while the command does (a planner's knot).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive<R> {
+    pub thrust_per_mass: R,
+    pub torque_per_mass: R,
+}
+
+impl Drive<f64> {
+    #[inline(always)]
+    pub fn new(params: &ModelParams, thrusts: Thrusts) -> Self {
+        let (thrusts, _) = thrusts.clamped();
+        let thrust_left = thrusts.left * params.max_thrust_n;
+        let thrust_right = thrusts.right * params.max_thrust_n;
+        // Multiplying by 1/mass keeps the division off the step-to-step dependency chain (the
+        // thrusts depend on the state through the policy). At the seed's mass of 1 this is
+        // bit-identical to the seed's `(thrust * sin) / mass`; at other masses within an ulp.
+        let inverse_mass = 1.0 / params.mass_kg;
+        let torque = (thrust_left - thrust_right) * params.turning_constant_m;
+        Self {
+            thrust_per_mass: (thrust_left + thrust_right) * inverse_mass,
+            torque_per_mass: torque * inverse_mass,
+        }
+    }
+}
+
+impl<const N: usize> Drive<F64s<N>> {
+    /// Lane `l` driven by `drives[l]`.
+    #[inline(always)]
+    pub fn lanes(drives: &[Drive<f64>; N]) -> Self {
+        Self {
+            thrust_per_mass: F64s::from_fn(|l| drives[l].thrust_per_mass),
+            torque_per_mass: F64s::from_fn(|l| drives[l].torque_per_mass),
+        }
+    }
+}
+
+/// The seed's two half steps (module docs), in any [`Real`].
+#[inline(always)]
+fn integrate<R: Real>(
+    params: &ModelParams,
+    state: &Kinematics<R>,
+    drive: &Drive<R>,
+    wind_mps: [R; 2],
+) -> Kinematics<R> {
+    let c = R::splat;
+    let half_dt = c(params.dt_secs / 2.0);
+    let thrust_per_mass = drive.thrust_per_mass;
 
     // Drag terms are evaluated once, from the start-of-step velocities (the seed's choice).
-    let drag_x = params.linear_drag_per_s * (state.velocity_x_mps - wind_mps[0]);
-    let drag_y = params.linear_drag_per_s * (state.velocity_y_mps - wind_mps[1]);
+    let drag_x = c(params.linear_drag_per_s) * (state.velocity_x_mps - wind_mps[0]);
+    let drag_y = c(params.linear_drag_per_s) * (state.velocity_y_mps - wind_mps[1]);
     let pitch_acc =
-        torque * inverse_mass - params.pitch_drag_per_s * state.pitch_velocity_radps.abs();
+        drive.torque_per_mass - c(params.pitch_drag_per_s) * state.pitch_velocity_radps.abs();
 
     // First half step, thrust direction at the start-of-step pitch.
-    let (sin_start, cos_start) = crate::trig::sin_cos(state.pitch_rad);
+    let (sin_start, cos_start) = state.pitch_rad.sin_cos();
     let acc_x = thrust_per_mass * sin_start - drag_x;
-    let acc_y = thrust_per_mass * cos_start - params.gravity_mps2 - drag_y;
+    let acc_y = thrust_per_mass * cos_start - c(params.gravity_mps2) - drag_y;
     let velocity_x_half = state.velocity_x_mps + acc_x * half_dt;
     let velocity_y_half = state.velocity_y_mps + acc_y * half_dt;
     let pitch_velocity_half = state.pitch_velocity_radps + pitch_acc * half_dt;
@@ -203,14 +324,14 @@ pub fn step_in_wind(
     let pitch_half = state.pitch_rad + pitch_velocity_half * half_dt;
 
     // Second half step, thrust direction at the half-step pitch.
-    let (sin_half, cos_half) = crate::trig::sin_cos(pitch_half);
+    let (sin_half, cos_half) = pitch_half.sin_cos();
     let acc_x = thrust_per_mass * sin_half - drag_x;
-    let acc_y = thrust_per_mass * cos_half - params.gravity_mps2 - drag_y;
+    let acc_y = thrust_per_mass * cos_half - c(params.gravity_mps2) - drag_y;
     let velocity_x_mps = velocity_x_half + acc_x * half_dt;
     let velocity_y_mps = velocity_y_half + acc_y * half_dt;
     let pitch_velocity_radps = pitch_velocity_half + pitch_acc * half_dt;
 
-    State {
+    Kinematics {
         x_m: x_half + velocity_x_mps * half_dt,
         y_m: y_half + velocity_y_mps * half_dt,
         velocity_x_mps,
@@ -314,6 +435,56 @@ mod tests {
             Thrusts::new(-0.5, 0.5).clamped(),
             (Thrusts::new(0.0, 0.5), true)
         );
+    }
+
+    /// Flights stepped side by side have the bits each has alone: random states (pitches
+    /// past pi/4 too, so some steps take the reduction in one lane only) and commands
+    /// (outside [0, 1] and NaN too), at the seed's parameters and at others.
+    #[test]
+    fn lanes_step_as_each_flight_alone() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let odd = ModelParams {
+            mass_kg: 1.3,
+            linear_drag_per_s: 0.7,
+            max_thrust_n: 1.1,
+            ..ModelParams::default()
+        };
+        for params in [ModelParams::default(), odd] {
+            for round in 0..2000 {
+                let pitch_spread = if round % 2 == 0 { 0.5 } else { 3.0 };
+                let states: [State; 4] = std::array::from_fn(|_| State {
+                    x_m: rng.random_range(-1.0..1.0),
+                    y_m: rng.random_range(-1.0..1.0),
+                    velocity_x_mps: rng.random_range(-2.0..2.0),
+                    velocity_y_mps: rng.random_range(-2.0..2.0),
+                    pitch_rad: rng.random_range(-pitch_spread..pitch_spread),
+                    pitch_velocity_radps: rng.random_range(-5.0..5.0),
+                });
+                let thrusts: [Thrusts; 4] = std::array::from_fn(|lane| match (round, lane) {
+                    (7, 0) => Thrusts::new(f64::NAN, 1.5),
+                    _ => Thrusts::new(rng.random_range(-0.1..1.1), rng.random_range(-0.1..1.1)),
+                });
+                let lanes = Kinematics {
+                    x_m: F64s::from_fn(|l| states[l].x_m),
+                    y_m: F64s::from_fn(|l| states[l].y_m),
+                    velocity_x_mps: F64s::from_fn(|l| states[l].velocity_x_mps),
+                    velocity_y_mps: F64s::from_fn(|l| states[l].velocity_y_mps),
+                    pitch_rad: F64s::from_fn(|l| states[l].pitch_rad),
+                    pitch_velocity_radps: F64s::from_fn(|l| states[l].pitch_velocity_radps),
+                };
+                let drives = Drive::lanes(&thrusts.map(|t| Drive::new(&params, t)));
+                let stepped = step_lanes(&params, &lanes, &drives);
+                for lane in 0..4 {
+                    let alone = step(&params, &states[lane], thrusts[lane]);
+                    assert_eq!(
+                        stepped.lane(lane).to_array().map(f64::to_bits),
+                        alone.to_array().map(f64::to_bits),
+                        "round {round} lane {lane}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

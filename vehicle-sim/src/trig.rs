@@ -10,6 +10,8 @@
     reason = "constants are written as fdlibm publishes them, to be checkable against it"
 )]
 
+use crate::lanes::Real;
+
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
 // pi/2 split in two (fdlibm's pio2_1 / pio2_1t): n * PIO2_HI is exact for |n| < 2^20.
 const PIO2_HI: f64 = 1.570_796_326_734_125_614_17e0;
@@ -18,8 +20,9 @@ const ROUNDING_SHIFT: f64 = 6_755_399_441_055_744.0;
 /// Above this the two-part reduction loses accuracy; std takes over.
 const REDUCTION_LIMIT: f64 = 1.0e5;
 
+/// fdlibm's `__kernel_sin` on [-pi/4, pi/4], in any [`Real`] (one angle or lanes of them).
 #[inline(always)]
-fn kernel_sin(x: f64) -> f64 {
+pub(crate) fn kernel_sin<R: Real>(x: R) -> R {
     const S1: f64 = -1.666_666_666_666_663_243_48e-1;
     const S2: f64 = 8.333_333_333_322_489_461_24e-3;
     const S3: f64 = -1.984_126_982_985_794_931_34e-4;
@@ -27,26 +30,29 @@ fn kernel_sin(x: f64) -> f64 {
     const S5: f64 = -2.505_076_025_340_686_341_95e-8;
     const S6: f64 = 1.589_690_995_211_550_102_21e-10;
     // Estrin's scheme: the same polynomial with a shorter dependency chain than Horner's.
+    let c = R::splat;
     let z = x * x;
     let z2 = z * z;
-    let r = (S2 + z * S3) + z2 * ((S4 + z * S5) + z2 * S6);
-    x + z * x * (S1 + z * r)
+    let r = (c(S2) + z * c(S3)) + z2 * ((c(S4) + z * c(S5)) + z2 * c(S6));
+    x + z * x * (c(S1) + z * r)
 }
 
+/// fdlibm's `__kernel_cos` on [-pi/4, pi/4], in any [`Real`].
 #[inline(always)]
-fn kernel_cos(x: f64) -> f64 {
+pub(crate) fn kernel_cos<R: Real>(x: R) -> R {
     const C1: f64 = 4.166_666_666_666_660_190_37e-2;
     const C2: f64 = -1.388_888_888_887_410_957_49e-3;
     const C3: f64 = 2.480_158_728_947_672_941_78e-5;
     const C4: f64 = -2.755_731_435_139_066_330_35e-7;
     const C5: f64 = 2.087_572_321_298_174_827_90e-9;
     const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+    let c = R::splat;
     let z = x * x;
     let z2 = z * z;
-    let r = z * ((C1 + z * C2) + z2 * ((C3 + z * C4) + z2 * (C5 + z * C6)));
-    let half_z = 0.5 * z;
-    let w = 1.0 - half_z;
-    w + (((1.0 - w) - half_z) + z * r)
+    let r = z * ((c(C1) + z * c(C2)) + z2 * ((c(C3) + z * c(C4)) + z2 * (c(C5) + z * c(C6))));
+    let half_z = c(0.5) * z;
+    let w = c(1.0) - half_z;
+    w + (((c(1.0) - w) - half_z) + z * r)
 }
 
 /// `(sin x, cos x)`.

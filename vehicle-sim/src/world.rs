@@ -105,14 +105,22 @@ pub struct Band {
 }
 
 impl Band {
+    /// Whether the point is inside the shrunk screen (its edges included): depth 0.
+    #[inline(always)]
+    pub fn contains(&self, x_m: f64, y_m: f64) -> bool {
+        // `&`, not `&&`: no branches, so lanes of points compare side by side.
+        (self.x_min_m <= x_m)
+            & (x_m <= self.x_max_m)
+            & (self.y_min_m <= y_m)
+            & (y_m <= self.y_max_m)
+    }
+
     /// How far the point lies outside the shrunk screen, m: 0 inside it, growing through the
     /// band along the screen's edges and on beyond them.
     #[inline]
     pub fn depth_m(&self, x_m: f64, y_m: f64) -> f64 {
         // Inside, where a planner's rollouts mostly are, four comparisons say 0.
-        if (self.x_min_m..=self.x_max_m).contains(&x_m)
-            && (self.y_min_m..=self.y_max_m).contains(&y_m)
-        {
+        if self.contains(x_m, y_m) {
             return 0.0;
         }
         let outside = |v: f64, min: f64, max: f64| (min - v).max(v - max).max(0.0);

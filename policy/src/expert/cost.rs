@@ -1,89 +1,184 @@
-//! What a rollout costs (the terms of the module docs): the running tally of one rollout, and
-//! a plan's rollouts scored side by side.
+//! What a rollout costs (the terms of the module docs): the running tally of rollouts, and a
+//! plan's rollouts scored side by side.
 
-use vehicle_sim::{Band, State, Thrusts, World, step};
+use vehicle_sim::lanes::F64s;
+use vehicle_sim::{Band, Drive, Kinematics, State, Thrusts, World, step_lanes};
 
 use super::chase::Chase;
 use super::settings::CostWeights;
 use super::{Expert, Knot};
 
-/// The running cost of one rollout (the terms of the module docs), shared by the plans'
-/// rollouts and the guide's. Its methods are `#[inline]`: the rollouts call them after every
-/// model step, from the planning loop's module (another codegen unit).
-pub(super) struct Tally<'a> {
+/// The running costs of `N` rollouts stepped side by side (the terms of the module docs),
+/// shared by the plans' rollouts and (`N = 1`) the guide's. Each lane's sum is the one a
+/// rollout alone adds, term by term in the same order. Its methods are inlined: the
+/// rollouts call them after every model step.
+pub(super) struct Tally<'a, const N: usize = 1> {
     weights: &'a CostWeights,
     world: &'a World,
     chase: &'a Chase,
     dt_secs: f64,
     /// The band along the edges (charged when its weight is > 0), made once per rollout.
     near_edge: Band,
-    pub(super) hits: usize,
+    hits: [usize; N],
+    /// Each lane's chased target.
+    target_x_m: [f64; N],
+    target_y_m: [f64; N],
+    /// The hit radius while a lane has a chased target left, minus infinity once it heads for
+    /// the origin (no distance is below it): the hit test is one comparison per lane.
+    radius_m: [f64; N],
     steps: usize,
-    cost: f64,
+    cost: [f64; N],
 }
 
-impl<'a> Tally<'a> {
-    #[inline]
+impl<'a, const N: usize> Tally<'a, N> {
+    #[inline(always)]
     pub(super) fn new(expert: &'a Expert, chase: &'a Chase) -> Self {
         let weights = &expert.config.weights;
-        Self {
+        let mut tally = Self {
             weights,
             world: &expert.world,
             chase,
             dt_secs: expert.model.dt_secs,
             near_edge: expert.world.band(weights.near_edge_band_m),
-            hits: 0,
+            hits: [0; N],
+            target_x_m: [0.0; N],
+            target_y_m: [0.0; N],
+            radius_m: [0.0; N],
             steps: 0,
-            cost: 0.0,
+            cost: [0.0; N],
+        };
+        for lane in 0..N {
+            tally.aim(lane);
         }
+        tally
     }
 
-    #[inline]
-    pub(super) fn thrust_change(&mut self, before: Knot, after: Knot) {
+    /// Lane `lane`'s chased target after its hits so far.
+    #[inline(always)]
+    fn aim(&mut self, lane: usize) {
+        let hits = self.hits[lane];
+        let target = self.chase.at(hits);
+        self.target_x_m[lane] = target.x_m;
+        self.target_y_m[lane] = target.y_m;
+        self.radius_m[lane] = if hits < self.chase.len {
+            self.world.hit_radius_m
+        } else {
+            f64::NEG_INFINITY
+        };
+    }
+
+    /// Lane `lane`'s hits so far.
+    #[inline(always)]
+    pub(super) fn hits(&self, lane: usize) -> usize {
+        self.hits[lane]
+    }
+
+    #[inline(always)]
+    pub(super) fn thrust_change(&mut self, lane: usize, before: Knot, after: Knot) {
         let w = self.weights.thrust_change;
         if w > 0.0 {
-            self.cost += w * ((after[0] - before[0]).abs() + (after[1] - before[1]).abs());
+            self.cost[lane] += w * ((after[0] - before[0]).abs() + (after[1] - before[1]).abs());
         }
     }
 
-    /// After each model step.
-    #[inline]
-    pub(super) fn stepped(&mut self, state: &State) {
+    /// After each model step, lane `l` at `states` lane `l`.
+    #[inline(always)]
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "one lane index into the state's and the tally's arrays"
+    )]
+    pub(super) fn stepped(&mut self, states: &Kinematics<F64s<N>>) {
         let w = self.weights;
         let dt = self.dt_secs;
         self.steps += 1;
-        // The hit test's distance is the cost's too, unless the target is hit: one square root.
-        let mut distance_m = World::distance_m(state, self.chase.at(self.hits));
-        if self.hits < self.chase.len && distance_m < self.world.hit_radius_m {
-            self.hits += 1;
-            self.cost += -w.hit + w.hit_time_per_s * self.steps as f64 * dt;
-            distance_m = World::distance_m(state, self.chase.at(self.hits));
+        let (x, y) = (states.x_m.0, states.y_m.0);
+        // The hit test's distance is the cost's too, unless the target is hit: one square
+        // root (`World::distance_m`'s).
+        let mut distance_m = [0.0; N];
+        let mut any_hit = false;
+        for l in 0..N {
+            let dx = x[l] - self.target_x_m[l];
+            let dy = y[l] - self.target_y_m[l];
+            distance_m[l] = (dx * dx + dy * dy).sqrt();
+            any_hit |= distance_m[l] < self.radius_m[l];
         }
-        self.cost += w.distance_per_m_s * distance_m * dt;
-        if !self.world.in_bounds(state) {
-            self.cost += w.off_screen_per_s * dt;
+        if any_hit {
+            for l in 0..N {
+                if distance_m[l] < self.radius_m[l] {
+                    self.hits[l] += 1;
+                    self.cost[l] += -w.hit + w.hit_time_per_s * self.steps as f64 * dt;
+                    self.aim(l);
+                    let dx = x[l] - self.target_x_m[l];
+                    let dy = y[l] - self.target_y_m[l];
+                    distance_m[l] = (dx * dx + dy * dy).sqrt();
+                }
+            }
+        }
+        for l in 0..N {
+            self.cost[l] += w.distance_per_m_s * distance_m[l] * dt;
+        }
+        let off_screen = w.off_screen_per_s * dt;
+        let screen = self.world;
+        for l in 0..N {
+            let on_screen = (screen.x_min_m <= x[l])
+                & (x[l] <= screen.x_max_m)
+                & (screen.y_min_m <= y[l])
+                & (y[l] <= screen.y_max_m);
+            // A select, not a branch, so the lanes stay side by side.
+            let charged = self.cost[l] + off_screen;
+            self.cost[l] = if on_screen { self.cost[l] } else { charged };
         }
         if w.near_edge_per_m_s > 0.0 {
-            let depth_m = self.near_edge.depth_m(state.x_m, state.y_m);
-            if depth_m > 0.0 {
-                self.cost += w.near_edge_per_m_s * depth_m * dt;
+            let mut all_inside = true;
+            for l in 0..N {
+                all_inside &= self.near_edge.contains(x[l], y[l]);
+            }
+            if !all_inside {
+                for l in 0..N {
+                    let depth_m = self.near_edge.depth_m(x[l], y[l]);
+                    if depth_m > 0.0 {
+                        self.cost[l] += w.near_edge_per_m_s * depth_m * dt;
+                    }
+                }
             }
         }
     }
 
-    /// The total, with the end state's terms.
-    #[inline]
-    pub(super) fn finish(self, state: &State) -> f64 {
-        if !state.is_finite() {
-            return f64::INFINITY;
-        }
+    /// Each lane's total, with its end state's terms.
+    #[inline(always)]
+    pub(super) fn finish(self, states: &Kinematics<F64s<N>>) -> [f64; N] {
         let w = self.weights;
-        let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
-        self.cost
-            + w.end_distance_per_m * World::distance_m(state, self.chase.at(self.hits))
-            + w.end_speed * speed_sq
-            + w.end_pitch * state.pitch_rad.powi(2)
-            + w.end_pitch_rate * state.pitch_velocity_radps.powi(2)
+        let mut costs = [0.0; N];
+        for (lane, cost) in costs.iter_mut().enumerate() {
+            let state = states.lane(lane);
+            *cost = if !state.is_finite() {
+                f64::INFINITY
+            } else {
+                let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
+                self.cost[lane]
+                    + w.end_distance_per_m
+                        * World::distance_m(&state, self.chase.at(self.hits[lane]))
+                    + w.end_speed * speed_sq
+                    + w.end_pitch * state.pitch_rad.powi(2)
+                    + w.end_pitch_rate * state.pitch_velocity_radps.powi(2)
+            };
+        }
+        costs
+    }
+}
+
+impl Tally<'_, 1> {
+    /// [`Tally::stepped`] of one rollout.
+    #[inline(always)]
+    pub(super) fn stepped_to(&mut self, state: &State) {
+        self.stepped(&Kinematics::splat(*state));
+    }
+
+    /// [`Tally::finish`] of one rollout.
+    #[inline(always)]
+    pub(super) fn finish_at(self, state: &State) -> f64 {
+        let [cost] = self.finish(&Kinematics::splat(*state));
+        cost
     }
 }
 
@@ -97,13 +192,13 @@ impl Expert {
         chase: &Chase,
         plan: &[Knot],
     ) -> f64 {
-        let [cost] = self.rollouts(start, previous, chase, [plan]);
+        let [cost] = self.rolled_side_by_side(start, previous, chase, [plan]);
         cost
     }
 
     /// The costs of `N` plans from the same start, rolled side by side: each is the same
-    /// arithmetic as alone, but `N` independent chains of model steps let the core overlap
-    /// them where one chain leaves it waiting on each step's latency.
+    /// arithmetic as alone, but the lanes share vector instructions (AVX2, where the CPU has
+    /// it) and their independent chains of model steps overlap.
     #[inline]
     pub(super) fn rollouts<const N: usize>(
         &self,
@@ -112,34 +207,63 @@ impl Expert {
         chase: &Chase,
         plans: [&[Knot]; N],
     ) -> [f64; N] {
-        let mut tallies: [Tally; N] = std::array::from_fn(|_| Tally::new(self, chase));
-        let mut states = [start; N];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            let costs = unsafe { self.rollouts_avx2(start, previous, chase, plans) };
+            return costs;
+        }
+        self.rolled_side_by_side(start, previous, chase, plans)
+    }
+
+    /// [`Expert::rolled_side_by_side`] compiled for AVX2: four lanes to a vector. No fused
+    /// multiply-adds (Rust never contracts `a * b + c`), so each lane rounds as alone.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn rollouts_avx2<const N: usize>(
+        &self,
+        start: State,
+        previous: Knot,
+        chase: &Chase,
+        plans: [&[Knot]; N],
+    ) -> [f64; N] {
+        self.rolled_side_by_side(start, previous, chase, plans)
+    }
+
+    #[inline(always)]
+    #[allow(
+        clippy::needless_range_loop,
+        reason = "one knot index into all N plans"
+    )]
+    fn rolled_side_by_side<const N: usize>(
+        &self,
+        start: State,
+        previous: Knot,
+        chase: &Chase,
+        plans: [&[Knot]; N],
+    ) -> [f64; N] {
+        let mut tally = Tally::<N>::new(self, chase);
+        let mut states = Kinematics::<F64s<N>>::splat(start);
         let mut before = [previous; N];
         let knots = plans.iter().map(|plan| plan.len()).min().unwrap_or(0);
         debug_assert!(plans.iter().all(|plan| plan.len() == knots));
-        #[allow(
-            clippy::needless_range_loop,
-            reason = "one knot index into all N plans"
-        )]
         for knot in 0..knots {
-            let thrusts: [Thrusts; N] = std::array::from_fn(|lane| {
+            let mut drives = [Drive::new(&self.model, Thrusts::HALF); N];
+            for (lane, drive) in drives.iter_mut().enumerate() {
                 let after = plans[lane][knot];
-                tallies[lane].thrust_change(before[lane], after);
+                tally.thrust_change(lane, before[lane], after);
                 before[lane] = after;
-                Thrusts::new(after[0], after[1])
-            });
+                // The command is the knot's for all its steps: clamped and scaled once.
+                *drive = Drive::new(&self.model, Thrusts::new(after[0], after[1]));
+            }
+            let drives = Drive::lanes(&drives);
             for _ in 0..self.config.knot_steps {
-                for lane in 0..N {
-                    states[lane] = step(&self.model, &states[lane], thrusts[lane]);
-                    tallies[lane].stepped(&states[lane]);
-                }
+                states = step_lanes(&self.model, &states, &drives);
+                tally.stepped(&states);
             }
         }
-        let mut costs = [0.0; N];
-        for ((cost, tally), state) in costs.iter_mut().zip(tallies).zip(&states) {
-            *cost = tally.finish(state);
-        }
-        costs
+        tally.finish(&states)
     }
 }
 
@@ -249,7 +373,7 @@ mod tests {
         let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
         let target = Target::new(0.0, 0.3);
         let chase = Chase::new(&Observation::new(State::START, target), 0);
-        let mut tally = Tally::new(&expert, &chase);
+        let mut tally = Tally::<1>::new(&expert, &chase);
         // On the radius: the world's hit test is strict, and so is the planner's.
         let on_radius = State {
             x_m: 0.1,
@@ -258,17 +382,17 @@ mod tests {
         };
         assert_eq!(World::distance_m(&on_radius, target), 0.1);
         assert!(!World::default().is_hit(&on_radius, target));
-        tally.stepped(&on_radius);
-        assert_eq!(tally.hits, 0);
-        tally.stepped(&State {
+        tally.stepped_to(&on_radius);
+        assert_eq!(tally.hits(0), 0);
+        tally.stepped_to(&State {
             x_m: 0.0,
             y_m: 0.3,
             ..State::START
         });
-        assert_eq!(tally.hits, 1);
+        assert_eq!(tally.hits(0), 1);
         // All chased targets hit, the rollout heads for the origin; reaching it is no hit.
-        tally.stepped(&State::START);
-        assert_eq!(tally.hits, 1);
+        tally.stepped_to(&State::START);
+        assert_eq!(tally.hits(0), 1);
     }
 
     #[test]
@@ -320,12 +444,23 @@ mod tests {
         }
     }
 
-    /// Rolled side by side, each plan costs what it costs alone, to the bit: hits along the
-    /// chase, the edge and the end terms included.
+    /// Rolled side by side, each plan costs what it costs alone, to the bit, with the vector
+    /// units (AVX2 where the CPU has it) and without: hits along the chase, the edge, the band
+    /// along it, thrust changes, a spin past pi/4 (the model's range reduction in one lane)
+    /// and the end terms included.
     #[test]
     fn rollouts_side_by_side_cost_what_each_costs_alone() {
         use rand::Rng;
-        let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let config = PlannerConfig {
+            weights: CostWeights {
+                near_edge_per_m_s: 40.0,
+                near_edge_band_m: 0.1,
+                thrust_change: 0.5,
+                ..CostWeights::default()
+            },
+            ..small()
+        };
+        let expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
         let observation = Observation {
             state: State::START,
             target: Target::new(0.0, 0.15),
@@ -342,21 +477,77 @@ mod tests {
             .collect();
         plans[0] = vec![[0.6, 0.6]; 10];
         plans[1] = vec![[1.0, 1.0]; 10];
+        plans[3] = vec![[1.0, 0.0]; 10];
         let alone: Vec<u64> = plans
             .iter()
             .map(|plan| expert.rollout(State::START, HOVER, &chase, plan).to_bits())
             .collect();
-        let together = expert.rollouts(
-            State::START,
-            HOVER,
-            &chase,
-            std::array::from_fn::<_, ROLLOUT_LANES, _>(|lane| plans[lane].as_slice()),
-        );
+        let lanes: [&[Knot]; ROLLOUT_LANES] = std::array::from_fn(|lane| plans[lane].as_slice());
+        let together = expert.rollouts(State::START, HOVER, &chase, lanes);
         assert_eq!(together.map(f64::to_bits).to_vec(), alone);
+        let portable = expert.rolled_side_by_side(State::START, HOVER, &chase, lanes);
+        assert_eq!(portable.map(f64::to_bits).to_vec(), alone);
         // The climb hits the first target (its cost has the reward); full thrust leaves the
-        // screen (its cost has the edge's).
+        // screen (its cost has the edge's); the spin ends past pi/4.
         assert!(f64::from_bits(alone[0]) < f64::from_bits(alone[2]).min(0.0));
         assert!(f64::from_bits(alone[1]) > 1000.0 * 0.5);
+        let spun = plans[3].iter().fold(State::START, |state, knot| {
+            flown(state, *knot, small().knot_steps)
+        });
+        assert!(
+            spun.pitch_rad.abs() > std::f64::consts::FRAC_PI_4,
+            "{spun:?}"
+        );
+    }
+
+    /// One rollout costs what the model's own `step` and the cost terms written out give:
+    /// the lanes' tally is the scalar one.
+    #[test]
+    fn a_rollout_is_the_scalar_steps_and_terms() {
+        let expert = Expert::new(ModelParams::default(), World::default(), small()).unwrap();
+        let target = Target::new(0.2, 0.1);
+        let chase = Chase::new(&Observation::new(State::START, target), 0);
+        let plan: Vec<Knot> = (0..10)
+            .map(|knot| if knot < 4 { [0.56, 0.55] } else { [0.5, 0.5] })
+            .collect();
+        let w = CostWeights::default();
+        let world = World::default();
+        let dt = ModelParams::default().dt_secs;
+        let (mut state, mut cost, mut hits, mut steps) = (State::START, 0.0, 0, 0);
+        for knot in &plan {
+            for _ in 0..small().knot_steps {
+                state = vehicle_sim::step(
+                    &ModelParams::default(),
+                    &state,
+                    Thrusts::new(knot[0], knot[1]),
+                );
+                steps += 1;
+                let aim = if hits == 0 { target } else { Target::ORIGIN };
+                let mut distance_m = World::distance_m(&state, aim);
+                if hits == 0 && distance_m < world.hit_radius_m {
+                    hits = 1;
+                    cost += -w.hit + w.hit_time_per_s * steps as f64 * dt;
+                    distance_m = World::distance_m(&state, Target::ORIGIN);
+                }
+                cost += w.distance_per_m_s * distance_m * dt;
+                if !world.in_bounds(&state) {
+                    cost += w.off_screen_per_s * dt;
+                }
+            }
+        }
+        let aim = if hits == 0 { target } else { Target::ORIGIN };
+        let speed_sq = state.velocity_x_mps.powi(2) + state.velocity_y_mps.powi(2);
+        let expected = cost
+            + w.end_distance_per_m * World::distance_m(&state, aim)
+            + w.end_speed * speed_sq
+            + w.end_pitch * state.pitch_rad.powi(2)
+            + w.end_pitch_rate * state.pitch_velocity_radps.powi(2);
+        let rolled = expert.rollout(State::START, HOVER, &chase, &plan);
+        assert_eq!(
+            rolled.to_bits(),
+            expected.to_bits(),
+            "{rolled} vs {expected}"
+        );
     }
 
     #[test]

@@ -34,7 +34,7 @@ impl Expert {
         let Some(mut guide) = self.guide.take() else {
             return;
         };
-        let mut tally = Tally::new(self, &planning.chase);
+        let mut tally = Tally::<1>::new(self, &planning.chase);
         let mut state = planning.start;
         let mut before = planning.previous;
         let knot_steps = self.config.knot_steps as f64;
@@ -43,20 +43,20 @@ impl Expert {
             for _ in 0..self.config.knot_steps {
                 let thrusts = guide
                     .scratch
-                    .act(&planning.chase.observation(state, tally.hits));
+                    .act(&planning.chase.observation(state, tally.hits(0)));
                 let knot = [thrusts.left, thrusts.right];
-                tally.thrust_change(before, knot);
+                tally.thrust_change(0, before, knot);
                 before = knot;
                 sum[0] += knot[0];
                 sum[1] += knot[1];
                 state = step(&self.model, &state, thrusts);
-                tally.stepped(&state);
+                tally.stepped_to(&state);
             }
             planning
                 .guide_plan
                 .push([sum[0] / knot_steps, sum[1] / knot_steps]);
         }
-        planning.guide_cost = tally.finish(&state);
+        planning.guide_cost = tally.finish_at(&state);
         self.guide = Some(guide);
     }
 }

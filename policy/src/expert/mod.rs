@@ -59,8 +59,9 @@ use crate::error::PolicyError;
 use crate::mlp::MlpPolicy;
 use crate::observation::{Observation, Policy};
 
-/// Rollouts a plan scores side by side (`Expert::rollouts`): enough independent chains of
-/// model steps to keep a core busy.
+/// Rollouts a plan scores side by side (`Expert::rollouts`): lanes of one model step
+/// (`vehicle_sim::step_lanes`), two AVX2 vectors of four, whose independent chains keep a
+/// core busy.
 const ROLLOUT_LANES: usize = 8;
 
 type Knot = [f64; 2];
