@@ -617,6 +617,10 @@ pub trait BatchPolicy: Send {
     fn observe(&mut self, lane: usize, observation: &Observation);
     /// The thrusts of every lane (`thrusts.len() == lanes()`).
     fn act(&mut self, thrusts: &mut [Thrusts]);
+    /// Whether its lanes read the wind, as [`Policy::reads_wind`].
+    fn reads_wind(&self) -> bool {
+        false
+    }
 }
 
 /// Any [`Policy`], one copy per flight, each acting alone (the heuristic, Q-tables, the
@@ -638,6 +642,10 @@ impl<P: Policy> EachAlone<P> {
 }
 
 impl<P: Policy> BatchPolicy for EachAlone<P> {
+    fn reads_wind(&self) -> bool {
+        self.policies.first().is_some_and(|p| p.reads_wind())
+    }
+
     fn lanes(&self) -> usize {
         self.policies.len()
     }
@@ -728,6 +736,10 @@ impl MlpBatch {
 impl BatchPolicy for MlpBatch {
     fn lanes(&self) -> usize {
         self.lockstep.lanes
+    }
+
+    fn reads_wind(&self) -> bool {
+        Feature::reads_wind(&self.features)
     }
 
     fn reset(&mut self) {

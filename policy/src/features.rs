@@ -37,11 +37,15 @@ pub enum Feature {
     /// The policy's own last command (hover, 0.5, before the first step).
     LastThrustLeft,
     LastThrustRight,
+    /// The wind the autopilot's estimator believes in, m/s (`Observation::wind_mps`; still
+    /// air where none runs). A policy reading it has the estimator run for it.
+    WindXMps,
+    WindYMps,
 }
 
 impl Feature {
     /// Every feature, in the order of [`Feature::name`]'s table.
-    pub const ALL: [Feature; 19] = [
+    pub const ALL: [Feature; 21] = [
         Feature::DxM,
         Feature::DyM,
         Feature::XM,
@@ -61,6 +65,8 @@ impl Feature {
         Feature::Next3DyM,
         Feature::LastThrustLeft,
         Feature::LastThrustRight,
+        Feature::WindXMps,
+        Feature::WindYMps,
     ];
 
     /// The name in policy files and in Python.
@@ -85,6 +91,8 @@ impl Feature {
             Feature::Next3DyM => "next3_dy_m",
             Feature::LastThrustLeft => "last_thrust_left",
             Feature::LastThrustRight => "last_thrust_right",
+            Feature::WindXMps => "wind_x_mps",
+            Feature::WindYMps => "wind_y_mps",
         }
     }
 
@@ -122,6 +130,13 @@ impl Feature {
             .unwrap_or(0)
     }
 
+    /// Whether any of `features` reads the wind (then whoever flies it gives the estimate).
+    pub fn reads_wind(features: &[Feature]) -> bool {
+        features
+            .iter()
+            .any(|f| matches!(f, Feature::WindXMps | Feature::WindYMps))
+    }
+
     /// The value seen in `observation` by a policy whose last command was `last_thrusts`.
     #[inline]
     pub fn value(self, observation: &Observation, last_thrusts: [f32; 2]) -> f64 {
@@ -150,6 +165,8 @@ impl Feature {
             Feature::Next3DyM => observation.upcoming_target(2).y_m - s.y_m,
             Feature::LastThrustLeft => f64::from(last_thrusts[0]),
             Feature::LastThrustRight => f64::from(last_thrusts[1]),
+            Feature::WindXMps => observation.wind_mps[0],
+            Feature::WindYMps => observation.wind_mps[1],
         }
     }
 
@@ -208,6 +225,7 @@ mod tests {
                 Target::new(-0.5, 0.3),
                 Target::new(0.6, -0.1),
             ]),
+            wind_mps: [0.07, -0.02],
         };
         let values = Feature::ALL.map(|f| f.value(&observation, [0.25, 0.75]));
         let expected = [
@@ -230,8 +248,12 @@ mod tests {
             -0.1 - -0.2,
             0.25,
             0.75,
+            0.07,
+            -0.02,
         ];
         assert_eq!(values, expected);
+        assert!(Feature::reads_wind(&[Feature::DxM, Feature::WindYMps]));
+        assert!(!Feature::reads_wind(&Feature::ALL[..19]));
         let mut out = [0.0f32; 2];
         Feature::fill(
             &[Feature::LastThrustRight, Feature::DyM],

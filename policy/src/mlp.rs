@@ -335,6 +335,10 @@ impl Policy for MlpPolicy {
         self.last_outputs = Self::INITIAL_OUTPUTS;
     }
 
+    fn reads_wind(&self) -> bool {
+        Feature::reads_wind(&self.features)
+    }
+
     fn act(&mut self, observation: &Observation) -> Thrusts {
         Feature::fill(
             &self.features,
@@ -565,6 +569,7 @@ mod tests {
             state: vehicle_sim::State::START,
             target: vehicle_sim::Target::new(0.3, -0.1),
             upcoming: crate::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         };
         for step in 0..50 {
             let (a, b) = (ours.act(&observation), report.act(&observation));

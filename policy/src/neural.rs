@@ -547,6 +547,7 @@ mod tests {
             state: vehicle_sim::State::START,
             target: vehicle_sim::Target::ORIGIN,
             upcoming: crate::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         };
         let first = policy.act(&obs);
         let second = policy.act(&obs);

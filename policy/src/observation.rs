@@ -12,6 +12,10 @@ pub struct Observation {
     /// setting). Whoever feeds the policy ends the list with the hold point when the mission
     /// ends within it.
     pub upcoming: Upcoming,
+    /// The wind the autopilot's estimator believes in (x, y), m/s: what a controller that
+    /// plans on the model flies in. Zero where no estimator runs for it: in still air, and
+    /// for policies that do not read it ([`Policy::reads_wind`]).
+    pub wind_mps: [f64; 2],
 }
 
 /// The columns of [`Observation::decision_text`].
@@ -108,6 +112,7 @@ impl Observation {
             state,
             target,
             upcoming: Upcoming::NONE,
+            wind_mps: [0.0; 2],
         }
     }
 
@@ -175,6 +180,11 @@ pub trait Policy: Send {
     fn reset(&mut self);
     /// The thrusts for this step, each in [0, 1].
     fn act(&mut self, observation: &Observation) -> Thrusts;
+    /// Whether it reads [`Observation::wind_mps`]: whoever flies it then runs the estimator
+    /// for the wind even when the sensors are perfect (its state is still the reading).
+    fn reads_wind(&self) -> bool {
+        false
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -186,6 +196,9 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     }
     fn act(&mut self, observation: &Observation) -> Thrusts {
         (**self).act(observation)
+    }
+    fn reads_wind(&self) -> bool {
+        (**self).reads_wind()
     }
 }
 
@@ -270,6 +283,7 @@ mod tests {
             },
             target: Target::new(-0.25, 0.25),
             upcoming: Upcoming::NONE,
+            wind_mps: [0.0; 2],
         };
         assert_eq!(o.offset_to_target_m(), (-0.5, 0.75));
     }
@@ -299,6 +313,7 @@ mod tests {
             state: State::START,
             target: Target::ORIGIN,
             upcoming: Upcoming::NONE,
+            wind_mps: [0.0; 2],
         });
         policy.name()
     }

@@ -431,6 +431,7 @@ mod tests {
             state: State::START,
             target: Target::new(dx, dy),
             upcoming: crate::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         }
     }
 
@@ -461,6 +462,7 @@ mod tests {
             },
             target: Target::new(x_m, y_m),
             upcoming: crate::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         };
         // Position is the fastest-moving part of the index: y, then x.
         let middle = spec.state_index(&at(0.0, 0.0));
@@ -507,6 +509,7 @@ mod tests {
             },
             target: Target::new(9.0, 9.0),
             upcoming: crate::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         });
         assert_eq!(top, 2400);
     }
@@ -596,6 +599,7 @@ mod tests {
             },
             target: Target::ORIGIN,
             upcoming: crate::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         };
         let d = std::f64::consts::FRAC_1_SQRT_2;
         let thrust_adj = (d * 0.6 - 0.1) * 0.5;

@@ -23,6 +23,7 @@ fn heuristic_reproduces_the_recorded_thrusts() {
             state,
             target: row.target_before,
             upcoming: policy::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         });
         assert!(
             (thrusts.left - row.thrusts.left).abs() <= STATE_TOLERANCE
@@ -51,6 +52,7 @@ fn closed_loop_heuristic_flies_the_recorded_flight() {
             state,
             target: queue.aim(),
             upcoming: policy::observation::Upcoming::NONE,
+            wind_mps: [0.0; 2],
         });
         state = step(&sim.model, &state, thrusts);
         for (ours, theirs) in state.to_array().into_iter().zip(row.state_after.to_array()) {

@@ -298,7 +298,8 @@ pub fn assert_sitl_parity_for(policy: &str, seed: u64, secs: u32) -> usize {
 
 /// Parity in a disturbed world: `policy` on generated set `seed` for `secs` with vehicle-sim
 /// and `trainer eval` both given `--disturbances preset --disturbance-seed disturbance_seed`
-/// and the autopilot `--sensors preset` (with noisy sensors, its estimator runs); the replay
+/// and the autopilot `--sensors preset` (with noisy sensors, or a policy that plans in the
+/// wind, its estimator runs); the replay
 /// starts from the truth the sim sent with the mission's first state, joins the disturbances
 /// at its step and the estimator at the autopilot's estimate. Every hit at the same step;
 /// returns the hits.
@@ -336,10 +337,17 @@ pub fn assert_disturbed_sitl_parity(
         "{policy} under {preset}: the autopilot logged no ground truth at the start\n{text}"
     );
     let noisy = vehicle_sim::Disturbances::preset(preset).is_some_and(|d| d.senses_noisily());
+    let flown = policy::load(
+        &policy::PolicySource::parse(policy),
+        policy::HeuristicGains::default(),
+    )
+    .unwrap_or_else(|error| panic!("{policy}: {error}"));
+    let reads_wind = policy::Policy::reads_wind(&flown);
     assert_eq!(
         text.contains("--start-estimate"),
-        noisy,
-        "{policy} under {preset}: the estimator runs exactly when the sensors are noisy\n{text}"
+        noisy || reads_wind,
+        "{policy} under {preset}: the estimator runs exactly when the sensors are noisy or \
+         the policy plans in the wind\n{text}"
     );
     assert_eq!(
         sitl_steps, offline_steps,

@@ -44,6 +44,18 @@ fn a_storm_through_sitl_hits_what_trainer_eval_replays() {
     assert_disturbed_sitl_parity(&distilled(), 102, 30, "storm", 11);
 }
 
+/// The expert plans in the wind the autopilot estimates (perfect sensors: the filter runs
+/// for the wind alone), and the replay's estimator joins at the autopilot's.
+#[test]
+fn an_expert_planning_in_a_breeze_through_sitl_hits_what_trainer_eval_replays() {
+    let hits =
+        assert_disturbed_sitl_parity(&shipped_policy("expert-current"), 101, 30, "breeze", 12);
+    assert!(
+        hits >= 10,
+        "planning in the wind, it reaches its targets: {hits} in 30 s"
+    );
+}
+
 /// The autopilot's estimator reports its wind as PX4's EKF2 does: WIND_COV, north and down.
 /// A steady breeze of 0.1 m/s along x with noisy sensors; the heuristic holds home.
 #[test]

@@ -123,7 +123,7 @@ pub fn search(
     let mut expert = expert.clone();
     expert.reset();
     let mut now = Kept {
-        flight: crate::eval::flight_for(sim, targets, &settings.eval),
+        flight: crate::eval::flight_for(sim, targets, &settings.eval, expert.reads_wind()),
         expert,
         steps: 0,
         off_screen_steps: 0,

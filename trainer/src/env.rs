@@ -331,10 +331,12 @@ impl WaypointEnv {
             let seed = episode_disturbance_seed(self.disturbance_seed, self.episodes);
             Disturbance::new(&disturbances.with_seed(seed), &self.sim.model, State::START)
         });
+        // As `Flight`: for noisy sensors, or for the wind alone when a feature reads it.
+        let estimates = disturbances.senses_noisily() || Feature::reads_wind(&self.features);
         self.estimator = self
             .disturbance
             .as_ref()
-            .filter(|_| disturbances.senses_noisily())
+            .filter(|_| estimates)
             .map(|d| Estimator::new(&self.sim.model, &disturbances.sensors, d.sensed()));
         self.episodes += 1;
     }
@@ -351,6 +353,7 @@ impl WaypointEnv {
                 self.config.look_ahead,
                 Target::ORIGIN,
             ),
+            wind_mps: vehicle_sim::estimator::believed_wind(self.estimator.as_ref()),
         };
         Feature::fill(&self.features, &observation, self.last_thrusts, out);
     }

@@ -330,13 +330,17 @@ pub struct StepRecord {
     pub hits: usize,
 }
 
-/// The flight [`fly`] flies: its look-ahead, its end and its start from `settings`.
+/// The flight [`fly`] flies: its look-ahead, its end and its start from `settings`; the
+/// estimated wind given when the policy `reads_wind`.
 pub(crate) fn flight_for<'a>(
     sim: &'a SimConfig,
     targets: &'a [Target],
     settings: &EvalSettings,
+    reads_wind: bool,
 ) -> Flight<'a> {
-    let mut flight = Flight::new(sim, targets, 0).with_look_ahead(settings.look_ahead);
+    let mut flight = Flight::new(sim, targets, 0)
+        .with_look_ahead(settings.look_ahead)
+        .estimating_wind(reads_wind);
     if settings.hold_at_last {
         flight = flight.holding_at_last();
     }
@@ -371,7 +375,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
     let dt_secs = sim.model.dt_secs;
     let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
     policy.reset();
-    let mut flight = flight_for(sim, targets, settings);
+    let mut flight = flight_for(sim, targets, settings, policy.reads_wind());
     let mut out_of_bounds_steps = 0u64;
     let mut diverged = false;
     let mut hit_steps = Vec::new();
@@ -541,7 +545,7 @@ mod tests {
             let mut hits_before = 0;
             let mut policy = Heuristic::default();
             let report = {
-                let mut flight = flight_for(&sim, &targets, &whole);
+                let mut flight = flight_for(&sim, &targets, &whole, false);
                 let mut hit_steps = Vec::new();
                 for index in 0..3_000u64 {
                     if index == join_at {

@@ -76,9 +76,12 @@ pub struct Flight<'a> {
     /// Hits whose true state was inside the radius too (disturbed flights judge hits on the
     /// reported state).
     truth_hits: usize,
-    /// With noisy sensors, the autopilot's filter between the readings and the controller
-    /// (and the hit test).
+    /// The autopilot's filter: with noisy sensors between the readings and the controller
+    /// (and the hit test); with perfect ones, when the controller plans in the wind
+    /// (`estimates_wind`), for the wind alone.
     estimator: Option<Box<Estimator>>,
+    /// Whether the controller is given the estimated wind ([`Flight::estimating_wind`]).
+    estimates_wind: bool,
     /// The world's disturbances (`sim.disturbances`, or reseeded by
     /// [`Flight::with_disturbance_seed`]).
     disturbances: vehicle_sim::Disturbances,
@@ -98,6 +101,7 @@ impl<'a> Flight<'a> {
             disturbance: None,
             truth_hits: 0,
             estimator: None,
+            estimates_wind: false,
             disturbances: sim.disturbances,
         }
         .disturbed_from(0, Truth::at_rest(State::START), None)
@@ -107,9 +111,10 @@ impl<'a> Flight<'a> {
     /// from `estimate` (or from the first reading).
     fn disturbed_from(mut self, step_index: u64, truth: Truth, estimate: Option<Estimate>) -> Self {
         self.disturbance = Self::disturbance_for(self.sim, &self.disturbances, step_index, truth);
+        let estimates_wind = self.estimates_wind;
         self.estimator = self.disturbance.as_ref().and_then(|disturbance| {
             let disturbances = &self.disturbances;
-            disturbances.senses_noisily().then(|| {
+            (disturbances.senses_noisily() || estimates_wind).then(|| {
                 let estimator =
                     Estimator::new(&self.sim.model, &disturbances.sensors, disturbance.sensed());
                 Box::new(match estimate {
@@ -135,6 +140,24 @@ impl<'a> Flight<'a> {
                 truth,
             ))
         })
+    }
+
+    /// The same flight giving its controller the estimator's wind (`Observation::wind_mps`),
+    /// as the autopilot does for a policy that reads it (`Policy::reads_wind`): under
+    /// disturbances the estimator then runs even when the sensors are perfect, the state given
+    /// staying the reading. Nothing changes in a calm world (the wind given is still air).
+    pub fn estimating_wind(mut self, on: bool) -> Self {
+        self.estimates_wind = on;
+        match (&self.disturbance, &self.estimator) {
+            (Some(disturbance), None) if on => {
+                let sensors = &self.disturbances.sensors;
+                let estimator = Estimator::new(&self.sim.model, sensors, disturbance.sensed());
+                self.estimator = Some(Box::new(estimator));
+            }
+            (_, Some(estimator)) if !on && !estimator.filters_state() => self.estimator = None,
+            _ => {}
+        }
+        self
     }
 
     /// The same flight with `look_ahead` upcoming targets in every observation (at most
@@ -174,6 +197,9 @@ impl<'a> Flight<'a> {
             self.seen_hits = hits;
         }
         self.seen.state = self.delay.push(self.sensed());
+        if self.estimates_wind {
+            self.seen.wind_mps = vehicle_sim::estimator::believed_wind(self.estimator.as_deref());
+        }
         &self.seen
     }
 
@@ -194,7 +220,10 @@ impl<'a> Flight<'a> {
                     estimator.step(thrusts, reading);
                 }
                 // Judged on what the autopilot believes, as it judges it.
-                let believed = self.estimator.as_ref().map_or(reading, |e| e.state());
+                let believed = match &self.estimator {
+                    Some(estimator) if estimator.filters_state() => estimator.state(),
+                    _ => reading,
+                };
                 let hit = self.queue.update(&self.sim.world, &believed);
                 if hit && self.sim.world.is_hit(&self.state, target) {
                     self.truth_hits += 1;
@@ -216,7 +245,8 @@ impl<'a> Flight<'a> {
     }
 
     /// What the controller is given now: the truth in a calm world, the reading under
-    /// disturbances, the estimate when the sensors are noisy.
+    /// disturbances, the estimate when the sensors are noisy
+    /// ([`vehicle_sim::estimator::believed`]).
     #[inline]
     pub fn sensed(&self) -> State {
         vehicle_sim::estimator::believed(
@@ -241,7 +271,7 @@ impl<'a> Flight<'a> {
         self
     }
 
-    /// The estimator, when the sensors are noisy.
+    /// The estimator, when the sensors are noisy or the controller is given the wind.
     pub fn estimator(&self) -> Option<&Estimator> {
         self.estimator.as_deref()
     }
@@ -270,6 +300,11 @@ impl<'a> Flight<'a> {
             state: self.sensed(),
             target: self.queue.aim(),
             upcoming: self.upcoming(),
+            wind_mps: if self.estimates_wind {
+                vehicle_sim::estimator::believed_wind(self.estimator.as_deref())
+            } else {
+                [0.0; 2]
+            },
         }
     }
 
@@ -498,5 +533,52 @@ mod tests {
         );
         let calm = SimConfig::default();
         assert_eq!(fly(&calm, Some(5)), fly(&calm, None));
+    }
+
+    /// A controller that plans in the wind is given the estimator's wind; with perfect sensors
+    /// its state and the hit test stay the reading's, and in still air nothing changes.
+    #[test]
+    fn a_flight_estimating_the_wind_gives_it_and_keeps_the_reading() {
+        let breeze = SimConfig {
+            disturbances: vehicle_sim::Disturbances::preset("breeze").unwrap(),
+            ..SimConfig::default()
+        };
+        let calm = SimConfig::default();
+        let targets = [Target::new(0.3, 0.2), Target::new(-0.2, 0.1)];
+        // (states seen, winds given, hits)
+        let fly = |sim: &SimConfig, estimating: bool| {
+            let mut flight = Flight::new(sim, &targets, 0).estimating_wind(estimating);
+            let mut heuristic = Heuristic::default();
+            let mut seen = Vec::new();
+            let mut winds = Vec::new();
+            for _ in 0..1500 {
+                flight.step(|observation| {
+                    seen.push(observation.state);
+                    winds.push(observation.wind_mps);
+                    heuristic.act(observation)
+                });
+            }
+            assert_eq!(flight.observation().wind_mps, *winds.last().unwrap());
+            (seen, winds, flight.hits())
+        };
+        let (seen, winds, hits) = fly(&breeze, true);
+        let (unaware_seen, unaware_winds, unaware_hits) = fly(&breeze, false);
+        assert_eq!(
+            seen, unaware_seen,
+            "the state given is the reading either way"
+        );
+        assert_eq!(
+            hits, unaware_hits,
+            "the hit test judges the reading either way"
+        );
+        assert!(unaware_winds.iter().all(|w| *w == [0.0, 0.0]));
+        let [x, y] = *winds.last().unwrap();
+        assert!((x - 0.1).abs() < 0.01 && y.abs() < 0.01, "{x}, {y}");
+        let (calm_seen, calm_winds, calm_hits) = fly(&calm, true);
+        assert_eq!((calm_seen, calm_hits), {
+            let (s, _, h) = fly(&calm, false);
+            (s, h)
+        });
+        assert!(calm_winds.iter().all(|w| *w == [0.0, 0.0]));
     }
 }

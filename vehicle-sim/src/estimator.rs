@@ -44,6 +44,18 @@ impl ProcessNoise {
         pitch_rate_radps: 0.02,
         wind_mps: 5e-3,
     };
+
+    /// With perfect sensors (the filter runs for the wind alone): the readings are exact, so
+    /// what the model does not know is the wind, which walks by 0.021 m/s a step in `gusty`'s
+    /// gusts (0.15 m/s over 1 s: `sigma * sqrt(2 dt / tau)`); the velocity's allowance covers
+    /// 2% thrust noise (2e-4 m/s a step).
+    pub const PERFECT_SENSORS: ProcessNoise = ProcessNoise {
+        position_m: 1e-5,
+        velocity_mps: 2e-4,
+        pitch_rad: 1e-5,
+        pitch_rate_radps: 1e-3,
+        wind_mps: 0.02,
+    };
 }
 
 /// The filter's mean and covariance: what a replay from a later step starts from.
@@ -86,8 +98,9 @@ impl Estimate {
 }
 
 /// What a controller is given: the truth in a calm world, the reading under disturbances,
-/// the estimate when an estimator runs (the one rule `trainer::Flight` and the environment
-/// share).
+/// the estimate when an estimator filters the readings (noisy sensors; one that runs only for
+/// the wind leaves the state the reading). The one rule `trainer::Flight`, the environment
+/// and the autopilot share.
 #[inline]
 pub fn believed(
     truth: State,
@@ -96,9 +109,17 @@ pub fn believed(
 ) -> State {
     match (disturbance, estimator) {
         (None, _) => truth,
-        (Some(_), Some(estimator)) => estimator.state(),
-        (Some(disturbance), None) => disturbance.sensed(),
+        (Some(_), Some(estimator)) if estimator.filters_state() => estimator.state(),
+        (Some(disturbance), _) => disturbance.sensed(),
     }
+}
+
+/// The wind a controller is given: the estimator's, or still air where none runs. A negative
+/// zero becomes a positive one, so an estimate that never moved flies as still air does, bit
+/// for bit (`v - -0.0` is not always `v - 0.0`).
+#[inline]
+pub fn believed_wind(estimator: Option<&Estimator>) -> [f64; 2] {
+    estimator.map_or([0.0; 2], |estimator| estimator.wind_mps().map(|w| w + 0.0))
 }
 
 /// `(m + mᵀ) / 2`: symmetric bit for bit (the products above are not quite), so the upper
@@ -114,6 +135,9 @@ pub struct Estimator {
     process: Matrix8,
     measurement: Matrix6,
     estimate: Estimate,
+    /// False with perfect sensors: the filter runs for the wind alone (a controller that plans
+    /// in it), and the state given stays the reading.
+    filters_state: bool,
 }
 
 impl Estimator {
@@ -132,7 +156,12 @@ impl Estimator {
         ];
         // A floor keeps the update defined for a variable the sensors report exactly.
         let measurement = Matrix6::from_diagonal(&SVector::from(measured.map(|v| v.max(1e-12))));
-        let q = ProcessNoise::DEFAULT;
+        let filters_state = *sensors != crate::Disturbances::CALM.sensors;
+        let q = if filters_state {
+            ProcessNoise::DEFAULT
+        } else {
+            ProcessNoise::PERFECT_SENSORS
+        };
         let process = Matrix8::from_diagonal(&Vector8::from([
             q.position_m.powi(2),
             q.position_m.powi(2),
@@ -159,6 +188,7 @@ impl Estimator {
             process,
             measurement,
             estimate,
+            filters_state,
         }
     }
 
@@ -227,6 +257,12 @@ impl Estimator {
     pub fn state(&self) -> State {
         let m = &self.estimate.mean;
         State::from_array([m[0], m[1], m[2], m[3], m[4], m[5]])
+    }
+
+    /// Whether the state it gives replaces the reading (the sensors are noisy); with perfect
+    /// sensors it runs for the wind alone.
+    pub fn filters_state(&self) -> bool {
+        self.filters_state
     }
 
     /// The estimated wind, m/s (x, y).
@@ -304,6 +340,69 @@ mod tests {
             (wind[0] - 0.1).abs() < 0.03 && wind[1].abs() < 0.03,
             "{wind:?}"
         );
+    }
+
+    /// A weave commanded from `seen`, as a controller would fly it.
+    fn weave(k: u32, seen: State) -> Thrusts {
+        let tilt = 0.1 * (f64::from(k) * 0.003).sin() - seen.pitch_rad;
+        let lift = 0.5 - 0.5 * seen.velocity_y_mps - 0.5 * seen.y_m;
+        Thrusts::new(
+            lift + 0.2 * tilt - 0.05 * seen.pitch_velocity_radps,
+            lift - 0.2 * tilt + 0.05 * seen.pitch_velocity_radps,
+        )
+    }
+
+    /// With perfect sensors in still air the filter's prediction is the model's step, so it
+    /// never moves off the truth: the wind it gives is still air, bit for bit, and a
+    /// controller that plans in it flies as in a calm world (the autopilot runs it without
+    /// knowing the world is calm).
+    #[test]
+    fn in_still_air_with_perfect_sensors_the_wind_stays_exactly_zero() {
+        let model = ModelParams::default();
+        let mut state = State::START;
+        let mut estimator = Estimator::new(&model, &Disturbances::CALM.sensors, state);
+        assert!(!estimator.filters_state());
+        for k in 0..3000 {
+            let command = weave(k, state);
+            state = crate::step(&model, &state, command);
+            estimator.step(command, state);
+            assert_eq!(
+                estimator.state().to_array().map(f64::to_bits),
+                state.to_array().map(f64::to_bits),
+                "step {k}"
+            );
+            assert_eq!(
+                believed_wind(Some(&estimator)).map(f64::to_bits),
+                [0.0f64.to_bits(); 2],
+                "step {k}"
+            );
+        }
+    }
+
+    /// With perfect sensors the filter still finds a steady wind (through the drag it adds to
+    /// the velocity) and follows gusts to within about the step's own walk (0.021 m/s): the
+    /// reading shows a wind one step after it blew.
+    #[test]
+    fn with_perfect_sensors_it_finds_the_wind() {
+        let model = ModelParams::default();
+        for preset in ["breeze", "gusty"] {
+            let settings = Disturbances::preset(preset).unwrap();
+            let mut world = Disturbance::new(&settings, &model, State::START);
+            let mut estimator = Estimator::new(&model, &settings.sensors, world.sensed());
+            let mut errors = Vec::new();
+            for k in 0..6000 {
+                let command = weave(k, world.sensed());
+                world.step(command);
+                estimator.step(command, world.sensed());
+                if k > 500 {
+                    let (truth, estimate) = (world.wind_mps(), estimator.wind_mps());
+                    errors.push(truth[0] - estimate[0]);
+                    errors.push(truth[1] - estimate[1]);
+                }
+            }
+            let error = rms(&errors);
+            assert!(error < 0.025, "{preset}: wind error {error} m/s rms");
+        }
     }
 
     #[test]

@@ -28,6 +28,9 @@ pub mod world;
 
 pub use config::{SimConfig, SimConfigError};
 pub use disturbance::{Disturbance, Disturbances};
-pub use model::{Drive, Kinematics, ModelParams, State, Thrusts, step, step_in_wind, step_lanes};
+pub use model::{
+    Drive, Kinematics, ModelParams, State, Thrusts, step, step_in_wind, step_lanes,
+    step_lanes_in_wind,
+};
 pub use targets::{Target, TargetSetError};
 pub use world::{Band, TargetQueue, World};

@@ -190,6 +190,23 @@ pub fn step_lanes<const N: usize>(
     integrate(params, states, drives, [F64s::splat(0.0); 2])
 }
 
+/// [`step_lanes`] in a wind of `wind_mps` (x, y), the same in every lane: each lane's state is
+/// the bits [`step_in_wind`] gives it alone.
+#[inline(always)]
+pub fn step_lanes_in_wind<const N: usize>(
+    params: &ModelParams,
+    states: &Kinematics<F64s<N>>,
+    drives: &Drive<F64s<N>>,
+    wind_mps: [f64; 2],
+) -> Kinematics<F64s<N>> {
+    integrate(
+        params,
+        states,
+        drives,
+        [F64s::splat(wind_mps[0]), F64s::splat(wind_mps[1])],
+    )
+}
+
 /// A [`State`]'s six variables in any [`Real`]: one flight's, or lanes of several.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Kinematics<R> {
@@ -475,12 +492,20 @@ mod tests {
                 };
                 let drives = Drive::lanes(&thrusts.map(|t| Drive::new(&params, t)));
                 let stepped = step_lanes(&params, &lanes, &drives);
+                let wind = [rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
+                let in_wind = step_lanes_in_wind(&params, &lanes, &drives, wind);
                 for lane in 0..4 {
                     let alone = step(&params, &states[lane], thrusts[lane]);
                     assert_eq!(
                         stepped.lane(lane).to_array().map(f64::to_bits),
                         alone.to_array().map(f64::to_bits),
                         "round {round} lane {lane}"
+                    );
+                    let alone = step_in_wind(&params, &states[lane], thrusts[lane], wind);
+                    assert_eq!(
+                        in_wind.lane(lane).to_array().map(f64::to_bits),
+                        alone.to_array().map(f64::to_bits),
+                        "round {round} lane {lane} in wind {wind:?}"
                     );
                 }
             }

@@ -36,15 +36,16 @@ impl Chase {
         }
     }
 
-    /// What a guide sees at `state` after `hits`: the chased target and the known ones after
-    /// it.
+    /// What a guide sees at `state` after `hits` in the wind `wind_mps`: the chased target and
+    /// the known ones after it.
     #[inline]
-    pub(super) fn observation(&self, state: State, hits: usize) -> Observation {
+    pub(super) fn observation(&self, state: State, hits: usize, wind_mps: [f64; 2]) -> Observation {
         let after = (hits + 1).min(self.len);
         Observation {
             state,
             target: self.at(hits),
             upcoming: Upcoming::from_slice(&self.targets[after..self.len]),
+            wind_mps,
         }
     }
 
@@ -75,6 +76,7 @@ mod tests {
             state: State::START,
             target: targets[0],
             upcoming: Upcoming::from_slice(&targets[1..]),
+            wind_mps: [0.0; 2],
         };
         // The longest chase: the current target and MAX_LOOK_AHEAD after it.
         let chase = Chase::new(&observation, MAX_LOOK_AHEAD);
@@ -82,12 +84,12 @@ mod tests {
         for (hits, target) in targets.iter().enumerate() {
             assert_eq!(chase.at(hits), *target);
             // A guide sees the chased target and the known ones after it, not the one hit.
-            let seen = chase.observation(State::START, hits);
+            let seen = chase.observation(State::START, hits, [0.0; 2]);
             assert_eq!(seen.target, *target);
             assert_eq!(seen.upcoming.as_slice(), &targets[hits + 1..]);
             assert_eq!(chase.advanced(hits).at(0), *target);
         }
-        let done = chase.observation(State::START, chase.len);
+        let done = chase.observation(State::START, chase.len, [0.0; 2]);
         assert_eq!(
             (done.target, done.upcoming.as_slice()),
             (Target::ORIGIN, &[][..])

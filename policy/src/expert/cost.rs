@@ -2,7 +2,7 @@
 //! plan's rollouts scored side by side.
 
 use vehicle_sim::lanes::F64s;
-use vehicle_sim::{Band, Drive, Kinematics, State, Thrusts, World, step_lanes};
+use vehicle_sim::{Band, Drive, Kinematics, State, Thrusts, World, step_lanes_in_wind};
 
 use super::chase::Chase;
 use super::settings::CostWeights;
@@ -183,16 +183,18 @@ impl Tally<'_, 1> {
 }
 
 impl Expert {
-    /// The cost of flying `plan` from `start` after `previous`, chasing `chase`.
+    /// The cost of flying `plan` from `start` after `previous` in a steady wind of `wind_mps`,
+    /// chasing `chase`.
     #[inline]
     pub(super) fn rollout(
         &self,
         start: State,
         previous: Knot,
+        wind_mps: Knot,
         chase: &Chase,
         plan: &[Knot],
     ) -> f64 {
-        let [cost] = self.rolled_side_by_side(start, previous, chase, [plan]);
+        let [cost] = self.rolled_side_by_side(start, previous, wind_mps, chase, [plan]);
         cost
     }
 
@@ -204,6 +206,7 @@ impl Expert {
         &self,
         start: State,
         previous: Knot,
+        wind_mps: Knot,
         chase: &Chase,
         plans: [&[Knot]; N],
     ) -> [f64; N] {
@@ -211,10 +214,10 @@ impl Expert {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             #[allow(unsafe_code)]
-            let costs = unsafe { self.rollouts_avx2(start, previous, chase, plans) };
+            let costs = unsafe { self.rollouts_avx2(start, previous, wind_mps, chase, plans) };
             return costs;
         }
-        self.rolled_side_by_side(start, previous, chase, plans)
+        self.rolled_side_by_side(start, previous, wind_mps, chase, plans)
     }
 
     /// [`Expert::rolled_side_by_side`] compiled for AVX2: four lanes to a vector. No fused
@@ -225,10 +228,11 @@ impl Expert {
         &self,
         start: State,
         previous: Knot,
+        wind_mps: Knot,
         chase: &Chase,
         plans: [&[Knot]; N],
     ) -> [f64; N] {
-        self.rolled_side_by_side(start, previous, chase, plans)
+        self.rolled_side_by_side(start, previous, wind_mps, chase, plans)
     }
 
     #[inline(always)]
@@ -240,6 +244,7 @@ impl Expert {
         &self,
         start: State,
         previous: Knot,
+        wind_mps: Knot,
         chase: &Chase,
         plans: [&[Knot]; N],
     ) -> [f64; N] {
@@ -259,7 +264,7 @@ impl Expert {
             }
             let drives = Drive::lanes(&drives);
             for _ in 0..self.config.knot_steps {
-                states = step_lanes(&self.model, &states, &drives);
+                states = step_lanes_in_wind(&self.model, &states, &drives, wind_mps);
                 tally.stepped(&states);
             }
         }
@@ -294,7 +299,7 @@ mod tests {
                 [0.5 + 0.1 * up, 0.5 - 0.05 * up]
             })
             .collect();
-        let cost = |e: &Expert| e.rollout(State::START, HOVER, &chase, &zigzag);
+        let cost = |e: &Expert| e.rollout(State::START, HOVER, STILL_AIR, &chase, &zigzag);
         // Nine changes of 0.1 (left) and 0.05 (right) between knots, none from hover into the
         // first: each propeller's change is paid.
         assert!((cost(&smooth) - cost(&plain) - 3.0 * (0.1 + 0.05) * 9.0).abs() < 1e-9);
@@ -306,7 +311,7 @@ mod tests {
             let config = PlannerConfig { weights, ..small() };
             Expert::new(ModelParams::default(), World::default(), config)
                 .unwrap()
-                .rollout(start, HOVER, chase, plan)
+                .rollout(start, HOVER, STILL_AIR, chase, plan)
         };
         let no_end = CostWeights {
             end_distance_per_m: 0.0,
@@ -419,7 +424,7 @@ mod tests {
         };
         let chase = Chase::new(&Observation::new(near_edge, Target::new(0.7, -0.3)), 0);
         let hover = vec![HOVER; 10];
-        let cost = |e: &Expert| e.rollout(near_edge, HOVER, &chase, &hover);
+        let cost = |e: &Expert| e.rollout(near_edge, HOVER, STILL_AIR, &chase, &hover);
         let steps = 10 * small().knot_steps;
         let expected = 40.0 * 0.05 * ModelParams::default().dt_secs * steps as f64;
         assert!((cost(&banded) - cost(&plain) - expected).abs() < 1e-9);
@@ -427,10 +432,10 @@ mod tests {
         let centre = Chase::new(&Observation::new(State::START, Target::new(0.0, -0.3)), 0);
         assert_eq!(
             banded
-                .rollout(State::START, HOVER, &centre, &hover)
+                .rollout(State::START, HOVER, STILL_AIR, &centre, &hover)
                 .to_bits(),
             plain
-                .rollout(State::START, HOVER, &centre, &hover)
+                .rollout(State::START, HOVER, STILL_AIR, &centre, &hover)
                 .to_bits()
         );
         // A weight needs a band; neither may be negative.
@@ -465,6 +470,7 @@ mod tests {
             state: State::START,
             target: Target::new(0.0, 0.15),
             upcoming: Upcoming::from_slice(&[Target::new(0.05, 0.3), Target::new(-0.4, 0.2)]),
+            wind_mps: [0.0; 2],
         };
         let chase = Chase::new(&observation, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(3);
@@ -480,12 +486,16 @@ mod tests {
         plans[3] = vec![[1.0, 0.0]; 10];
         let alone: Vec<u64> = plans
             .iter()
-            .map(|plan| expert.rollout(State::START, HOVER, &chase, plan).to_bits())
+            .map(|plan| {
+                expert
+                    .rollout(State::START, HOVER, STILL_AIR, &chase, plan)
+                    .to_bits()
+            })
             .collect();
         let lanes: [&[Knot]; ROLLOUT_LANES] = std::array::from_fn(|lane| plans[lane].as_slice());
-        let together = expert.rollouts(State::START, HOVER, &chase, lanes);
+        let together = expert.rollouts(State::START, HOVER, STILL_AIR, &chase, lanes);
         assert_eq!(together.map(f64::to_bits).to_vec(), alone);
-        let portable = expert.rolled_side_by_side(State::START, HOVER, &chase, lanes);
+        let portable = expert.rolled_side_by_side(State::START, HOVER, STILL_AIR, &chase, lanes);
         assert_eq!(portable.map(f64::to_bits).to_vec(), alone);
         // The climb hits the first target (its cost has the reward); full thrust leaves the
         // screen (its cost has the edge's); the spin ends past pi/4.
@@ -542,7 +552,7 @@ mod tests {
             + w.end_speed * speed_sq
             + w.end_pitch * state.pitch_rad.powi(2)
             + w.end_pitch_rate * state.pitch_velocity_radps.powi(2);
-        let rolled = expert.rollout(State::START, HOVER, &chase, &plan);
+        let rolled = expert.rollout(State::START, HOVER, STILL_AIR, &chase, &plan);
         assert_eq!(
             rolled.to_bits(),
             expected.to_bits(),
@@ -559,15 +569,15 @@ mod tests {
         let climb = vec![[0.6, 0.6]; 10];
         // Climbing hits the target above; hovering under it never does.
         assert!(
-            expert.rollout(State::START, HOVER, &chase, &climb)
-                < expert.rollout(State::START, HOVER, &chase, &hover) - 50.0
+            expert.rollout(State::START, HOVER, STILL_AIR, &chase, &climb)
+                < expert.rollout(State::START, HOVER, STILL_AIR, &chase, &hover) - 50.0
         );
         // Full thrust leaves the screen: worse than hovering.
         let away = vec![[1.0, 1.0]; 10];
         let far = Chase::new(&Observation::new(State::START, Target::new(0.6, -0.3)), 0);
         assert!(
-            expert.rollout(State::START, HOVER, &far, &away)
-                > expert.rollout(State::START, HOVER, &far, &hover)
+            expert.rollout(State::START, HOVER, STILL_AIR, &far, &away)
+                > expert.rollout(State::START, HOVER, STILL_AIR, &far, &hover)
         );
     }
 }

@@ -1,7 +1,7 @@
 //! The guide: a learned policy the planner flies with (module docs), and its closed-loop flight
 //! rolled out on the model from a plan's start.
 
-use vehicle_sim::step;
+use vehicle_sim::step_in_wind;
 
 use super::Expert;
 use super::cost::Tally;
@@ -41,15 +41,17 @@ impl Expert {
         for _ in 0..self.config.horizon_knots {
             let mut sum = [0.0; 2];
             for _ in 0..self.config.knot_steps {
-                let thrusts = guide
-                    .scratch
-                    .act(&planning.chase.observation(state, tally.hits(0)));
+                let thrusts = guide.scratch.act(&planning.chase.observation(
+                    state,
+                    tally.hits(0),
+                    planning.wind_mps,
+                ));
                 let knot = [thrusts.left, thrusts.right];
                 tally.thrust_change(0, before, knot);
                 before = knot;
                 sum[0] += knot[0];
                 sum[1] += knot[1];
-                state = step(&self.model, &state, thrusts);
+                state = step_in_wind(&self.model, &state, thrusts, planning.wind_mps);
                 tally.stepped_to(&state);
             }
             planning
@@ -97,6 +99,7 @@ mod tests {
             let rolled = expert.rollout(
                 planning.start,
                 planning.previous,
+                planning.wind_mps,
                 &planning.chase,
                 &planning.guide_plan,
             );

@@ -14,6 +14,11 @@
 //! needs no gradient and is simple to make deterministic (ChaCha8 per plan, ties broken by
 //! index).
 //!
+//! The model is flown in the wind the observation carries (`Observation::wind_mps`, the
+//! autopilot's estimate), held steady over the horizon: in still air that is the seed's step,
+//! bit for bit. Estimated from the readings, the wind also takes in what else pushes the drone
+//! steadily off the plan (a motor's gain, a heavier vehicle).
+//!
 //! A rollout's cost: for each target hit, minus `hit` plus `hit_time_per_s` times its time in
 //! the horizon; the distance to the target being chased, integrated; the distance to the first
 //! target not hit at the end; time off screen (and, if weighted, the depth into a band along
@@ -175,6 +180,11 @@ impl Policy for Expert {
         "expert"
     }
 
+    /// It plans in the wind its autopilot estimates.
+    fn reads_wind(&self) -> bool {
+        true
+    }
+
     fn reset(&mut self) {
         self.committed = vec![[0.5, 0.5]; self.config.horizon_knots];
         self.step_in_knot = 0;
@@ -231,7 +241,10 @@ impl Policy for Expert {
             // Asked every call, so its fed-back outputs are what it would have flown; it sees
             // what the rollouts feed it.
             let seen = Chase::new(observation, self.config.look_ahead);
-            let guided = guide.flier.act(&seen.observation(observation.state, 0));
+            let guided =
+                guide
+                    .flier
+                    .act(&seen.observation(observation.state, 0, observation.wind_mps));
             if guide.flying_steps > 0 {
                 guide.flying_steps -= 1;
                 thrusts = guided;

@@ -5,7 +5,7 @@
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
-use vehicle_sim::{State, Target, Thrusts, step};
+use vehicle_sim::{State, Target, Thrusts, step_in_wind};
 
 use super::chase::Chase;
 use super::{Expert, Knot, ROLLOUT_LANES};
@@ -18,6 +18,9 @@ pub(super) struct Planning {
     pub(super) start: State,
     /// The knot flown before the plan starts.
     pub(super) previous: Knot,
+    /// The wind the plan is made in (the observation's at its start; steady over the
+    /// horizon), m/s.
+    pub(super) wind_mps: Knot,
     pub(super) chase: Chase,
     pub(super) mean: Vec<Knot>,
     pub(super) std: Vec<Knot>,
@@ -42,6 +45,7 @@ impl Planning {
         Self {
             start: State::START,
             previous: [0.5, 0.5],
+            wind_mps: [0.0, 0.0],
             chase: Chase {
                 targets: [Target::ORIGIN; MAX_LOOK_AHEAD + 1],
                 len: 0,
@@ -70,7 +74,8 @@ impl Planning {
 
 impl Expert {
     /// Starts the plan for the next knot: predicts where the committed knot leaves the drone
-    /// (and which targets it hits on the way), and warm-starts from the committed plan.
+    /// (and which targets it hits on the way) in the wind observed, and warm-starts from the
+    /// committed plan.
     pub(super) fn start_planning(&mut self, observation: &Observation, mut planning: Planning) {
         let chase = Chase::new(observation, self.config.look_ahead);
         let mut flown = self.committed[0];
@@ -83,18 +88,23 @@ impl Expert {
         }
         for _ in 0..self.config.knot_steps - self.step_in_knot {
             if let Some(guide) = &mut self.guide {
-                let thrusts = guide.scratch.act(&chase.observation(state, hits));
+                let thrusts =
+                    guide
+                        .scratch
+                        .act(&chase.observation(state, hits, observation.wind_mps));
                 if guide.flying_steps > 0 {
                     flown = [thrusts.left, thrusts.right];
                 }
             }
-            state = step(&self.model, &state, Thrusts::new(flown[0], flown[1]));
+            let thrusts = Thrusts::new(flown[0], flown[1]);
+            state = step_in_wind(&self.model, &state, thrusts, observation.wind_mps);
             if hits < chase.len && self.world.is_hit(&state, chase.at(hits)) {
                 hits += 1;
             }
         }
         planning.start = state;
         planning.previous = flown;
+        planning.wind_mps = observation.wind_mps;
         planning.chase = chase.advanced(hits);
         planning.mean.clear();
         planning.mean.extend_from_slice(&self.committed[1..]);
@@ -140,10 +150,22 @@ impl Expert {
             if batch == ROLLOUT_LANES {
                 let plans: [&[Knot]; ROLLOUT_LANES] =
                     std::array::from_fn(|lane| &plans[lane * h..(lane + 1) * h]);
-                costs = self.rollouts(planning.start, planning.previous, &planning.chase, plans);
+                costs = self.rollouts(
+                    planning.start,
+                    planning.previous,
+                    planning.wind_mps,
+                    &planning.chase,
+                    plans,
+                );
             } else {
                 for (cost, plan) in costs.iter_mut().zip(plans.chunks_exact(h)) {
-                    *cost = self.rollout(planning.start, planning.previous, &planning.chase, plan);
+                    *cost = self.rollout(
+                        planning.start,
+                        planning.previous,
+                        planning.wind_mps,
+                        &planning.chase,
+                        plan,
+                    );
                 }
             }
             for (lane, &cost) in costs[..batch].iter().enumerate() {
@@ -255,6 +277,7 @@ mod tests {
         let best = expert.rollout(
             planning.start,
             planning.previous,
+            planning.wind_mps,
             &planning.chase,
             &planning.best,
         );

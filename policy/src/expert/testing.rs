@@ -11,6 +11,7 @@ pub(super) use crate::mlp::MlpPolicy;
 pub(super) use crate::observation::{Observation, Policy, Upcoming};
 
 pub(super) const HOVER: Knot = [0.5, 0.5];
+pub(super) const STILL_AIR: Knot = [0.0, 0.0];
 
 pub(super) fn small() -> PlannerConfig {
     PlannerConfig {
@@ -23,6 +24,17 @@ pub(super) fn small() -> PlannerConfig {
 }
 
 pub(super) fn fly(expert: &mut Expert, steps: usize, targets: &[Target]) -> (Vec<Thrusts>, usize) {
+    fly_in_wind(expert, steps, targets, STILL_AIR, STILL_AIR)
+}
+
+/// [`fly`] in a steady wind of `wind_mps`, the expert shown `shown_mps` as the wind.
+pub(super) fn fly_in_wind(
+    expert: &mut Expert,
+    steps: usize,
+    targets: &[Target],
+    wind_mps: Knot,
+    shown_mps: Knot,
+) -> (Vec<Thrusts>, usize) {
     let model = ModelParams::default();
     let world = World::default();
     let mut state = State::START;
@@ -33,10 +45,11 @@ pub(super) fn fly(expert: &mut Expert, steps: usize, targets: &[Target]) -> (Vec
             state,
             target: targets.get(next).copied().unwrap_or(Target::ORIGIN),
             upcoming: Upcoming::from_slice(targets.get(next + 1..).unwrap_or(&[])),
+            wind_mps: shown_mps,
         };
         let thrusts = expert.act(&observation);
         commands.push(thrusts);
-        state = step(&model, &state, thrusts);
+        state = vehicle_sim::step_in_wind(&model, &state, thrusts, wind_mps);
         if next < targets.len() && world.is_hit(&state, targets[next]) {
             next += 1;
         }

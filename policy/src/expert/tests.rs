@@ -32,6 +32,32 @@ fn the_decision_is_deterministic_and_reset_starts_over() {
     }
 }
 
+/// Planning in still air, a steady breeze holds the drone just off each target; shown the
+/// wind, the planner flies through them as in still air.
+#[test]
+fn shown_the_wind_it_plans_in_it_and_reaches_what_a_breeze_denies_it() {
+    let targets: Vec<Target> = (0..12)
+        .map(|i| {
+            let i = f64::from(i);
+            Target::new(0.4 * (1.3 * i).sin(), 0.25 * (0.7 * i).cos())
+        })
+        .collect();
+    let config = PlannerConfig {
+        horizon_knots: 20,
+        look_ahead: 5,
+        ..small()
+    };
+    let expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+    let breeze = [0.1, 0.0];
+    let (_, calm) = fly(&mut expert.clone(), 1500, &targets);
+    let (_, unaware) = fly_in_wind(&mut expert.clone(), 1500, &targets, breeze, STILL_AIR);
+    let (_, aware) = fly_in_wind(&mut expert.clone(), 1500, &targets, breeze, breeze);
+    assert!(
+        aware + 1 >= calm && aware >= unaware + 3,
+        "calm {calm}, unaware {unaware}, aware {aware}"
+    );
+}
+
 #[test]
 fn a_branch_flies_other_plans_and_branch_zero_the_same() {
     let targets = [Target::new(0.3, 0.2), Target::new(-0.2, -0.1)];
@@ -88,6 +114,7 @@ fn a_plan_starts_where_the_knot_in_flight_leaves_the_drone() {
         state: moving,
         target: Target::new(0.0, 0.05),
         upcoming: Upcoming::from_slice(&[next]),
+        wind_mps: [0.0; 2],
     };
     expert.act(&observation);
     let planning = expert.planning.as_ref().unwrap();

@@ -69,20 +69,21 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     if let Some(seed) = cli.disturbance_seed {
         config.disturbances.seed = seed;
     }
-    // Only the benchmark flight and the evolution strategy's fitness flights step the
-    // disturbances everywhere they step the model; the other learners' loops (Q-learning's
-    // episodes, the teacher's labels) do not yet, and a half-disturbed run would mislead.
+    // The benchmark flight, the evolution strategy's fitness flights and the distillation's
+    // labelling and fine-tuning flights step the disturbances everywhere they step the model;
+    // Q-learning's episodes do not yet, and a half-disturbed run would mislead.
     let disturbed_ok = matches!(
         cli.command,
         Command::Eval(_)
             | Command::Train {
-                algorithm: train::Algorithm::Neuro(_)
+                algorithm: train::Algorithm::Neuro(_) | train::Algorithm::Distill(_)
             }
     );
     if !config.disturbances.is_calm() && !disturbed_ok {
         anyhow::bail!(
-            "disturbances (--disturbances or [disturbances]) are flown by `trainer eval` and \
-             `trainer train neuro` only so far; the other learners do not take them yet"
+            "disturbances (--disturbances or [disturbances]) are flown by `trainer eval`, \
+             `trainer train neuro` and `trainer train distill` only so far; Q-learning does \
+             not take them yet"
         );
     }
     match cli.command {

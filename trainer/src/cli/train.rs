@@ -138,7 +138,12 @@ fn train_distill(args: &TrainArgs, config: &TrainerConfig) -> anyhow::Result<Tra
         teacher_steps = outcome.teacher_steps,
         "rounds compared on the validation sets"
     );
-    let provenance = provenance("dagger", d.seed, serde_json::to_value(&d)?, outcome.steps);
+    let mut hyperparameters = serde_json::to_value(&d)?;
+    if !config.disturbances.is_calm() {
+        // Domain randomisation: the world it was trained in is part of how it was made.
+        hyperparameters["disturbances"] = serde_json::to_value(config.disturbances)?;
+    }
+    let provenance = provenance("dagger", d.seed, hyperparameters, outcome.steps);
     Ok(Trained {
         file: PolicyFile::Neural(NeuralFile::from_mlp(
             outcome.policy.mlp(),

@@ -3,6 +3,7 @@
 //! fitted to them.
 
 use policy::{Expert, Feature, MlpPolicy};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use vehicle_sim::SimConfig;
@@ -77,13 +78,17 @@ impl<'a> Dagger<'a> {
                     edge.apply(targets_rng, &mut targets, self.area);
                 }
                 let stream = streams::distill_flight(round, i, config.flights_per_round);
-                (targets, streams::rng(config.seed, stream))
+                let mut mix = streams::rng(config.seed, stream);
+                // Drawn only in a disturbed world, so calm runs keep their streams.
+                let disturbance_seed =
+                    (!self.sim.disturbances.is_calm()).then(|| mix.random::<u64>());
+                (targets, mix, disturbance_seed)
             })
             .collect();
         let learner = self.regressor.as_ref().and_then(Regressor::to_mlp);
         let data: Vec<Labelled> = flights
             .into_par_iter()
-            .map(|(targets, mix)| {
+            .map(|(targets, mix, disturbance_seed)| {
                 let student = learner
                     .clone()
                     .and_then(|mlp| MlpPolicy::new(mlp, self.features.to_vec()).ok());
@@ -100,6 +105,7 @@ impl<'a> Dagger<'a> {
                     pilots,
                     self.features,
                     self.flight_steps,
+                    disturbance_seed,
                 )
             })
             .collect();

@@ -3,6 +3,7 @@
 //! mean is offered to the same selection as the rounds' networks.
 
 use policy::{Feature, MlpBatch, MlpPolicy};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use vehicle_sim::SimConfig;
@@ -55,11 +56,17 @@ impl Tuning<'_> {
                 tune.generations,
             );
             let flights: Vec<FitnessFlight> = (0..tune.flights)
-                .map(|_| FitnessFlight {
-                    targets: generate_with(targets_rng, config.targets_per_flight, self.area),
-                    delay_steps: 0,
-                    look_ahead: student_reads,
-                    disturbance_seed: None,
+                .map(|_| {
+                    let targets = generate_with(targets_rng, config.targets_per_flight, self.area);
+                    // Drawn only in a disturbed world, so calm runs keep their streams.
+                    let disturbance_seed =
+                        (!self.sim.disturbances.is_calm()).then(|| targets_rng.random::<u64>());
+                    FitnessFlight {
+                        targets,
+                        delay_steps: 0,
+                        look_ahead: student_reads,
+                        disturbance_seed,
+                    }
                 })
                 .collect();
             let fitness = |candidates: &[Vec<f32>]| {

@@ -177,6 +177,33 @@ fn the_tiny_run_trains_what_it_trained_when_recorded() {
     );
 }
 
+/// Domain randomisation: in a gusty world each labelling and fine-tuning flight draws its own
+/// disturbances, deterministically on any thread count, and a student reading the wind learns
+/// other lessons than in still air.
+#[test]
+fn a_disturbed_world_trains_deterministically_and_teaches_other_lessons() {
+    let mut config = tiny();
+    config
+        .features
+        .extend(["wind_x_mps".to_string(), "wind_y_mps".to_string()]);
+    let gusty = SimConfig {
+        disturbances: vehicle_sim::Disturbances::preset("gusty").unwrap(),
+        ..SimConfig::default()
+    };
+    let run = |threads, sim: &SimConfig| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| train(&config, None, sim, TargetArea::default(), &Silent).unwrap())
+    };
+    let (a, b) = (run(1, &gusty), run(2, &gusty));
+    assert_eq!(parameter_bits(&a), parameter_bits(&b));
+    assert_eq!((a.steps, a.labels), (b.steps, b.labels));
+    let calm = run(2, &SimConfig::default());
+    assert_ne!(parameter_bits(&a), parameter_bits(&calm));
+}
+
 #[test]
 fn learning_rates_fall_geometrically_from_the_first_step_to_the_last() {
     let close = |a: f64, b: f64| (a - b).abs() < 1e-15;

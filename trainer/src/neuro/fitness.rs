@@ -74,7 +74,7 @@ pub fn policy_fitness<P: Policy>(
 ) -> Fitness {
     policy.reset();
     let mut scorer = Scorer::new(sim, steps, rewards);
-    let mut flight = flight.flight(sim);
+    let mut flight = flight.flight(sim).estimating_wind(policy.reads_wind());
     if steps == 0 {
         return scorer.fitness(0);
     }
@@ -99,7 +99,13 @@ pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
     policy.reset();
     let mut scorers = vec![Scorer::new(sim, steps, rewards); flights.len()];
     let mut hits = vec![0; flights.len()];
-    let mut lockstep = Flights::new(flights.iter().map(|f| f.flight(sim)).collect());
+    let reads_wind = policy.reads_wind();
+    let mut lockstep = Flights::new(
+        flights
+            .iter()
+            .map(|f| f.flight(sim).estimating_wind(reads_wind))
+            .collect(),
+    );
     let mut stopped = Vec::new();
     while steps > 0 && lockstep.any_flying() {
         lockstep.step(policy, |lane, flight, step| {

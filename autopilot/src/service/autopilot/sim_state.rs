@@ -112,31 +112,36 @@ impl Autopilot {
 
     /// What the autopilot believes the state is: the reading itself, or with noisy sensors
     /// the estimator's state once it has predicted under the last command sent (what the sim
-    /// flew since the reading before) and taken this reading in.
+    /// flew since the reading before) and taken this reading in. A policy that plans in the
+    /// wind (`Policy::reads_wind`) has the estimator run with perfect sensors too, for the
+    /// wind alone, as `trainer eval` runs it; the state stays the reading then.
     fn estimate(&mut self, reading: State) -> State {
         let sensors = &self.config.sensors;
-        if *sensors == vehicle_sim::Disturbances::CALM.sensors {
+        if *sensors == vehicle_sim::Disturbances::CALM.sensors && !self.policy.reads_wind() {
+            self.estimator = None;
             return reading;
         }
         let command = self
             .last_actuator
             .map_or(Thrusts::new(0.0, 0.0), |(_, thrusts)| thrusts);
-        match &mut self.estimator {
+        let estimator = match &mut self.estimator {
             // The first reading starts the filter, as `trainer eval`'s flight starts it.
-            None => {
-                let estimator = vehicle_sim::estimator::Estimator::new(
+            None => self
+                .estimator
+                .insert(vehicle_sim::estimator::Estimator::new(
                     &vehicle_sim::ModelParams::default(),
                     sensors,
                     reading,
-                );
-                let state = estimator.state();
-                self.estimator = Some(estimator);
-                state
-            }
+                )),
             Some(estimator) => {
                 estimator.step(command, reading);
-                estimator.state()
+                estimator
             }
+        };
+        if estimator.filters_state() {
+            estimator.state()
+        } else {
+            reading
         }
     }
 
@@ -253,6 +258,7 @@ impl Autopilot {
             state,
             target,
             upcoming: self.upcoming(),
+            wind_mps: vehicle_sim::estimator::believed_wind(self.estimator.as_ref()),
         };
         let thrusts = self.policy.act(&observation);
         // Off unless asked (RUST_LOG=autopilot::decisions=trace): every decision exactly, to

@@ -416,6 +416,7 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
         state: a.state,
         target,
         upcoming: policy::observation::Upcoming::NONE,
+        wind_mps: [0.0; 2],
     });
     // The link carries the f64 thrusts exactly.
     assert_eq!(after, [expected.left, expected.right]);
