@@ -56,6 +56,13 @@ fn an_expert_planning_in_a_breeze_through_sitl_hits_what_trainer_eval_replays() 
     );
 }
 
+/// A network reading the wind is given the autopilot's estimate (perfect sensors: the filter
+/// runs for the wind alone), as `trainer eval` gives it.
+#[test]
+fn a_network_reading_the_wind_through_sitl_hits_what_trainer_eval_replays() {
+    assert_disturbed_sitl_parity(&shipped_policy("distilled-wind"), 103, 30, "gusty", 13);
+}
+
 /// The autopilot's estimator reports its wind as PX4's EKF2 does: WIND_COV, north and down.
 /// A steady breeze of 0.1 m/s along x with noisy sensors; the heuristic holds home.
 #[test]

@@ -143,6 +143,16 @@ fn shipped_policies_score_the_readme_table() {
                 (58, 0.0, 0.00753, 0.31121),
             ],
         ),
+        // The recipe of distilled.json in slow gusts, reading the estimated wind (in still
+        // air it is given none).
+        (
+            path("distilled-wind.json"),
+            [
+                (66, 0.0, 0.00653, 0.10050),
+                (60, 0.0, 0.00608, 0.10633),
+                (65, 0.0, 0.00623, 0.09542),
+            ],
+        ),
         // Exported from Python (scripts/train-ppo): an MLP policy file.
         (
             path("ppo.json"),
@@ -339,7 +349,14 @@ fn eval_holds_at_the_last_target_when_asked() {
 #[test]
 fn shipped_policies_hold_still_at_home() {
     let set = temp_file("home.csv", "x,y\n0.0,0.0\n");
-    for name in ["qtable", "neural", "distilled", "distilled-current", "ppo"] {
+    for name in [
+        "qtable",
+        "neural",
+        "distilled",
+        "distilled-current",
+        "distilled-wind",
+        "ppo",
+    ] {
         let path = shipped(&format!("{name}.json"));
         let report = eval_json(path.to_str().unwrap(), &set, "30", &["--hold-at-last"]);
         let state = &report["final_state"];
@@ -353,12 +370,18 @@ fn shipped_policies_hold_still_at_home() {
 /// No shipped learned policy gets stuck at a target: on twelve sets beyond the benchmark's
 /// (seeds 301-312, 120 s each) none waits more than 10 s for one (the end of the flight
 /// counts as the next hit). Measured: at most 8.2 s (Q-table), 4.5 s (network), 4.2 s
-/// (distilled), 3.5 s (distilled, current target only). The distilled network trained on uniform targets alone circled a corner
+/// (distilled), 3.5 s (distilled, current target only), 3.6 s (distilled in wind). The distilled network trained on uniform targets alone circled a corner
 /// target for 66 s on set 303 (docs/experiments.md, "Border targets"); PPO waits 56 s on set
 /// 311 and is left out (docs/results.md, PPO).
 #[test]
 fn shipped_learned_policies_never_wait_long_for_one_target() {
-    for name in ["qtable", "neural", "distilled", "distilled-current"] {
+    for name in [
+        "qtable",
+        "neural",
+        "distilled",
+        "distilled-current",
+        "distilled-wind",
+    ] {
         let path = shipped(&format!("{name}.json"));
         for seed in 301..=312 {
             let report = eval_on_set(path.to_str().unwrap(), seed);

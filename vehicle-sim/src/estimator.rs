@@ -44,17 +44,26 @@ impl ProcessNoise {
         pitch_rate_radps: 0.02,
         wind_mps: 5e-3,
     };
+}
 
-    /// With perfect sensors (the filter runs for the wind alone): the readings are exact, so
-    /// what the model does not know is the wind, which walks by 0.021 m/s a step in `gusty`'s
-    /// gusts (0.15 m/s over 1 s: `sigma * sqrt(2 dt / tau)`); the velocity's allowance covers
-    /// 2% thrust noise (2e-4 m/s a step).
-    pub const PERFECT_SENSORS: ProcessNoise = ProcessNoise {
-        position_m: 1e-5,
+/// The filter for the wind alone (perfect sensors): what one step adds to each wind, and
+/// what the model misses in a step's velocity besides the wind. The readings are exact, so
+/// the wind shows in a step's velocity as `dt * drag * (wind - estimate)`; the rest of the
+/// velocity's surprise is the motors' noise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WindNoise {
+    /// A step's walk of the wind, m/s.
+    pub walk_mps: f64,
+    /// The velocity a step changes by that is not the wind, m/s.
+    pub velocity_mps: f64,
+}
+
+impl WindNoise {
+    /// `gusty`'s gusts (0.15 m/s over 1 s) walk 0.021 m/s a step (`sigma * sqrt(2 dt /
+    /// tau)`); 2% thrust noise moves the velocity by 2e-4 m/s a step.
+    pub const DEFAULT: WindNoise = WindNoise {
+        walk_mps: 0.02,
         velocity_mps: 2e-4,
-        pitch_rad: 1e-5,
-        pitch_rate_radps: 1e-3,
-        wind_mps: 0.02,
     };
 }
 
@@ -157,11 +166,7 @@ impl Estimator {
         // A floor keeps the update defined for a variable the sensors report exactly.
         let measurement = Matrix6::from_diagonal(&SVector::from(measured.map(|v| v.max(1e-12))));
         let filters_state = *sensors != crate::Disturbances::CALM.sensors;
-        let q = if filters_state {
-            ProcessNoise::DEFAULT
-        } else {
-            ProcessNoise::PERFECT_SENSORS
-        };
+        let q = ProcessNoise::DEFAULT;
         let process = Matrix8::from_diagonal(&Vector8::from([
             q.position_m.powi(2),
             q.position_m.powi(2),
@@ -201,8 +206,58 @@ impl Estimator {
     /// One step: predict under `command` (what was sent; the filter does not know what the
     /// motors made of it), then update with `reading`.
     pub fn step(&mut self, command: Thrusts, reading: State) {
-        self.predict(command);
-        self.update(reading);
+        if self.filters_state {
+            self.predict(command);
+            self.update(reading);
+        } else {
+            self.update_wind(command, reading);
+        }
+    }
+
+    /// With perfect sensors the state is the reading, and only the wind is unknown: the
+    /// filter reduces to a scalar Kalman filter per axis on the velocity's surprise, which is
+    /// linear in the wind (`dt * drag` per m/s: the drag acts in both half steps). Its mean
+    /// keeps the reading and the wind, its covariance only the winds' variances, so it is
+    /// logged and replayed as the full filter is. In still air the model's step is the
+    /// reading, the surprise exactly zero and the wind stays still air, bit for bit.
+    fn update_wind(&mut self, command: Thrusts, reading: State) {
+        let mean = self.estimate.mean;
+        let wind = [mean[6], mean[7]];
+        let before = State::from_array([mean[0], mean[1], mean[2], mean[3], mean[4], mean[5]]);
+        let predicted = step_in_wind(&self.model, &before, command, wind);
+        let surprise = [
+            reading.velocity_x_mps - predicted.velocity_x_mps,
+            reading.velocity_y_mps - predicted.velocity_y_mps,
+        ];
+        let noise = WindNoise::DEFAULT;
+        let h = self.model.dt_secs * self.model.linear_drag_per_s;
+        let mut next = Vector8::from([
+            reading.x_m,
+            reading.y_m,
+            reading.velocity_x_mps,
+            reading.velocity_y_mps,
+            reading.pitch_rad,
+            reading.pitch_velocity_radps,
+            wind[0],
+            wind[1],
+        ]);
+        let mut covariance = Matrix8::zeros();
+        for axis in 0..2 {
+            let i = 6 + axis;
+            let p = self.estimate.covariance[(i, i)] + noise.walk_mps * noise.walk_mps;
+            let gain = p * h / (h * h * p + noise.velocity_mps * noise.velocity_mps);
+            // A non-finite reading keeps the prediction, as the full filter does.
+            if surprise[axis].is_finite() {
+                next[i] = wind[axis] + gain * surprise[axis];
+                covariance[(i, i)] = (1.0 - gain * h) * p;
+            } else {
+                covariance[(i, i)] = p;
+            }
+        }
+        self.estimate = Estimate {
+            mean: next,
+            covariance,
+        };
     }
 
     fn transition(&self, x: &Vector8, command: Thrusts) -> Vector8 {
@@ -352,8 +407,8 @@ mod tests {
         )
     }
 
-    /// With perfect sensors in still air the filter's prediction is the model's step, so it
-    /// never moves off the truth: the wind it gives is still air, bit for bit, and a
+    /// With perfect sensors in still air the model's step is the reading, so the filter's
+    /// wind never moves: the wind it gives is still air, bit for bit, and a
     /// controller that plans in it flies as in a calm world (the autopilot runs it without
     /// knowing the world is calm).
     #[test]
