@@ -111,19 +111,26 @@ impl<'a> Flight<'a> {
     /// from `estimate` (or from the first reading).
     fn disturbed_from(mut self, step_index: u64, truth: Truth, estimate: Option<Estimate>) -> Self {
         self.disturbance = Self::disturbance_for(self.sim, &self.disturbances, step_index, truth);
-        let estimates_wind = self.estimates_wind;
-        self.estimator = self.disturbance.as_ref().and_then(|disturbance| {
-            let disturbances = &self.disturbances;
-            (disturbances.senses_noisily() || estimates_wind).then(|| {
-                let estimator =
-                    Estimator::new(&self.sim.model, &disturbances.sensors, disturbance.sensed());
+        self.start_estimator(estimate);
+        self
+    }
+
+    /// The estimator, when the flight needs one (disturbed, and noisy sensors or a controller
+    /// given the wind), from `estimate` or from the reading now.
+    fn start_estimator(&mut self, estimate: Option<Estimate>) {
+        let runs = self.disturbances.senses_noisily() || self.estimates_wind;
+        let (sim, sensors) = (self.sim, &self.disturbances.sensors);
+        self.estimator = self
+            .disturbance
+            .as_ref()
+            .filter(|_| runs)
+            .map(|disturbance| {
+                let estimator = Estimator::new(&sim.model, sensors, disturbance.sensed());
                 Box::new(match estimate {
                     Some(estimate) => estimator.with_estimate(estimate),
                     None => estimator,
                 })
-            })
-        });
-        self
+            });
     }
 
     fn disturbance_for(
@@ -148,15 +155,9 @@ impl<'a> Flight<'a> {
     /// staying the reading. Nothing changes in a calm world (the wind given is still air).
     pub fn estimating_wind(mut self, on: bool) -> Self {
         self.estimates_wind = on;
-        match (&self.disturbance, &self.estimator) {
-            (Some(disturbance), None) if on => {
-                let sensors = &self.disturbances.sensors;
-                let estimator = Estimator::new(&self.sim.model, sensors, disturbance.sensed());
-                self.estimator = Some(Box::new(estimator));
-            }
-            (_, Some(estimator)) if !on && !estimator.filters_state() => self.estimator = None,
-            _ => {}
-        }
+        // A running filter goes on from where it is.
+        let estimate = self.estimator.as_ref().map(|e| *e.estimate());
+        self.start_estimator(estimate);
         self
     }
 
@@ -198,7 +199,7 @@ impl<'a> Flight<'a> {
         }
         self.seen.state = self.delay.push(self.sensed());
         if self.estimates_wind {
-            self.seen.wind_mps = vehicle_sim::estimator::believed_wind(self.estimator.as_deref());
+            self.seen.wind_mps = self.wind_given();
         }
         &self.seen
     }
@@ -256,6 +257,17 @@ impl<'a> Flight<'a> {
         )
     }
 
+    /// The wind the controller is given now: the estimator's when it plans in the wind
+    /// ([`Flight::estimating_wind`]), else still air.
+    #[inline]
+    fn wind_given(&self) -> [f64; 2] {
+        if self.estimates_wind {
+            vehicle_sim::estimator::believed_wind(self.estimator.as_deref())
+        } else {
+            [0.0; 2]
+        }
+    }
+
     /// The same flight with its disturbances drawn from `seed` (from its start; nothing
     /// changes in a calm world).
     pub fn with_disturbance_seed(mut self, seed: u64) -> Self {
@@ -300,11 +312,7 @@ impl<'a> Flight<'a> {
             state: self.sensed(),
             target: self.queue.aim(),
             upcoming: self.upcoming(),
-            wind_mps: if self.estimates_wind {
-                vehicle_sim::estimator::believed_wind(self.estimator.as_deref())
-            } else {
-                [0.0; 2]
-            },
+            wind_mps: self.wind_given(),
         }
     }
 

@@ -342,6 +342,15 @@ fn eval_holds_at_the_last_target_when_asked() {
     assert!(distance_to(&holding, (0.4, -0.3)) < 0.1, "{holding}");
 }
 
+/// The shipped learned policies but PPO (which waits long on one set: docs/results.md).
+const LEARNED: [&str; 5] = [
+    "qtable",
+    "neural",
+    "distilled",
+    "distilled-current",
+    "distilled-wind",
+];
+
 /// The autopilot holds at home with the policy before a mission: every shipped learned policy,
 /// from rest there with home its target, stays within 3 cm and under 5 cm/s over 30 s (the
 /// one-point set at the origin is hit at once, then held with `--hold-at-last`). An n-step
@@ -349,14 +358,7 @@ fn eval_holds_at_the_last_target_when_asked() {
 #[test]
 fn shipped_policies_hold_still_at_home() {
     let set = temp_file("home.csv", "x,y\n0.0,0.0\n");
-    for name in [
-        "qtable",
-        "neural",
-        "distilled",
-        "distilled-current",
-        "distilled-wind",
-        "ppo",
-    ] {
+    for name in LEARNED.iter().chain(&["ppo"]) {
         let path = shipped(&format!("{name}.json"));
         let report = eval_json(path.to_str().unwrap(), &set, "30", &["--hold-at-last"]);
         let state = &report["final_state"];
@@ -375,13 +377,7 @@ fn shipped_policies_hold_still_at_home() {
 /// 311 and is left out (docs/results.md, PPO).
 #[test]
 fn shipped_learned_policies_never_wait_long_for_one_target() {
-    for name in [
-        "qtable",
-        "neural",
-        "distilled",
-        "distilled-current",
-        "distilled-wind",
-    ] {
+    for name in LEARNED {
         let path = shipped(&format!("{name}.json"));
         for seed in 301..=312 {
             let report = eval_on_set(path.to_str().unwrap(), seed);

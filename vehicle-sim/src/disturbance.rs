@@ -136,6 +136,13 @@ impl Default for SensorSettings {
     }
 }
 
+impl SensorSettings {
+    /// True when the readings are the truth (no noise, no bias).
+    pub fn are_perfect(&self) -> bool {
+        *self == Disturbances::CALM.sensors
+    }
+}
+
 impl Default for VehicleSettings {
     fn default() -> Self {
         Disturbances::CALM.vehicle
@@ -251,7 +258,7 @@ impl Disturbances {
     /// True when the sensors report something other than the truth: then an autopilot needs
     /// its estimator.
     pub fn senses_noisily(&self) -> bool {
-        self.sensors != Self::CALM.sensors
+        !self.sensors.are_perfect()
     }
 
     /// True when nothing is disturbed (the seed does not matter then).

@@ -165,7 +165,7 @@ impl Estimator {
         ];
         // A floor keeps the update defined for a variable the sensors report exactly.
         let measurement = Matrix6::from_diagonal(&SVector::from(measured.map(|v| v.max(1e-12))));
-        let filters_state = *sensors != crate::Disturbances::CALM.sensors;
+        let filters_state = !sensors.are_perfect();
         let q = ProcessNoise::DEFAULT;
         let process = Matrix8::from_diagonal(&Vector8::from([
             q.position_m.powi(2),

@@ -117,7 +117,7 @@ impl Autopilot {
     /// wind alone, as `trainer eval` runs it; the state stays the reading then.
     fn estimate(&mut self, reading: State) -> State {
         let sensors = &self.config.sensors;
-        if *sensors == vehicle_sim::Disturbances::CALM.sensors && !self.policy.reads_wind() {
+        if sensors.are_perfect() && !self.policy.reads_wind() {
             self.estimator = None;
             return reading;
         }
