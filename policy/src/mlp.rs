@@ -339,6 +339,10 @@ impl Policy for MlpPolicy {
         Feature::reads_wind(&self.features)
     }
 
+    fn batched(&self, lanes: usize) -> Option<Box<dyn crate::BatchPolicy>> {
+        Some(Box::new(crate::MlpBatch::new(self, lanes)))
+    }
+
     fn act(&mut self, observation: &Observation) -> Thrusts {
         Feature::fill(
             &self.features,

@@ -375,6 +375,10 @@ impl Policy for NeuralPolicy {
         self.last_outputs = Self::INITIAL_OUTPUTS;
     }
 
+    fn batched(&self, lanes: usize) -> Option<Box<dyn crate::BatchPolicy>> {
+        Some(Box::new(crate::NeuralBatch::shared(&self.network, lanes)))
+    }
+
     #[inline]
     fn act(&mut self, observation: &Observation) -> Thrusts {
         let inputs = Self::inputs(observation, self.last_outputs);

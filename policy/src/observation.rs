@@ -185,6 +185,12 @@ pub trait Policy: Send {
     fn reads_wind(&self) -> bool {
         false
     }
+    /// The same policy flying `lanes` flights in lockstep with one batched pass a step, each
+    /// flight's bits those it flies alone (the networks); `None` where there is no batched
+    /// pass to gain from.
+    fn batched(&self, _lanes: usize) -> Option<Box<dyn crate::BatchPolicy>> {
+        None
+    }
 }
 
 impl<P: Policy + ?Sized> Policy for Box<P> {
@@ -199,6 +205,9 @@ impl<P: Policy + ?Sized> Policy for Box<P> {
     }
     fn reads_wind(&self) -> bool {
         (**self).reads_wind()
+    }
+    fn batched(&self, lanes: usize) -> Option<Box<dyn crate::BatchPolicy>> {
+        (**self).batched(lanes)
     }
 }
 

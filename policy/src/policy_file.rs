@@ -553,22 +553,15 @@ impl PolicyFile {
         &self,
         lanes: usize,
     ) -> Result<Box<dyn crate::BatchPolicy>, PolicyFileError> {
-        Ok(match self {
-            PolicyFile::Neural(f) => match &f.topology {
-                NeuralTopology::Report(topology) => Box::new(crate::NeuralBatch::shared(
-                    &Network::new(*topology, f.parameters.clone())?,
-                    lanes,
-                )),
-                NeuralTopology::Layers(topology) => {
-                    Box::new(crate::MlpBatch::new(&f.to_mlp_policy(topology)?, lanes))
-                }
-            },
-            _ => Box::new(crate::EachAlone::new(
-                (0..lanes)
-                    .map(|_| self.to_policy())
-                    .collect::<Result<Vec<_>, _>>()?,
-            )),
-        })
+        let policy = self.to_policy()?;
+        if let Some(batch) = policy.batched(lanes) {
+            return Ok(batch);
+        }
+        Ok(Box::new(crate::EachAlone::new(
+            (0..lanes)
+                .map(|_| self.to_policy())
+                .collect::<Result<Vec<_>, _>>()?,
+        )))
     }
 
     /// The policy the file describes.

@@ -6,7 +6,7 @@ use policy::policy_file::{BenchmarkSummary, SetScore};
 use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{TargetArea, generate};
 
-use crate::eval::{EvalSettings, fly};
+use crate::eval::{EvalSettings, fly_sets};
 
 /// Seeds of the evaluation sets in the results table and in policy provenance.
 pub const EVALUATION_SEEDS: [u64; 3] = [101, 102, 103];
@@ -26,7 +26,8 @@ pub fn evaluate(
     evaluate_on(&EVALUATION_SEEDS, policy, sim, area, settings)
 }
 
-/// Flies `policy` on the generated sets of `seeds` (200 targets each).
+/// Flies `policy` on the generated sets of `seeds` (200 targets each), in lockstep
+/// ([`fly_sets`]).
 pub fn evaluate_on(
     seeds: &[u64],
     policy: &mut dyn Policy,
@@ -34,18 +35,22 @@ pub fn evaluate_on(
     area: TargetArea,
     settings: &EvalSettings,
 ) -> BenchmarkSummary {
+    let sets: Vec<_> = seeds
+        .iter()
+        .map(|&seed| generate(seed, EVALUATION_SET_SIZE, area))
+        .collect();
+    let flown: Vec<&[_]> = sets.iter().map(Vec::as_slice).collect();
+    let reports = fly_sets(policy, sim, &flown, settings);
     let sets = seeds
         .iter()
-        .map(|&seed| {
-            let targets = generate(seed, EVALUATION_SET_SIZE, area);
-            let report = fly(policy, sim, &targets, settings);
-            SetScore {
-                target_seed: seed,
-                target_count: targets.len(),
-                hits: report.hits,
-                out_of_bounds_secs: report.out_of_bounds_secs,
-                diverged: report.diverged,
-            }
+        .zip(&sets)
+        .zip(reports)
+        .map(|((&seed, targets), report)| SetScore {
+            target_seed: seed,
+            target_count: targets.len(),
+            hits: report.hits,
+            out_of_bounds_secs: report.out_of_bounds_secs,
+            diverged: report.diverged,
         })
         .collect();
     BenchmarkSummary {

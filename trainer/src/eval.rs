@@ -3,13 +3,13 @@
 
 use std::fmt::Write as _;
 
-use policy::{Observation, Policy};
+use policy::{BatchPolicy, Observation, Policy};
 use serde::{Deserialize, Serialize};
 use vehicle_sim::disturbance::Truth;
 use vehicle_sim::estimator::Estimate;
 use vehicle_sim::{Disturbances, SimConfig, State, Target};
 
-use crate::flight::{DelayLine, Flight};
+use crate::flight::{DelayLine, Flight, Flights, Step};
 
 /// How a benchmark flight is run. Defaults are the report's test.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -371,25 +371,16 @@ pub fn fly_observed<P: Policy + ?Sized>(
     settings: &EvalSettings,
     mut observe: impl FnMut(&StepRecord),
 ) -> FlightReport {
-    let steps = step_count(settings.duration_secs, sim.model.dt_secs);
-    let dt_secs = sim.model.dt_secs;
-    let divergence_radius_sq = settings.divergence_radius_m * settings.divergence_radius_m;
+    let mut scoring = Scoring::new(sim, settings);
     policy.reset();
     let mut flight = flight_for(sim, targets, settings, policy.reads_wind());
-    let mut out_of_bounds_steps = 0u64;
-    let mut diverged = false;
-    let mut hit_steps = Vec::new();
-    let mut activity = ThrustActivity::default();
-    for index in 0..steps {
+    for index in 0..scoring.steps {
         let seen = flight.observe();
         let acted_on = seen.state;
         let thrusts = policy.act(seen);
         let step = flight.advance(thrusts);
-        activity.add(step.thrusts);
-        if step.hit {
-            hit_steps.push(index);
-        }
         let state = flight.state();
+        let flying = scoring.record(index, &step, &state);
         observe(&StepRecord {
             index,
             state,
@@ -398,33 +389,136 @@ pub fn fly_observed<P: Policy + ?Sized>(
             target: step.target,
             hits: flight.hits(),
         });
-        if !step.in_bounds {
-            out_of_bounds_steps += 1;
-        }
-        if !state.is_finite() {
-            // Nothing more can happen: the rest of the flight is off screen.
-            diverged = true;
-            out_of_bounds_steps += steps - index - 1;
+        if !flying {
             break;
         }
-        diverged |= state.x_m * state.x_m + state.y_m * state.y_m > divergence_radius_sq;
     }
-    let hits = flight.hits();
-    FlightReport {
-        hits,
-        steps,
-        duration_secs: steps as f64 * dt_secs,
-        out_of_bounds_secs: out_of_bounds_steps as f64 * dt_secs,
-        mean_secs_per_hit: hit_steps
-            .last()
-            .map(|&last| (last + 1) as f64 * dt_secs / hits as f64),
-        diverged,
-        targets_exhausted: flight.is_exhausted(),
-        hit_steps,
-        thrust_change_per_step: activity.change_per_step(),
-        saturated_share: activity.saturated_share(),
-        final_state: flight.state(),
-        hits_in_truth: flight.truth_hits(),
+    scoring.report(&flight)
+}
+
+/// [`fly`] of one policy through several target sets at once: the flights in lockstep, one
+/// batched pass a step where the policy has one ([`Policy::batched`]: the networks), else
+/// one flight after another. Each report is the one [`fly`] gives for that set, bit for bit.
+pub fn fly_sets<P: Policy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    sets: &[&[Target]],
+    settings: &EvalSettings,
+) -> Vec<FlightReport> {
+    match policy.batched(sets.len()) {
+        Some(mut batch) if sets.len() > 1 => fly_lockstep(batch.as_mut(), sim, sets, settings),
+        _ => sets
+            .iter()
+            .map(|targets| fly(policy, sim, targets, settings))
+            .collect(),
+    }
+}
+
+/// [`fly`] of `policy`'s lanes, lane `l` through `sets[l]`, in lockstep ([`Flights`]); a
+/// flight whose state stops being finite stops there while the others fly on.
+pub fn fly_lockstep<P: BatchPolicy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    sets: &[&[Target]],
+    settings: &EvalSettings,
+) -> Vec<FlightReport> {
+    assert_eq!(policy.lanes(), sets.len(), "a lane per target set");
+    policy.reset();
+    let reads_wind = policy.reads_wind();
+    let mut flights = Flights::new(
+        sets.iter()
+            .map(|targets| flight_for(sim, targets, settings, reads_wind))
+            .collect(),
+    );
+    let mut scorings = vec![Scoring::new(sim, settings); sets.len()];
+    let mut ended = Vec::new();
+    for index in 0..scorings[0].steps {
+        flights.step(policy, |lane, flight, step| {
+            if !scorings[lane].record(index, &step, &flight.state()) {
+                ended.push(lane);
+            }
+        });
+        for lane in ended.drain(..) {
+            flights.stop(lane);
+        }
+        if !flights.any_flying() {
+            break;
+        }
+    }
+    scorings
+        .into_iter()
+        .enumerate()
+        .map(|(lane, scoring)| scoring.report(flights.flight(lane)))
+        .collect()
+}
+
+/// What a benchmark flight tallies step by step, for its [`FlightReport`].
+#[derive(Debug, Clone)]
+struct Scoring {
+    /// Steps the flight lasts.
+    steps: u64,
+    dt_secs: f64,
+    divergence_radius_sq: f64,
+    out_of_bounds_steps: u64,
+    diverged: bool,
+    hit_steps: Vec<u64>,
+    activity: ThrustActivity,
+}
+
+impl Scoring {
+    fn new(sim: &SimConfig, settings: &EvalSettings) -> Self {
+        let dt_secs = sim.model.dt_secs;
+        Self {
+            steps: step_count(settings.duration_secs, dt_secs),
+            dt_secs,
+            divergence_radius_sq: settings.divergence_radius_m * settings.divergence_radius_m,
+            out_of_bounds_steps: 0,
+            diverged: false,
+            hit_steps: Vec::new(),
+            activity: ThrustActivity::default(),
+        }
+    }
+
+    /// Tallies step `index`, after which the drone is at `state`; false when nothing more
+    /// can happen (the state is not finite: the rest of the flight counts as off screen).
+    #[inline(always)]
+    fn record(&mut self, index: u64, step: &Step, state: &State) -> bool {
+        self.activity.add(step.thrusts);
+        if step.hit {
+            self.hit_steps.push(index);
+        }
+        if !step.in_bounds {
+            self.out_of_bounds_steps += 1;
+        }
+        if !state.is_finite() {
+            self.diverged = true;
+            self.out_of_bounds_steps += self.steps - index - 1;
+            return false;
+        }
+        self.diverged |= state.x_m * state.x_m + state.y_m * state.y_m > self.divergence_radius_sq;
+        true
+    }
+
+    fn report(self, flight: &Flight) -> FlightReport {
+        let hits = flight.hits();
+        let dt_secs = self.dt_secs;
+        FlightReport {
+            hits,
+            steps: self.steps,
+            duration_secs: self.steps as f64 * dt_secs,
+            out_of_bounds_secs: self.out_of_bounds_steps as f64 * dt_secs,
+            mean_secs_per_hit: self
+                .hit_steps
+                .last()
+                .map(|&last| (last + 1) as f64 * dt_secs / hits as f64),
+            diverged: self.diverged,
+            targets_exhausted: flight.is_exhausted(),
+            hit_steps: self.hit_steps,
+            thrust_change_per_step: self.activity.change_per_step(),
+            saturated_share: self.activity.saturated_share(),
+            final_state: flight.state(),
+            hits_in_truth: flight.truth_hits(),
+        }
     }
 }
 
@@ -506,6 +600,38 @@ mod tests {
             a.final_state.to_array().map(f64::to_bits),
             b.final_state.to_array().map(f64::to_bits)
         );
+    }
+
+    /// Lockstep flights whose state stops being finite (here a start no model step survives)
+    /// stop there, counted as `fly` counts them: diverged, the rest of the flight off screen.
+    /// (Flights stopping at different steps: `trainer/tests/batched.rs`.)
+    #[test]
+    fn lockstep_flights_that_break_down_end_as_alone() {
+        let sim = SimConfig::default();
+        let sets: Vec<Vec<Target>> = (1..4)
+            .map(|seed| generate(seed, 50, TargetArea::default()))
+            .collect();
+        let sets: Vec<&[Target]> = sets.iter().map(Vec::as_slice).collect();
+        let settings = EvalSettings {
+            duration_secs: 10.0,
+            start_state: Some(State {
+                pitch_rad: f64::NAN,
+                ..State::START
+            }),
+            ..EvalSettings::default()
+        };
+        let pilots = vec![Heuristic::default(); sets.len()];
+        let together = fly_lockstep(&mut policy::EachAlone::new(pilots), &sim, &sets, &settings);
+        for (report, set) in together.iter().zip(&sets) {
+            let alone = fly(&mut Heuristic::default(), &sim, set, &settings);
+            assert_eq!(
+                format!("{report:?}"),
+                format!("{alone:?}"),
+                "NaN is not equal to itself: compared as text"
+            );
+            assert!(report.diverged && !report.final_state.is_finite());
+            assert_eq!(report.out_of_bounds_secs, alone.out_of_bounds_secs);
+        }
     }
 
     #[test]

@@ -43,6 +43,39 @@ impl DelayLine {
     }
 }
 
+/// The disturbances one training flight meets.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FlightWorld {
+    /// The world's table as configured, its seed included.
+    #[default]
+    AsConfigured,
+    /// The world's table with this flight's own seed (domain randomisation).
+    Seeded(u64),
+    /// Still air, perfect sensors and motors, whatever the world (a calm share).
+    StillAir,
+}
+
+impl FlightWorld {
+    /// A training flight's world drawn from `rng`: in a disturbed world its own seed, and with
+    /// `calm_share` > 0 still air for that share of flights. A calm world draws nothing, and a
+    /// calm share of 0 draws only the seed, so runs without them keep their streams.
+    pub fn draw(
+        disturbances: &vehicle_sim::Disturbances,
+        calm_share: f64,
+        rng: &mut impl rand::Rng,
+    ) -> Self {
+        if disturbances.is_calm() {
+            return Self::AsConfigured;
+        }
+        let seed = rng.random::<u64>();
+        if calm_share > 0.0 && rng.random::<f64>() < calm_share {
+            Self::StillAir
+        } else {
+            Self::Seeded(seed)
+        }
+    }
+}
+
 /// What one step did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Step {
@@ -274,6 +307,22 @@ impl<'a> Flight<'a> {
         self.disturbances = self.disturbances.with_seed(seed);
         let start = self.state;
         self.disturbed_from(0, Truth::at_rest(start), None)
+    }
+
+    /// The same flight in still air with perfect sensors and motors, whatever the world.
+    pub fn in_still_air(mut self) -> Self {
+        self.disturbances = vehicle_sim::Disturbances::CALM;
+        let start = self.state;
+        self.disturbed_from(0, Truth::at_rest(start), None)
+    }
+
+    /// The same flight in `world`.
+    pub fn in_world(self, world: FlightWorld) -> Self {
+        match world {
+            FlightWorld::AsConfigured => self,
+            FlightWorld::Seeded(seed) => self.with_disturbance_seed(seed),
+            FlightWorld::StillAir => self.in_still_air(),
+        }
     }
 
     /// The same flight flying the readings as they come (no estimator, whatever the
@@ -541,6 +590,64 @@ mod tests {
         );
         let calm = SimConfig::default();
         assert_eq!(fly(&calm, Some(5)), fly(&calm, None));
+    }
+
+    /// A training flight's world: nothing drawn when calm, only the seed with no calm share,
+    /// and a still-air flight in a stormy world the calm flight, bit for bit (the heuristic's
+    /// commands, the reading and the truth alike).
+    #[test]
+    fn a_flight_world_draws_its_seed_and_its_calm_lot() {
+        use rand::{Rng, SeedableRng};
+        let storm = vehicle_sim::Disturbances::preset("storm").unwrap();
+        let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let mut drawn = rng();
+        let calm = FlightWorld::draw(&vehicle_sim::Disturbances::CALM, 0.5, &mut drawn);
+        assert_eq!(calm, FlightWorld::AsConfigured);
+        assert_eq!(
+            drawn.random::<u64>(),
+            rng().random::<u64>(),
+            "nothing drawn"
+        );
+        let mut drawn = rng();
+        let seeded = FlightWorld::draw(&storm, 0.0, &mut drawn);
+        let mut expected = rng();
+        assert_eq!(seeded, FlightWorld::Seeded(expected.random::<u64>()));
+        assert_eq!(
+            drawn.random::<u64>(),
+            expected.random::<u64>(),
+            "the seed alone"
+        );
+        let mut drawn = rng();
+        let lots: Vec<FlightWorld> = (0..400)
+            .map(|_| FlightWorld::draw(&storm, 0.25, &mut drawn))
+            .collect();
+        let still = lots.iter().filter(|w| **w == FlightWorld::StillAir).count();
+        assert!((70..130).contains(&still), "{still} of 400 in still air");
+        assert!(FlightWorld::draw(&storm, 1.0, &mut drawn) == FlightWorld::StillAir);
+
+        let stormy = SimConfig {
+            disturbances: storm,
+            ..SimConfig::default()
+        };
+        let targets = [Target::new(0.3, 0.2), Target::new(-0.2, 0.1)];
+        let fly = |sim: &SimConfig, world: FlightWorld| {
+            let mut flight = Flight::new(sim, &targets, 0)
+                .estimating_wind(true)
+                .in_world(world);
+            let mut heuristic = Heuristic::default();
+            for _ in 0..300 {
+                flight.step(|seen| heuristic.act(seen));
+            }
+            (
+                flight.state(),
+                flight.sensed(),
+                flight.hits(),
+                flight.truth_hits(),
+            )
+        };
+        let still = fly(&stormy, FlightWorld::StillAir);
+        assert_eq!(still, fly(&SimConfig::default(), FlightWorld::AsConfigured));
+        assert_ne!(still, fly(&stormy, FlightWorld::Seeded(3)));
     }
 
     /// A controller that plans in the wind is given the estimator's wind; with perfect sensors

@@ -42,4 +42,4 @@ pub mod telemetry;
 pub use config::TrainerConfig;
 pub use error::ConfigError;
 pub use eval::{EvalSettings, FlightReport, fly};
-pub use flight::{DelayLine, Flight, Flights};
+pub use flight::{DelayLine, Flight, FlightWorld, Flights};

@@ -86,3 +86,39 @@ fn shipped_networks_fly_each_lockstep_flight_as_alone() {
         }
     }
 }
+
+/// `trainer eval` over several sets: every shipped policy's report for each set, flown in
+/// lockstep with the others (batched for the networks), is the report of that set alone, in
+/// still air and in `storm` (the estimator in every lane).
+#[test]
+fn several_sets_in_lockstep_report_what_each_reports_alone() {
+    use trainer::eval::{EvalSettings, fly, fly_sets};
+    let sets: Vec<Vec<Target>> = (101..110)
+        .map(|seed| generate(seed, 200, TargetArea::default()))
+        .collect();
+    let sets: Vec<&[Target]> = sets.iter().map(Vec::as_slice).collect();
+    let settings = EvalSettings {
+        duration_secs: 20.0,
+        ..EvalSettings::default()
+    };
+    for world in ["calm", "storm"] {
+        let sim = SimConfig {
+            disturbances: vehicle_sim::Disturbances::preset(world).unwrap(),
+            ..SimConfig::default()
+        };
+        for name in [
+            "neural.json",
+            "distilled.json",
+            "distilled-wind.json",
+            "ppo.json",
+            "qtable.json",
+        ] {
+            let mut policy = shipped(name).to_policy().unwrap();
+            let together = fly_sets(policy.as_mut(), &sim, &sets, &settings);
+            for (lane, set) in sets.iter().enumerate() {
+                let report = fly(policy.as_mut(), &sim, set, &settings);
+                assert!(together[lane] == report, "{name} in {world}, set {lane}");
+            }
+        }
+    }
+}

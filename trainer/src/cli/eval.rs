@@ -41,8 +41,11 @@ pub struct Args {
     policy: String,
     /// Target set: an `x,y` CSV, or a mission file (`.plan`, `.waypoints`, `lat,lon,alt` CSV)
     /// whose waypoints are placed as the autopilot places them (docs/sitl.md, "Mission files").
-    #[arg(long)]
-    targets: PathBuf,
+    /// Several sets (`--targets A B C`) are flown in lockstep, one batched pass a step for a
+    /// network, and reported one after another (with --json, one object a line), each as it
+    /// is alone.
+    #[arg(long, num_args = 1.., required = true)]
+    targets: Vec<PathBuf>,
     /// Flight length, s (default: [eval] duration_secs, 120).
     #[arg(long)]
     duration_secs: Option<f64>,
@@ -91,7 +94,15 @@ pub struct Args {
 }
 
 pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
-    let set = read_targets(&args.targets, config)?;
+    let sets = args
+        .targets
+        .iter()
+        .map(|path| read_targets(path, config))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    anyhow::ensure!(
+        sets.len() == 1 || (args.rerun_save.is_none() && args.decisions_csv.is_none()),
+        "--rerun-save and --decisions-csv record one flight: give one --targets set"
+    );
     let mut settings = eval_settings(config, args.duration_secs, args.look_ahead)?;
     settings.start_state = args.start_state.or(settings.start_state);
     settings.hold_at_last |= args.hold_at_last;
@@ -101,32 +112,43 @@ pub fn run(args: Args, config: &TrainerConfig) -> anyhow::Result<()> {
     settings.raw_readings |= args.raw_readings;
     let mut flier = load_policy(&args.policy, config)?;
     let sim = config.sim();
-    let report: FlightReport = match (&args.rerun_save, &args.decisions_csv) {
+    let reports: Vec<FlightReport> = match (&args.rerun_save, &args.decisions_csv) {
         (_, Some(path)) => {
-            let (report, csv) = eval::fly_with_decisions(flier.as_mut(), &sim, &set, &settings);
+            let (report, csv) = eval::fly_with_decisions(flier.as_mut(), &sim, &sets[0], &settings);
             write_output(Some(path), &csv)?;
-            report
+            vec![report]
         }
         (Some(path), None) => {
             let mut log = open_log(path, config, trainer::telemetry::Contents::Flight)?;
-            trainer::telemetry::fly_logged(&mut log, flier.as_mut(), &sim, &set, &settings)
+            vec![trainer::telemetry::fly_logged(
+                &mut log,
+                flier.as_mut(),
+                &sim,
+                &sets[0],
+                &settings,
+            )]
         }
-        (None, None) => eval::fly(flier.as_mut(), &sim, &set, &settings),
+        (None, None) => {
+            let sets: Vec<&[_]> = sets.iter().map(Vec::as_slice).collect();
+            eval::fly_sets(flier.as_mut(), &sim, &sets, &settings)
+        }
     };
-    let targets = args.targets.display().to_string();
-    let summary = EvalSummary {
-        report: &report,
-        policy: &args.policy,
-        policy_kind: flier.name(),
-        targets: &targets,
-        target_count: set.len(),
-        settings: &settings,
-        disturbances: &sim.disturbances,
-    };
-    if args.json {
-        println!("{}", summary.to_json());
-    } else {
-        print!("{summary}");
+    for ((report, path), set) in reports.iter().zip(&args.targets).zip(&sets) {
+        let targets = path.display().to_string();
+        let summary = EvalSummary {
+            report,
+            policy: &args.policy,
+            policy_kind: flier.name(),
+            targets: &targets,
+            target_count: set.len(),
+            settings: &settings,
+            disturbances: &sim.disturbances,
+        };
+        if args.json {
+            println!("{}", summary.to_json());
+        } else {
+            print!("{summary}");
+        }
     }
     Ok(())
 }

@@ -110,6 +110,11 @@ pub struct DistillConfig {
     /// the autopilot holds there before a mission starts, so a network that cannot hover
     /// still would start its missions from wherever its circling left it. Default 3.
     pub hold_secs: f64,
+    /// In a disturbed world, the share of training flights (labelling and fine-tuning) flown
+    /// in still air instead, each flight's lot drawn from its stream: one network taught both
+    /// worlds. Default 0 (and then not written).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub calm_share: f64,
     /// A flight ends when the drone is farther than this outside the screen, m. Default 0.3.
     pub abandon_outside_m: f64,
     /// Some of the training flights' targets drawn near the target area's border
@@ -240,6 +245,7 @@ impl Default for DistillConfig {
             teacher_share: 0.5,
             max_delay_steps: 0,
             hold_secs: 3.0,
+            calm_share: 0.0,
             abandon_outside_m: 0.3,
             edge_targets: None,
             epochs: 20,
@@ -304,6 +310,12 @@ impl DistillConfig {
                 format!("{} is not in [0, 1]", self.teacher_share),
             );
         }
+        if !(0.0..=1.0).contains(&self.calm_share) {
+            return invalid(
+                "calm_share",
+                format!("{} is not in [0, 1]", self.calm_share),
+            );
+        }
         Ok(())
     }
 
@@ -318,4 +330,8 @@ impl DistillConfig {
         layers.push(2);
         layers
     }
+}
+
+fn is_zero(value: &f64) -> bool {
+    *value == 0.0
 }

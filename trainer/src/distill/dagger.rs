@@ -3,7 +3,6 @@
 //! fitted to them.
 
 use policy::{Expert, Feature, MlpPolicy};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use vehicle_sim::SimConfig;
@@ -12,6 +11,7 @@ use vehicle_sim::targets::{TargetArea, generate_with};
 use super::DistillConfig;
 use super::label::{Labelled, Pilots, label_flight};
 use super::regress::{Normalizer, Regressor};
+use crate::flight::FlightWorld;
 use crate::streams;
 
 /// What a round gave: the fit's last error and the share of knots the teacher flew.
@@ -79,16 +79,14 @@ impl<'a> Dagger<'a> {
                 }
                 let stream = streams::distill_flight(round, i, config.flights_per_round);
                 let mut mix = streams::rng(config.seed, stream);
-                // Drawn only in a disturbed world, so calm runs keep their streams.
-                let disturbance_seed =
-                    (!self.sim.disturbances.is_calm()).then(|| mix.random::<u64>());
-                (targets, mix, disturbance_seed)
+                let world = FlightWorld::draw(&self.sim.disturbances, config.calm_share, &mut mix);
+                (targets, mix, world)
             })
             .collect();
         let learner = self.regressor.as_ref().and_then(Regressor::to_mlp);
         let data: Vec<Labelled> = flights
             .into_par_iter()
-            .map(|(targets, mix, disturbance_seed)| {
+            .map(|(targets, mix, world)| {
                 let student = learner
                     .clone()
                     .and_then(|mlp| MlpPolicy::new(mlp, self.features.to_vec()).ok());
@@ -105,7 +103,7 @@ impl<'a> Dagger<'a> {
                     pilots,
                     self.features,
                     self.flight_steps,
-                    disturbance_seed,
+                    world,
                 )
             })
             .collect();

@@ -3,7 +3,6 @@
 //! mean is offered to the same selection as the rounds' networks.
 
 use policy::{Feature, MlpBatch, MlpPolicy};
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use vehicle_sim::SimConfig;
@@ -14,6 +13,7 @@ use super::regress::Regressor;
 use super::selection::{Selection, Source};
 use crate::curve::CurvePoint;
 use crate::error::ConfigError;
+use crate::flight::FlightWorld;
 use crate::neuro::{Adam, Fitness, FitnessFlight, es_step, lockstep_fitness};
 use crate::progress::Progress;
 use crate::streams;
@@ -58,14 +58,13 @@ impl Tuning<'_> {
             let flights: Vec<FitnessFlight> = (0..tune.flights)
                 .map(|_| {
                     let targets = generate_with(targets_rng, config.targets_per_flight, self.area);
-                    // Drawn only in a disturbed world, so calm runs keep their streams.
-                    let disturbance_seed =
-                        (!self.sim.disturbances.is_calm()).then(|| targets_rng.random::<u64>());
+                    let world =
+                        FlightWorld::draw(&self.sim.disturbances, config.calm_share, targets_rng);
                     FitnessFlight {
                         targets,
                         delay_steps: 0,
                         look_ahead: student_reads,
-                        disturbance_seed,
+                        world,
                     }
                 })
                 .collect();

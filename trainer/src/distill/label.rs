@@ -6,7 +6,7 @@ use rand::Rng;
 use vehicle_sim::{SimConfig, Target};
 
 use super::DistillConfig;
-use crate::flight::{DelayLine, Flight};
+use crate::flight::{DelayLine, Flight, FlightWorld};
 
 /// The labelled states of one training flight.
 pub(super) struct Labelled {
@@ -68,9 +68,8 @@ impl Labeller<'_> {
 
 /// One training flight: first a hold at home of a drawn length (the autopilot holds there
 /// before a mission, the target home and nothing after it), then the targets, labelled at
-/// every knot. In a disturbed world the targets are flown in the disturbances of
-/// `disturbance_seed` from the hold's end (the hold itself in still air: it only draws where
-/// the flight starts).
+/// every knot. The targets are flown in `world` from the hold's end (the hold itself in still
+/// air: it only draws where the flight starts).
 pub(super) fn label_flight(
     config: &DistillConfig,
     sim: &SimConfig,
@@ -78,7 +77,7 @@ pub(super) fn label_flight(
     mut pilots: Pilots,
     features: &[Feature],
     flight_steps: u64,
-    disturbance_seed: Option<u64>,
+    world: FlightWorld,
 ) -> Labelled {
     let delay_steps = if config.max_delay_steps > 0 {
         pilots.mix.random_range(0..=config.max_delay_steps)
@@ -122,10 +121,8 @@ pub(super) fn label_flight(
         .with_look_ahead(policy::MAX_LOOK_AHEAD)
         // The teacher plans in the wind the autopilot would estimate.
         .estimating_wind(true)
-        .starting_from(state, line);
-    if let Some(seed) = disturbance_seed {
-        flight = flight.with_disturbance_seed(seed);
-    }
+        .starting_from(state, line)
+        .in_world(world);
     for _ in 0..flight_steps {
         let truth = flight.observation();
         flight.step(|seen| labeller.decide(&truth, seen));

@@ -190,18 +190,27 @@ fn a_disturbed_world_trains_deterministically_and_teaches_other_lessons() {
         disturbances: vehicle_sim::Disturbances::preset("gusty").unwrap(),
         ..SimConfig::default()
     };
-    let run = |threads, sim: &SimConfig| {
+    let run = |threads, config: &DistillConfig, sim: &SimConfig| {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
             .unwrap()
-            .install(|| train(&config, None, sim, TargetArea::default(), &Silent).unwrap())
+            .install(|| train(config, None, sim, TargetArea::default(), &Silent).unwrap())
     };
-    let (a, b) = (run(1, &gusty), run(2, &gusty));
+    let (a, b) = (run(1, &config, &gusty), run(2, &config, &gusty));
     assert_eq!(parameter_bits(&a), parameter_bits(&b));
     assert_eq!((a.steps, a.labels), (b.steps, b.labels));
-    let calm = run(2, &SimConfig::default());
+    let calm = run(2, &config, &SimConfig::default());
     assert_ne!(parameter_bits(&a), parameter_bits(&calm));
+    // Half the flights in still air: a third lesson, as deterministic.
+    let half = DistillConfig {
+        calm_share: 0.5,
+        ..config.clone()
+    };
+    let (c, d) = (run(1, &half, &gusty), run(2, &half, &gusty));
+    assert_eq!(parameter_bits(&c), parameter_bits(&d));
+    assert_ne!(parameter_bits(&c), parameter_bits(&a));
+    assert_ne!(parameter_bits(&c), parameter_bits(&calm));
 }
 
 #[test]
@@ -248,6 +257,13 @@ fn bad_settings_are_refused_by_name() {
                 ..tiny()
             },
             "teacher_share",
+        ),
+        (
+            DistillConfig {
+                calm_share: -0.1,
+                ..tiny()
+            },
+            "calm_share",
         ),
         (
             DistillConfig {
@@ -470,7 +486,7 @@ fn fitness_flights_carrying_only_what_the_student_reads_score_the_same_bits() {
                 targets: targets.clone(),
                 delay_steps: 0,
                 look_ahead,
-                disturbance_seed: None,
+                world: crate::flight::FlightWorld::AsConfigured,
             })
             .collect();
         let fitness = policy_flights_fitness(student, &sim, &flights, 2_000, &rewards);

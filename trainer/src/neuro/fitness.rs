@@ -6,7 +6,7 @@ use vehicle_sim::targets::Target;
 use vehicle_sim::{SimConfig, State};
 
 use super::config::NeuroRewards;
-use crate::flight::{Flight, Flights, Step};
+use crate::flight::{Flight, FlightWorld, Flights, Step};
 
 /// Cumulative reward of one flight and the steps it took (it may end early).
 #[derive(Debug, Clone, Copy)]
@@ -42,9 +42,9 @@ pub struct FitnessFlight {
     pub targets: Vec<Target>,
     pub delay_steps: usize,
     pub look_ahead: usize,
-    /// In a disturbed world, this flight's disturbance seed (domain randomisation: each
-    /// flight its own wind, motors and vehicle); `None`: the world's table as it is.
-    pub disturbance_seed: Option<u64>,
+    /// The disturbances it meets (domain randomisation: each flight its own wind, motors
+    /// and vehicle, or still air).
+    pub world: FlightWorld,
 }
 
 /// Flies a network for up to `steps` and scores it with `rewards`.
@@ -127,12 +127,9 @@ pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
 
 impl FitnessFlight {
     fn flight<'a>(&'a self, sim: &'a SimConfig) -> Flight<'a> {
-        let flight =
-            Flight::new(sim, &self.targets, self.delay_steps).with_look_ahead(self.look_ahead);
-        match self.disturbance_seed {
-            Some(seed) => flight.with_disturbance_seed(seed),
-            None => flight,
-        }
+        Flight::new(sim, &self.targets, self.delay_steps)
+            .with_look_ahead(self.look_ahead)
+            .in_world(self.world)
     }
 }
 
@@ -277,7 +274,7 @@ mod tests {
                 targets: targets.clone(),
                 delay_steps,
                 look_ahead: 0,
-                disturbance_seed: None,
+                world: FlightWorld::AsConfigured,
             };
             fitness(&network, &sim, &flight, 3_000, rewards)
         };
@@ -325,7 +322,7 @@ mod tests {
                 targets: generate_with(&mut rng, 40, TargetArea::default()),
                 delay_steps: f % 5,
                 look_ahead: 0,
-                disturbance_seed: None,
+                world: FlightWorld::AsConfigured,
             })
             .collect();
         let rewards = NeuroRewards {
@@ -396,7 +393,7 @@ mod tests {
             targets: targets.clone(),
             delay_steps: 0,
             look_ahead: 0,
-            disturbance_seed: None,
+            world: FlightWorld::AsConfigured,
         };
         let scored = policy_fitness(&mut pilot, &sim, &flight, steps, &rewards);
         assert!(scored.hits >= 2, "{scored:?}");

@@ -36,6 +36,7 @@ pub use self::fitness::{
 use self::search::random_search_step;
 pub use self::search::{Adam, es_step};
 use crate::curve::CurvePoint;
+use crate::flight::FlightWorld;
 use crate::progress::Progress;
 use crate::streams;
 
@@ -202,14 +203,12 @@ impl Searches<'_> {
                 } else {
                     0
                 };
-                // Drawn only in a disturbed world, so calm runs keep their streams.
-                let disturbance_seed =
-                    (!self.sim.disturbances.is_calm()).then(|| self.targets_rng.random::<u64>());
+                let world = FlightWorld::draw(&self.sim.disturbances, 0.0, &mut self.targets_rng);
                 FitnessFlight {
                     targets,
                     delay_steps,
                     look_ahead: 0,
-                    disturbance_seed,
+                    world,
                 }
             })
             .collect()
