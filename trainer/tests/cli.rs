@@ -207,6 +207,54 @@ fn eval_text_output_names_the_figures() {
     }
 }
 
+/// `eval --targets A B`: one JSON line per set, in order, each the bytes of that set's eval
+/// alone (a network's in lockstep, the heuristic's one after another); a recording of one
+/// flight is refused with several sets.
+#[test]
+fn eval_of_several_sets_prints_each_as_alone() {
+    let a = temp_file("a.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.5,-0.3\n");
+    let b = temp_file("b.csv", "x,y\n-0.4,0.3\n0.1,-0.2\n");
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let distilled = shipped("distilled.json");
+    for policy in ["heuristic", distilled.to_str().unwrap()] {
+        let run = |sets: &[&str]| {
+            let mut args = vec![
+                "eval",
+                "--policy",
+                policy,
+                "--duration-secs",
+                "20",
+                "--json",
+            ];
+            args.push("--targets");
+            args.extend_from_slice(sets);
+            let out = trainer(&args);
+            assert!(out.status.success(), "{}", stderr(&out));
+            String::from_utf8(out.stdout).unwrap()
+        };
+        let together = run(&[a, b]);
+        assert_eq!(together, run(&[a]) + &run(&[b]), "{policy}");
+        assert_eq!(together.lines().count(), 2);
+    }
+    let rrd = missing_file("two.rrd");
+    let refused = trainer(&[
+        "eval",
+        "--policy",
+        "heuristic",
+        "--targets",
+        a,
+        b,
+        "--rerun-save",
+        rrd.to_str().unwrap(),
+    ]);
+    assert!(!refused.status.success());
+    assert!(
+        stderr(&refused).contains("one --targets set"),
+        "{}",
+        stderr(&refused)
+    );
+}
+
 /// `trainer eval --json` of `policy` on the set file `set` for `secs`, with `extra` flags.
 fn eval_json(policy: &str, set: &std::path::Path, secs: &str, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
