@@ -26,8 +26,7 @@ pub fn evaluate(
     evaluate_on(&EVALUATION_SEEDS, policy, sim, area, settings)
 }
 
-/// Flies `policy` on the generated sets of `seeds` (200 targets each), in lockstep
-/// ([`fly_sets`]).
+/// Flies `policy` on the generated sets of `seeds` (200 targets each), through [`fly_sets`].
 pub fn evaluate_on(
     seeds: &[u64],
     policy: &mut dyn Policy,

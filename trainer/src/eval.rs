@@ -397,22 +397,33 @@ pub fn fly_observed<P: Policy + ?Sized>(
 }
 
 /// [`fly`] of one policy through several target sets at once: the flights in lockstep, one
-/// batched pass a step where the policy has one ([`Policy::batched`]: the networks), else
-/// one flight after another. Each report is the one [`fly`] gives for that set, bit for bit.
+/// batched pass a step, where the policy has one ([`Policy::batched`]: the networks) and
+/// there are more than [`LOCKSTEP_FROM`] sets; else one flight after another. Each report is
+/// the one [`fly`] gives for that set, bit for bit, either way.
 pub fn fly_sets<P: Policy + ?Sized>(
     policy: &mut P,
     sim: &SimConfig,
     sets: &[&[Target]],
     settings: &EvalSettings,
 ) -> Vec<FlightReport> {
-    match policy.batched(sets.len()) {
-        Some(mut batch) if sets.len() > 1 => fly_lockstep(batch.as_mut(), sim, sets, settings),
+    let batch = (sets.len() >= LOCKSTEP_FROM)
+        .then(|| policy.batched(sets.len()))
+        .flatten();
+    match batch {
+        Some(mut batch) => fly_lockstep(batch.as_mut(), sim, sets, settings),
         _ => sets
             .iter()
             .map(|targets| fly(policy, sim, targets, settings))
             .collect(),
     }
 }
+
+/// Sets from which [`fly_sets`] flies a network in lockstep: more than half a group of
+/// [`policy::batch::LANES`]. A group's pass costs about four single passes (the activations
+/// of all eight lanes are computed whatever fills them), so with fewer flights the single
+/// passes one after another are as fast (`trainer eval` of `distilled.json` on 3, 4 and 12
+/// sets).
+pub const LOCKSTEP_FROM: usize = policy::batch::LANES / 2 + 1;
 
 /// [`fly`] of `policy`'s lanes, lane `l` through `sets[l]`, in lockstep ([`Flights`]); a
 /// flight whose state stops being finite stops there while the others fly on.

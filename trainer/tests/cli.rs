@@ -207,14 +207,21 @@ fn eval_text_output_names_the_figures() {
     }
 }
 
-/// `eval --targets A B`: one JSON line per set, in order, each the bytes of that set's eval
-/// alone (a network's in lockstep, the heuristic's one after another); a recording of one
-/// flight is refused with several sets.
+/// `eval --targets A B ...`: one JSON line per set, in order, each the bytes of that set's
+/// eval alone (five sets: a network's in lockstep, the heuristic's one after another); a
+/// recording of one flight is refused with several sets.
 #[test]
 fn eval_of_several_sets_prints_each_as_alone() {
-    let a = temp_file("a.csv", "x,y\n0.3,0.2\n-0.2,0.1\n0.5,-0.3\n");
-    let b = temp_file("b.csv", "x,y\n-0.4,0.3\n0.1,-0.2\n");
-    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let files: Vec<TempFile> = (0..5)
+        .map(|i| {
+            let x = 0.1 * f64::from(i) - 0.2;
+            temp_file(
+                &format!("set-{i}.csv"),
+                &format!("x,y\n{x},0.2\n-0.2,0.1\n0.5,{x}\n"),
+            )
+        })
+        .collect();
+    let sets: Vec<&str> = files.iter().map(|f| f.to_str().unwrap()).collect();
     let distilled = shipped("distilled.json");
     for policy in ["heuristic", distilled.to_str().unwrap()] {
         let run = |sets: &[&str]| {
@@ -232,9 +239,10 @@ fn eval_of_several_sets_prints_each_as_alone() {
             assert!(out.status.success(), "{}", stderr(&out));
             String::from_utf8(out.stdout).unwrap()
         };
-        let together = run(&[a, b]);
-        assert_eq!(together, run(&[a]) + &run(&[b]), "{policy}");
-        assert_eq!(together.lines().count(), 2);
+        let together = run(&sets);
+        let alone: String = sets.iter().map(|set| run(&[set])).collect();
+        assert_eq!(together, alone, "{policy}");
+        assert_eq!(together.lines().count(), sets.len());
     }
     let rrd = missing_file("two.rrd");
     let refused = trainer(&[
@@ -242,8 +250,8 @@ fn eval_of_several_sets_prints_each_as_alone() {
         "--policy",
         "heuristic",
         "--targets",
-        a,
-        b,
+        sets[0],
+        sets[1],
         "--rerun-save",
         rrd.to_str().unwrap(),
     ]);

@@ -111,8 +111,9 @@ pub struct DistillConfig {
     /// still would start its missions from wherever its circling left it. Default 3.
     pub hold_secs: f64,
     /// In a disturbed world, the share of training flights (labelling and fine-tuning) flown
-    /// in still air instead, each flight's lot drawn from its stream: one network taught both
-    /// worlds. Default 0 (and then not written).
+    /// in still air instead, each flight's lot drawn from its stream, and of the selection
+    /// flights (the first ones, rounded): one network taught and chosen in both worlds.
+    /// Default 0 (and then not written).
     #[serde(skip_serializing_if = "is_zero")]
     pub calm_share: f64,
     /// A flight ends when the drone is farther than this outside the screen, m. Default 0.3.

@@ -85,7 +85,14 @@ pub fn train(
     let teacher = teacher(config, teacher_guide, sim)?;
     let mut targets_rng = streams::rng(config.seed, streams::TRAINING);
     let mut fit_rng = streams::rng(config.seed, streams::DISTILL_FIT);
-    let mut selection = Selection::new(config.seed, config.selection_flights, sim, &features, area);
+    let mut selection = Selection::new(
+        config.seed,
+        config.selection_flights,
+        config.calm_share,
+        sim,
+        &features,
+        area,
+    );
     let mut dagger = Dagger::new(config, sim, area, &features, &teacher);
     let mut curve = Vec::new();
     for round in 0..config.rounds {

@@ -42,6 +42,9 @@ pub(super) struct Scored {
 /// rule.
 pub(super) struct Selection<'a> {
     sim: &'a SimConfig,
+    /// `sim` in still air: the world of the first `calm_flights` selection flights.
+    calm: SimConfig,
+    calm_flights: usize,
     features: &'a [Feature],
     flights: Vec<Vec<Target>>,
     validation: Vec<Vec<Target>>,
@@ -57,10 +60,13 @@ pub(super) struct Selection<'a> {
 
 impl<'a> Selection<'a> {
     /// `count` selection flights drawn from the seed's selection stream (before any training
-    /// target, so those do not depend on how many there are), and the validation sets.
+    /// target, so those do not depend on how many there are), and the validation sets. A
+    /// share `calm_share` of the selection flights (rounded) is flown in still air, so that a
+    /// run teaching both worlds keeps the network that flies both.
     pub fn new(
         seed: u64,
         count: usize,
+        calm_share: f64,
         sim: &'a SimConfig,
         features: &'a [Feature],
         area: TargetArea,
@@ -75,6 +81,11 @@ impl<'a> Selection<'a> {
             .collect();
         Self {
             sim,
+            calm: SimConfig {
+                disturbances: vehicle_sim::Disturbances::CALM,
+                ..*sim
+            },
+            calm_flights: (calm_share * count as f64).round() as usize,
             features,
             flights,
             validation,
@@ -111,9 +122,17 @@ impl<'a> Selection<'a> {
             .flights
             .iter()
             .chain(&self.validation)
+            .enumerate()
             .collect::<Vec<_>>()
             .par_iter()
-            .map(|set| fly(&mut student.clone(), self.sim, set, &self.settings).hits)
+            .map(|&(index, set)| {
+                let sim = if index < self.calm_flights {
+                    &self.calm
+                } else {
+                    self.sim
+                };
+                fly(&mut student.clone(), sim, set, &self.settings).hits
+            })
             .collect();
         let validation = flown.split_off(self.flights.len());
         self.steps += self.flight_steps() * (self.flights.len() + self.validation.len()) as u64;
