@@ -165,6 +165,10 @@ pub struct Finetune {
     pub flight_secs: f64,
     /// Generations between checkpoints offered to the selection. Default 25.
     pub checkpoint_every: u64,
+    /// In a disturbed world, the share of fitness flights in still air. Default: `[distill]`
+    /// `calm_share` (and then not written).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calm_share: Option<f64>,
     /// Rewards of a fitness flight. Default: 10 per hit, 1 per metre-second from the target,
     /// 5 per second off screen, early stop below -100 (and no progress reward).
     pub rewards: NeuroRewards,
@@ -181,6 +185,7 @@ impl Default for Finetune {
             flights: 4,
             flight_secs: 30.0,
             checkpoint_every: 25,
+            calm_share: None,
             rewards: NeuroRewards {
                 out_of_bounds_per_s: 5.0,
                 ..NeuroRewards::default()
@@ -202,6 +207,13 @@ impl Finetune {
             return Err(ConfigError::Invalid(
                 "field `distill.finetune.checkpoint_every`: must be >= 1".into(),
             ));
+        }
+        if let Some(share) = self.calm_share
+            && !(0.0..=1.0).contains(&share)
+        {
+            return Err(ConfigError::Invalid(format!(
+                "field `distill.finetune.calm_share`: {share} is not in [0, 1]"
+            )));
         }
         ConfigError::positive("distill.finetune.sigma", self.sigma)?;
         ConfigError::positive("distill.finetune.learning_rate", self.learning_rate)?;

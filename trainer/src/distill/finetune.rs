@@ -48,6 +48,7 @@ impl Tuning<'_> {
         // The fitness flights carry the upcoming targets the student reads and no more: the
         // features read the same numbers either way, and building eight per step is waste.
         let student_reads = Feature::look_ahead_of(self.features);
+        let calm_share = tune.calm_share.unwrap_or(config.calm_share);
         let mut steps = 0;
         for generation in 0..tune.generations {
             let rate = super::geometric_rate(
@@ -58,8 +59,7 @@ impl Tuning<'_> {
             let flights: Vec<FitnessFlight> = (0..tune.flights)
                 .map(|_| {
                     let targets = generate_with(targets_rng, config.targets_per_flight, self.area);
-                    let world =
-                        FlightWorld::draw(&self.sim.disturbances, config.calm_share, targets_rng);
+                    let world = FlightWorld::draw(&self.sim.disturbances, calm_share, targets_rng);
                     FitnessFlight {
                         targets,
                         delay_steps: 0,

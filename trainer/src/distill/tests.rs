@@ -299,6 +299,16 @@ fn bad_settings_are_refused_by_name() {
             },
             "finetune.sigma",
         ),
+        (
+            DistillConfig {
+                finetune: Finetune {
+                    calm_share: Some(2.0),
+                    ..Finetune::default()
+                },
+                ..tiny()
+            },
+            "finetune.calm_share",
+        ),
     ] {
         let error = config.validate().unwrap_err().to_string();
         assert!(error.contains(field), "{field}: {error}");
