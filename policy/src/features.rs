@@ -41,11 +41,13 @@ pub enum Feature {
     /// air where none runs). A policy reading it has the estimator run for it.
     WindXMps,
     WindYMps,
+    /// The estimator's position standard deviation, m (0 with perfect sensors).
+    PositionSigmaM,
 }
 
 impl Feature {
     /// Every feature, in the order of [`Feature::name`]'s table.
-    pub const ALL: [Feature; 21] = [
+    pub const ALL: [Feature; 22] = [
         Feature::DxM,
         Feature::DyM,
         Feature::XM,
@@ -67,6 +69,7 @@ impl Feature {
         Feature::LastThrustRight,
         Feature::WindXMps,
         Feature::WindYMps,
+        Feature::PositionSigmaM,
     ];
 
     /// The name in policy files and in Python.
@@ -93,6 +96,7 @@ impl Feature {
             Feature::LastThrustRight => "last_thrust_right",
             Feature::WindXMps => "wind_x_mps",
             Feature::WindYMps => "wind_y_mps",
+            Feature::PositionSigmaM => "position_sigma_m",
         }
     }
 
@@ -167,6 +171,7 @@ impl Feature {
             Feature::LastThrustRight => f64::from(last_thrusts[1]),
             Feature::WindXMps => observation.wind_mps[0],
             Feature::WindYMps => observation.wind_mps[1],
+            Feature::PositionSigmaM => observation.position_sigma_m,
         }
     }
 
@@ -226,6 +231,7 @@ mod tests {
                 Target::new(0.6, -0.1),
             ]),
             wind_mps: [0.07, -0.02],
+            position_sigma_m: 0.013,
         };
         let values = Feature::ALL.map(|f| f.value(&observation, [0.25, 0.75]));
         let expected = [
@@ -250,6 +256,7 @@ mod tests {
             0.75,
             0.07,
             -0.02,
+            0.013,
         ];
         assert_eq!(values, expected);
         assert!(Feature::reads_wind(&[Feature::DxM, Feature::WindYMps]));

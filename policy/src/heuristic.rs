@@ -115,6 +115,7 @@ mod tests {
             target: Target::ORIGIN,
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         assert_eq!(h.act(&obs), Thrusts::HALF);
     }
@@ -191,6 +192,7 @@ mod tests {
             target: Target::new(0.2, 0.0),
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         let t = Heuristic::thrusts(&gains, &obs);
         assert!((t.left - 0.73).abs() < 1e-12, "{t:?}");
@@ -205,6 +207,7 @@ mod tests {
             target: Target::new(10.0, 10.0),
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         // 0.5 + 0.3 (climb) +/- 0.1 (pitch towards +x).
         let t = h.act(&obs);

@@ -574,6 +574,7 @@ mod tests {
             target: vehicle_sim::Target::new(0.3, -0.1),
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         for step in 0..50 {
             let (a, b) = (ours.act(&observation), report.act(&observation));

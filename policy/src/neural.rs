@@ -552,6 +552,7 @@ mod tests {
             target: vehicle_sim::Target::ORIGIN,
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         let first = policy.act(&obs);
         let second = policy.act(&obs);

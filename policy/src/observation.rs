@@ -16,6 +16,10 @@ pub struct Observation {
     /// plans on the model flies in. Zero where no estimator runs for it: in still air, and
     /// for policies that do not read it ([`Policy::reads_wind`]).
     pub wind_mps: [f64; 2],
+    /// How far `state`'s position may be off, m: the estimator's position standard deviation
+    /// when it filters noisy readings, 0 where the state is the reading
+    /// (`vehicle_sim::estimator::position_sigma_m`).
+    pub position_sigma_m: f64,
 }
 
 /// The columns of [`Observation::decision_text`].
@@ -113,6 +117,7 @@ impl Observation {
             target,
             upcoming: Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         }
     }
 
@@ -293,6 +298,7 @@ mod tests {
             target: Target::new(-0.25, 0.25),
             upcoming: Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         assert_eq!(o.offset_to_target_m(), (-0.5, 0.75));
     }
@@ -323,6 +329,7 @@ mod tests {
             target: Target::ORIGIN,
             upcoming: Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         });
         policy.name()
     }

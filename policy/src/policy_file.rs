@@ -974,6 +974,7 @@ mod tests {
                 target: vehicle_sim::Target::new(0.3, 0.1),
                 upcoming: crate::observation::Upcoming::NONE,
                 wind_mps: [0.0; 2],
+                position_sigma_m: 0.0,
             });
             assert!((0.0..=1.0).contains(&t.left) && (0.0..=1.0).contains(&t.right));
         }

@@ -432,6 +432,7 @@ mod tests {
             target: Target::new(dx, dy),
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         }
     }
 
@@ -463,6 +464,7 @@ mod tests {
             target: Target::new(x_m, y_m),
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         // Position is the fastest-moving part of the index: y, then x.
         let middle = spec.state_index(&at(0.0, 0.0));
@@ -510,6 +512,7 @@ mod tests {
             target: Target::new(9.0, 9.0),
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         });
         assert_eq!(top, 2400);
     }
@@ -600,6 +603,7 @@ mod tests {
             target: Target::ORIGIN,
             upcoming: crate::observation::Upcoming::NONE,
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         let d = std::f64::consts::FRAC_1_SQRT_2;
         let thrust_adj = (d * 0.6 - 0.1) * 0.5;

@@ -19,12 +19,7 @@ fn heuristic_reproduces_the_recorded_thrusts() {
     let mut heuristic = Heuristic::default();
     let mut state = State::START;
     for row in &rows {
-        let thrusts = heuristic.act(&Observation {
-            state,
-            target: row.target_before,
-            upcoming: policy::observation::Upcoming::NONE,
-            wind_mps: [0.0; 2],
-        });
+        let thrusts = heuristic.act(&Observation::new(state, row.target_before));
         assert!(
             (thrusts.left - row.thrusts.left).abs() <= STATE_TOLERANCE
                 && (thrusts.right - row.thrusts.right).abs() <= STATE_TOLERANCE,
@@ -48,12 +43,7 @@ fn closed_loop_heuristic_flies_the_recorded_flight() {
     let mut state = State::START;
     let mut hits = Vec::new();
     for row in &rows {
-        let thrusts = heuristic.act(&Observation {
-            state,
-            target: queue.aim(),
-            upcoming: policy::observation::Upcoming::NONE,
-            wind_mps: [0.0; 2],
-        });
+        let thrusts = heuristic.act(&Observation::new(state, queue.aim()));
         state = step(&sim.model, &state, thrusts);
         for (ours, theirs) in state.to_array().into_iter().zip(row.state_after.to_array()) {
             assert!(

@@ -354,6 +354,7 @@ impl WaypointEnv {
                 Target::ORIGIN,
             ),
             wind_mps: vehicle_sim::estimator::believed_wind(self.estimator.as_ref()),
+            position_sigma_m: vehicle_sim::estimator::position_sigma_m(self.estimator.as_ref()),
         };
         Feature::fill(&self.features, &observation, self.last_thrusts, out);
     }

@@ -234,6 +234,10 @@ impl<'a> Flight<'a> {
         if self.estimates_wind {
             self.seen.wind_mps = self.wind_given();
         }
+        if self.estimator.is_some() {
+            self.seen.position_sigma_m =
+                vehicle_sim::estimator::position_sigma_m(self.estimator.as_deref());
+        }
         &self.seen
     }
 
@@ -362,6 +366,7 @@ impl<'a> Flight<'a> {
             target: self.queue.aim(),
             upcoming: self.upcoming(),
             wind_mps: self.wind_given(),
+            position_sigma_m: vehicle_sim::estimator::position_sigma_m(self.estimator.as_deref()),
         }
     }
 
@@ -648,6 +653,35 @@ mod tests {
         let still = fly(&stormy, FlightWorld::StillAir);
         assert_eq!(still, fly(&SimConfig::default(), FlightWorld::AsConfigured));
         assert_ne!(still, fly(&stormy, FlightWorld::Seeded(3)));
+    }
+
+    /// With noisy sensors a flight gives its controller the estimator's position sigma, the
+    /// same in `observe` and `observation`; with perfect sensors (the wind estimated or not)
+    /// and in still air it is 0.
+    #[test]
+    fn a_flight_gives_the_estimators_position_sigma() {
+        let targets = [Target::new(0.3, 0.2), Target::new(-0.2, 0.1)];
+        let sigma_after = |preset: &str, estimating: bool| {
+            let sim = SimConfig {
+                disturbances: vehicle_sim::Disturbances::preset(preset).unwrap(),
+                ..SimConfig::default()
+            };
+            let mut flight = Flight::new(&sim, &targets, 0).estimating_wind(estimating);
+            let mut heuristic = Heuristic::default();
+            for _ in 0..500 {
+                flight.step(|seen| heuristic.act(seen));
+            }
+            let given = flight.observe().position_sigma_m;
+            assert_eq!(flight.observation().position_sigma_m, given);
+            assert_eq!(
+                given,
+                vehicle_sim::estimator::position_sigma_m(flight.estimator())
+            );
+            given
+        };
+        assert!((0.001..0.05).contains(&sigma_after("noisy", false)));
+        assert_eq!(sigma_after("breeze", true), 0.0);
+        assert_eq!(sigma_after("calm", true), 0.0);
     }
 
     /// A controller that plans in the wind is given the estimator's wind; with perfect sensors

@@ -131,6 +131,22 @@ pub fn believed_wind(estimator: Option<&Estimator>) -> [f64; 2] {
     estimator.map_or([0.0; 2], |estimator| estimator.wind_mps().map(|w| w + 0.0))
 }
 
+/// How far the position a controller is given may be off, m, as the estimator believes it:
+/// its standard deviation of x and y (the root of their mean variance, what PX4 reports as
+/// `eph`) when it filters noisy readings; 0 where the reading is the state (perfect sensors, or
+/// no estimator). It takes the readings' slow bias for white noise, so it is a few times
+/// smaller than the position's true error: a sign of noisy readings more than a measure.
+#[inline]
+pub fn position_sigma_m(estimator: Option<&Estimator>) -> f64 {
+    match estimator {
+        Some(estimator) if estimator.filters_state() => {
+            let p = &estimator.estimate().covariance;
+            (0.5 * (p[(0, 0)] + p[(1, 1)])).sqrt()
+        }
+        _ => 0.0,
+    }
+}
+
 /// `(m + mᵀ) / 2`: symmetric bit for bit (the products above are not quite), so the upper
 /// triangle is the whole matrix and a logged estimate replays exactly.
 fn symmetric(m: Matrix8) -> Matrix8 {
@@ -395,6 +411,16 @@ mod tests {
             (wind[0] - 0.1).abs() < 0.03 && wind[1].abs() < 0.03,
             "{wind:?}"
         );
+        // The position sigma it gives a controller is its belief, and an overconfident one:
+        // it takes the readings' slow bias for white noise (4.5 mm against 15 mm rms here).
+        let sigma = position_sigma_m(Some(&estimator));
+        let error =
+            (0.5 * (rms(&estimate_errors[0]).powi(2) + rms(&estimate_errors[1]).powi(2))).sqrt();
+        assert!(
+            sigma > error / 5.0 && sigma < error,
+            "sigma {sigma} m against rms error {error} m"
+        );
+        assert_eq!(position_sigma_m(None), 0.0);
     }
 
     /// A weave commanded from `seen`, as a controller would fly it.
@@ -430,6 +456,11 @@ mod tests {
                 believed_wind(Some(&estimator)).map(f64::to_bits),
                 [0.0f64.to_bits(); 2],
                 "step {k}"
+            );
+            // The state is the reading: no position uncertainty to give.
+            assert_eq!(
+                position_sigma_m(Some(&estimator)).to_bits(),
+                0.0f64.to_bits()
             );
         }
     }

@@ -46,6 +46,8 @@ impl Chase {
             target: self.at(hits),
             upcoming: Upcoming::from_slice(&self.targets[after..self.len]),
             wind_mps,
+            // The planner's imagined flight is exact.
+            position_sigma_m: 0.0,
         }
     }
 
@@ -77,6 +79,7 @@ mod tests {
             target: targets[0],
             upcoming: Upcoming::from_slice(&targets[1..]),
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         // The longest chase: the current target and MAX_LOOK_AHEAD after it.
         let chase = Chase::new(&observation, MAX_LOOK_AHEAD);

@@ -471,6 +471,7 @@ mod tests {
             target: Target::new(0.0, 0.15),
             upcoming: Upcoming::from_slice(&[Target::new(0.05, 0.3), Target::new(-0.4, 0.2)]),
             wind_mps: [0.0; 2],
+            position_sigma_m: 0.0,
         };
         let chase = Chase::new(&observation, 2);
         let mut rng = ChaCha8Rng::seed_from_u64(3);

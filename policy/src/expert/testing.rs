@@ -46,6 +46,7 @@ pub(super) fn fly_in_wind(
             target: targets.get(next).copied().unwrap_or(Target::ORIGIN),
             upcoming: Upcoming::from_slice(targets.get(next + 1..).unwrap_or(&[])),
             wind_mps: shown_mps,
+            position_sigma_m: 0.0,
         };
         let thrusts = expert.act(&observation);
         commands.push(thrusts);

@@ -115,6 +115,7 @@ fn a_plan_starts_where_the_knot_in_flight_leaves_the_drone() {
         target: Target::new(0.0, 0.05),
         upcoming: Upcoming::from_slice(&[next]),
         wind_mps: [0.0; 2],
+        position_sigma_m: 0.0,
     };
     expert.act(&observation);
     let planning = expert.planning.as_ref().unwrap();

@@ -259,6 +259,7 @@ impl Autopilot {
             target,
             upcoming: self.upcoming(),
             wind_mps: vehicle_sim::estimator::believed_wind(self.estimator.as_ref()),
+            position_sigma_m: vehicle_sim::estimator::position_sigma_m(self.estimator.as_ref()),
         };
         let thrusts = self.policy.act(&observation);
         // Off unless asked (RUST_LOG=autopilot::decisions=trace): every decision exactly, to

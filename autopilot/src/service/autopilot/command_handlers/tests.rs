@@ -417,6 +417,7 @@ fn a_swapped_policy_file_flies_from_the_next_state() {
         target,
         upcoming: policy::observation::Upcoming::NONE,
         wind_mps: [0.0; 2],
+        position_sigma_m: 0.0,
     });
     // The link carries the f64 thrusts exactly.
     assert_eq!(after, [expected.left, expected.right]);
