@@ -398,7 +398,7 @@ pub fn fly_observed<P: Policy + ?Sized>(
 
 /// [`fly`] of one policy through several target sets at once: the flights in lockstep, one
 /// batched pass a step, where the policy has one ([`Policy::batched`]: the networks) and
-/// there are more than [`LOCKSTEP_FROM`] sets; else one flight after another. Each report is
+/// there are at least [`LOCKSTEP_FROM`] sets; else one flight after another. Each report is
 /// the one [`fly`] gives for that set, bit for bit, either way.
 pub fn fly_sets<P: Policy + ?Sized>(
     policy: &mut P,
@@ -411,7 +411,7 @@ pub fn fly_sets<P: Policy + ?Sized>(
         .flatten();
     match batch {
         Some(mut batch) => fly_lockstep(batch.as_mut(), sim, sets, settings),
-        _ => sets
+        None => sets
             .iter()
             .map(|targets| fly(policy, sim, targets, settings))
             .collect(),

@@ -307,15 +307,19 @@ impl<'a> Flight<'a> {
 
     /// The same flight with its disturbances drawn from `seed` (from its start; nothing
     /// changes in a calm world).
-    pub fn with_disturbance_seed(mut self, seed: u64) -> Self {
-        self.disturbances = self.disturbances.with_seed(seed);
-        let start = self.state;
-        self.disturbed_from(0, Truth::at_rest(start), None)
+    pub fn with_disturbance_seed(self, seed: u64) -> Self {
+        let disturbances = self.disturbances.with_seed(seed);
+        self.in_disturbances(disturbances)
     }
 
     /// The same flight in still air with perfect sensors and motors, whatever the world.
-    pub fn in_still_air(mut self) -> Self {
-        self.disturbances = vehicle_sim::Disturbances::CALM;
+    pub fn in_still_air(self) -> Self {
+        self.in_disturbances(vehicle_sim::Disturbances::CALM)
+    }
+
+    /// The same flight in `disturbances`, from its start.
+    fn in_disturbances(mut self, disturbances: vehicle_sim::Disturbances) -> Self {
+        self.disturbances = disturbances;
         let start = self.state;
         self.disturbed_from(0, Truth::at_rest(start), None)
     }
