@@ -56,6 +56,25 @@ fn an_expert_planning_in_a_breeze_through_sitl_hits_what_trainer_eval_replays() 
     );
 }
 
+/// An expert told its motors' lag (`sluggish`'s 80 ms, `planner.motor_lag_secs`) follows
+/// its motors from its own commands, in the autopilot as in `trainer eval`: both start a
+/// mission with them at hover.
+#[test]
+fn an_expert_told_its_motors_lag_through_sitl_hits_what_trainer_eval_replays() {
+    let dir = temp_dir("expert-lag");
+    let shipped = std::fs::read_to_string(shipped_policy("expert-current")).unwrap();
+    let mut file: serde_json::Value = serde_json::from_str(&shipped).unwrap();
+    file["planner"]["motor_lag_secs"] = 0.08.into();
+    file["planner"]["wind_decay_secs"] = 2.0.into();
+    let path = dir.join("expert-lagged.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&file).unwrap()).unwrap();
+    let hits = assert_disturbed_sitl_parity(path.to_str().unwrap(), 102, 30, "sluggish", 14);
+    assert!(
+        hits >= 10,
+        "planning on its motors' lag, it reaches its targets: {hits} in 30 s"
+    );
+}
+
 /// A network reading the wind is given the autopilot's estimate (perfect sensors: the filter
 /// runs for the wind alone), as `trainer eval` gives it.
 #[test]

@@ -268,6 +268,24 @@ impl Disturbances {
 }
 
 /// A family's ChaCha8 generator.
+/// The share of the gap to its command that a motor of first-order lag `lag_tau_secs` closes
+/// in a step of `dt_secs` (1 without lag). The motors' model, here and in a planner that
+/// flies it (`policy::PlannerConfig::motor_lag_secs`).
+#[inline]
+pub fn lag_share(lag_tau_secs: f64, dt_secs: f64) -> f64 {
+    if lag_tau_secs > 0.0 {
+        1.0 - (-dt_secs / lag_tau_secs).exp()
+    } else {
+        1.0
+    }
+}
+
+/// A lagged motor's thrust after one step toward `command` ([`lag_share`]'s `share`).
+#[inline(always)]
+pub fn lag_toward(lagged: f64, command: f64, share: f64) -> f64 {
+    lagged + share * (command - lagged)
+}
+
 fn family(seed: u64, index: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     rng.set_stream(STREAM_BASE + index);
@@ -429,11 +447,7 @@ impl Disturbance {
             gust_mps,
             gains,
             motors: truth.motors,
-            motor_alpha: if lag > 0.0 {
-                1.0 - (-dt / lag).exp()
-            } else {
-                1.0
-            },
+            motor_alpha: lag_share(lag, dt),
             bias,
             noise: [0.0; 6],
             sensing: bias_sigma
@@ -468,7 +482,7 @@ impl Disturbance {
         let (command, _) = command.clamped();
         let commands = [command.left, command.right];
         for (i, lagged) in self.motors.iter_mut().enumerate() {
-            *lagged += self.motor_alpha * (commands[i] - *lagged);
+            *lagged = lag_toward(*lagged, commands[i], self.motor_alpha);
         }
         let flown = |i: usize| self.gains[i] * self.motors[i] + noise[i];
         self.flown = Thrusts::new(flown(0), flown(1)).clamped().0;

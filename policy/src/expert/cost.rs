@@ -183,18 +183,20 @@ impl Tally<'_, 1> {
 }
 
 impl Expert {
-    /// The cost of flying `plan` from `start` after `previous` in a steady wind of `wind_mps`,
-    /// chasing `chase`.
+    /// The cost of flying `plan` from `start` after `previous`, the motors giving `motors`
+    /// (read only when the plans fly their lag), in the wind estimated as `wind_mps` at the
+    /// start (held, or dying away: [`Expert::knot_wind`]), chasing `chase`.
     #[inline]
     pub(super) fn rollout(
         &self,
         start: State,
         previous: Knot,
+        motors: Knot,
         wind_mps: Knot,
         chase: &Chase,
         plan: &[Knot],
     ) -> f64 {
-        let [cost] = self.rolled_side_by_side(start, previous, wind_mps, chase, [plan]);
+        let [cost] = self.rolled_side_by_side(start, previous, motors, wind_mps, chase, [plan]);
         cost
     }
 
@@ -206,6 +208,7 @@ impl Expert {
         &self,
         start: State,
         previous: Knot,
+        motors: Knot,
         wind_mps: Knot,
         chase: &Chase,
         plans: [&[Knot]; N],
@@ -214,10 +217,11 @@ impl Expert {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             #[allow(unsafe_code)]
-            let costs = unsafe { self.rollouts_avx2(start, previous, wind_mps, chase, plans) };
+            let costs =
+                unsafe { self.rollouts_avx2(start, previous, motors, wind_mps, chase, plans) };
             return costs;
         }
-        self.rolled_side_by_side(start, previous, wind_mps, chase, plans)
+        self.rolled_side_by_side(start, previous, motors, wind_mps, chase, plans)
     }
 
     /// [`Expert::rolled_side_by_side`] compiled for AVX2: four lanes to a vector. No fused
@@ -228,11 +232,12 @@ impl Expert {
         &self,
         start: State,
         previous: Knot,
+        motors: Knot,
         wind_mps: Knot,
         chase: &Chase,
         plans: [&[Knot]; N],
     ) -> [f64; N] {
-        self.rolled_side_by_side(start, previous, wind_mps, chase, plans)
+        self.rolled_side_by_side(start, previous, motors, wind_mps, chase, plans)
     }
 
     #[inline(always)]
@@ -244,6 +249,7 @@ impl Expert {
         &self,
         start: State,
         previous: Knot,
+        motors: Knot,
         wind_mps: Knot,
         chase: &Chase,
         plans: [&[Knot]; N],
@@ -251,18 +257,33 @@ impl Expert {
         let mut tally = Tally::<N>::new(self, chase);
         let mut states = Kinematics::<F64s<N>>::splat(start);
         let mut before = [previous; N];
+        let mut motors = [motors; N];
         let knots = plans.iter().map(|plan| plan.len()).min().unwrap_or(0);
         debug_assert!(plans.iter().all(|plan| plan.len() == knots));
         for knot in 0..knots {
-            let mut drives = [Drive::new(&self.model, Thrusts::HALF); N];
-            for (lane, drive) in drives.iter_mut().enumerate() {
+            let wind_mps = self.knot_wind(wind_mps, knot);
+            for lane in 0..N {
                 let after = plans[lane][knot];
                 tally.thrust_change(lane, before[lane], after);
                 before[lane] = after;
-                // The command is the knot's for all its steps: clamped and scaled once.
-                *drive = Drive::new(&self.model, Thrusts::new(after[0], after[1]));
             }
-            let drives = Drive::lanes(&drives);
+            if self.lags() {
+                // The motors move every step: each lane's drive is made from its thrusts.
+                for _ in 0..self.config.knot_steps {
+                    let drives = Drive::lanes(&std::array::from_fn(|lane| {
+                        motors[lane] = self.motors_after(motors[lane], plans[lane][knot]);
+                        Drive::new(&self.model, Thrusts::new(motors[lane][0], motors[lane][1]))
+                    }));
+                    states = step_lanes_in_wind(&self.model, &states, &drives, wind_mps);
+                    tally.stepped(&states);
+                }
+                continue;
+            }
+            // The command is the knot's for all its steps: clamped and scaled once.
+            let drives = Drive::lanes(&std::array::from_fn(|lane| {
+                let after = plans[lane][knot];
+                Drive::new(&self.model, Thrusts::new(after[0], after[1]))
+            }));
             for _ in 0..self.config.knot_steps {
                 states = step_lanes_in_wind(&self.model, &states, &drives, wind_mps);
                 tally.stepped(&states);
@@ -299,7 +320,7 @@ mod tests {
                 [0.5 + 0.1 * up, 0.5 - 0.05 * up]
             })
             .collect();
-        let cost = |e: &Expert| e.rollout(State::START, HOVER, STILL_AIR, &chase, &zigzag);
+        let cost = |e: &Expert| e.rollout(State::START, HOVER, HOVER, STILL_AIR, &chase, &zigzag);
         // Nine changes of 0.1 (left) and 0.05 (right) between knots, none from hover into the
         // first: each propeller's change is paid.
         assert!((cost(&smooth) - cost(&plain) - 3.0 * (0.1 + 0.05) * 9.0).abs() < 1e-9);
@@ -311,7 +332,7 @@ mod tests {
             let config = PlannerConfig { weights, ..small() };
             Expert::new(ModelParams::default(), World::default(), config)
                 .unwrap()
-                .rollout(start, HOVER, STILL_AIR, chase, plan)
+                .rollout(start, HOVER, HOVER, STILL_AIR, chase, plan)
         };
         let no_end = CostWeights {
             end_distance_per_m: 0.0,
@@ -424,7 +445,7 @@ mod tests {
         };
         let chase = Chase::new(&Observation::new(near_edge, Target::new(0.7, -0.3)), 0);
         let hover = vec![HOVER; 10];
-        let cost = |e: &Expert| e.rollout(near_edge, HOVER, STILL_AIR, &chase, &hover);
+        let cost = |e: &Expert| e.rollout(near_edge, HOVER, HOVER, STILL_AIR, &chase, &hover);
         let steps = 10 * small().knot_steps;
         let expected = 40.0 * 0.05 * ModelParams::default().dt_secs * steps as f64;
         assert!((cost(&banded) - cost(&plain) - expected).abs() < 1e-9);
@@ -432,10 +453,10 @@ mod tests {
         let centre = Chase::new(&Observation::new(State::START, Target::new(0.0, -0.3)), 0);
         assert_eq!(
             banded
-                .rollout(State::START, HOVER, STILL_AIR, &centre, &hover)
+                .rollout(State::START, HOVER, HOVER, STILL_AIR, &centre, &hover)
                 .to_bits(),
             plain
-                .rollout(State::START, HOVER, STILL_AIR, &centre, &hover)
+                .rollout(State::START, HOVER, HOVER, STILL_AIR, &centre, &hover)
                 .to_bits()
         );
         // A weight needs a band; neither may be negative.
@@ -453,6 +474,67 @@ mod tests {
     /// units (AVX2 where the CPU has it) and without: hits along the chase, the edge, the band
     /// along it, thrust changes, a spin past pi/4 (the model's range reduction in one lane)
     /// and the end terms included.
+    /// With the motors' lag and a dying wind, a rollout is the flight of the plan through a
+    /// first-order lag (`vehicle_sim`'s, from the motors given) in the wind of each knot,
+    /// stepped by hand; side by side, each lane costs what it costs alone.
+    #[test]
+    fn lagged_motors_and_a_dying_wind_are_rolled_out_as_flown_by_hand() {
+        use rand::Rng;
+        use vehicle_sim::disturbance::{lag_share, lag_toward};
+        let config = PlannerConfig {
+            motor_lag_secs: 0.08,
+            wind_decay_secs: 1.5,
+            ..small()
+        };
+        let model = ModelParams::default();
+        let expert = Expert::new(model, World::default(), config).unwrap();
+        let chase = Chase::new(&Observation::new(State::START, Target::new(0.2, 0.15)), 0);
+        let wind_mps = [0.12, -0.05];
+        let motors = [0.55, 0.45];
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let plans: Vec<Vec<Knot>> = (0..ROLLOUT_LANES)
+            .map(|_| {
+                (0..config.horizon_knots)
+                    .map(|_| [rng.random_range(0.2..0.9), rng.random_range(0.2..0.9)])
+                    .collect()
+            })
+            .collect();
+        let by_hand = |plan: &[Knot]| {
+            let share = lag_share(config.motor_lag_secs, model.dt_secs);
+            let mut tally = Tally::<1>::new(&expert, &chase);
+            let (mut state, mut flown) = (State::START, motors);
+            for (k, knot) in plan.iter().enumerate() {
+                let decay = (-(k as f64 + 0.5) * 0.2 / config.wind_decay_secs).exp();
+                let wind = [wind_mps[0] * decay, wind_mps[1] * decay];
+                for _ in 0..config.knot_steps {
+                    flown = [0, 1].map(|m| lag_toward(flown[m], knot[m], share));
+                    let thrusts = Thrusts::new(flown[0], flown[1]);
+                    state = vehicle_sim::step_in_wind(&model, &state, thrusts, wind);
+                    tally.stepped_to(&state);
+                }
+            }
+            tally.finish_at(&state).to_bits()
+        };
+        let alone: Vec<u64> = plans
+            .iter()
+            .map(|plan| {
+                let cost = expert.rollout(State::START, HOVER, motors, wind_mps, &chase, plan);
+                cost.to_bits()
+            })
+            .collect();
+        assert_eq!(
+            alone,
+            plans.iter().map(|plan| by_hand(plan)).collect::<Vec<_>>()
+        );
+        let lanes: [&[Knot]; ROLLOUT_LANES] = std::array::from_fn(|lane| plans[lane].as_slice());
+        let together = expert.rollouts(State::START, HOVER, motors, wind_mps, &chase, lanes);
+        assert_eq!(together.map(f64::to_bits).to_vec(), alone);
+        // The motors and the wind are in it: instant motors in a held wind cost otherwise.
+        let plain = Expert::new(model, World::default(), small()).unwrap();
+        let unaware = plain.rollout(State::START, HOVER, motors, wind_mps, &chase, &plans[0]);
+        assert_ne!(unaware.to_bits(), alone[0]);
+    }
+
     #[test]
     fn rollouts_side_by_side_cost_what_each_costs_alone() {
         use rand::Rng;
@@ -489,14 +571,15 @@ mod tests {
             .iter()
             .map(|plan| {
                 expert
-                    .rollout(State::START, HOVER, STILL_AIR, &chase, plan)
+                    .rollout(State::START, HOVER, HOVER, STILL_AIR, &chase, plan)
                     .to_bits()
             })
             .collect();
         let lanes: [&[Knot]; ROLLOUT_LANES] = std::array::from_fn(|lane| plans[lane].as_slice());
-        let together = expert.rollouts(State::START, HOVER, STILL_AIR, &chase, lanes);
+        let together = expert.rollouts(State::START, HOVER, HOVER, STILL_AIR, &chase, lanes);
         assert_eq!(together.map(f64::to_bits).to_vec(), alone);
-        let portable = expert.rolled_side_by_side(State::START, HOVER, STILL_AIR, &chase, lanes);
+        let portable =
+            expert.rolled_side_by_side(State::START, HOVER, HOVER, STILL_AIR, &chase, lanes);
         assert_eq!(portable.map(f64::to_bits).to_vec(), alone);
         // The climb hits the first target (its cost has the reward); full thrust leaves the
         // screen (its cost has the edge's); the spin ends past pi/4.
@@ -553,7 +636,7 @@ mod tests {
             + w.end_speed * speed_sq
             + w.end_pitch * state.pitch_rad.powi(2)
             + w.end_pitch_rate * state.pitch_velocity_radps.powi(2);
-        let rolled = expert.rollout(State::START, HOVER, STILL_AIR, &chase, &plan);
+        let rolled = expert.rollout(State::START, HOVER, HOVER, STILL_AIR, &chase, &plan);
         assert_eq!(
             rolled.to_bits(),
             expected.to_bits(),
@@ -570,15 +653,15 @@ mod tests {
         let climb = vec![[0.6, 0.6]; 10];
         // Climbing hits the target above; hovering under it never does.
         assert!(
-            expert.rollout(State::START, HOVER, STILL_AIR, &chase, &climb)
-                < expert.rollout(State::START, HOVER, STILL_AIR, &chase, &hover) - 50.0
+            expert.rollout(State::START, HOVER, HOVER, STILL_AIR, &chase, &climb)
+                < expert.rollout(State::START, HOVER, HOVER, STILL_AIR, &chase, &hover) - 50.0
         );
         // Full thrust leaves the screen: worse than hovering.
         let away = vec![[1.0, 1.0]; 10];
         let far = Chase::new(&Observation::new(State::START, Target::new(0.6, -0.3)), 0);
         assert!(
-            expert.rollout(State::START, HOVER, STILL_AIR, &far, &away)
-                > expert.rollout(State::START, HOVER, STILL_AIR, &far, &hover)
+            expert.rollout(State::START, HOVER, HOVER, STILL_AIR, &far, &away)
+                > expert.rollout(State::START, HOVER, HOVER, STILL_AIR, &far, &hover)
         );
     }
 }

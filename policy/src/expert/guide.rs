@@ -1,7 +1,7 @@
 //! The guide: a learned policy the planner flies with (module docs), and its closed-loop flight
 //! rolled out on the model from a plan's start.
 
-use vehicle_sim::step_in_wind;
+use vehicle_sim::{Thrusts, step_in_wind};
 
 use super::Expert;
 use super::cost::Tally;
@@ -37,21 +37,27 @@ impl Expert {
         let mut tally = Tally::<1>::new(self, &planning.chase);
         let mut state = planning.start;
         let mut before = planning.previous;
+        let mut motors = planning.motors;
         let knot_steps = self.config.knot_steps as f64;
-        for _ in 0..self.config.horizon_knots {
+        for k in 0..self.config.horizon_knots {
             let mut sum = [0.0; 2];
+            // It sees the wind the model flies in, as an estimate following it would.
+            let wind_mps = self.knot_wind(planning.wind_mps, k);
             for _ in 0..self.config.knot_steps {
-                let thrusts = guide.scratch.act(&planning.chase.observation(
-                    state,
-                    tally.hits(0),
-                    planning.wind_mps,
-                ));
+                let mut thrusts =
+                    guide
+                        .scratch
+                        .act(&planning.chase.observation(state, tally.hits(0), wind_mps));
                 let knot = [thrusts.left, thrusts.right];
                 tally.thrust_change(0, before, knot);
                 before = knot;
                 sum[0] += knot[0];
                 sum[1] += knot[1];
-                state = step_in_wind(&self.model, &state, thrusts, planning.wind_mps);
+                if self.lags() {
+                    motors = self.motors_after(motors, knot);
+                    thrusts = Thrusts::new(motors[0], motors[1]);
+                }
+                state = step_in_wind(&self.model, &state, thrusts, wind_mps);
                 tally.stepped_to(&state);
             }
             planning
@@ -99,6 +105,7 @@ mod tests {
             let rolled = expert.rollout(
                 planning.start,
                 planning.previous,
+                planning.motors,
                 planning.wind_mps,
                 &planning.chase,
                 &planning.guide_plan,

@@ -15,9 +15,12 @@
 //! index).
 //!
 //! The model is flown in the wind the observation carries (`Observation::wind_mps`, the
-//! autopilot's estimate), held steady over the horizon: in still air that is the seed's step,
-//! bit for bit. Estimated from the readings, the wind also takes in what else pushes the drone
-//! steadily off the plan (a motor's gain, a heavier vehicle).
+//! autopilot's estimate), held steady over the horizon or dying away as a gust does
+//! (`wind_decay_secs`): in still air that is the seed's step, bit for bit. Estimated from the
+//! readings, the wind also takes in what else pushes the drone steadily off the plan (a
+//! motor's gain, a heavier vehicle). With `motor_lag_secs` the plans' commands pass through
+//! the motors' first-order lag (`vehicle_sim::disturbance::lag_toward`), from the thrusts the
+//! expert's own commands have left: a lagged motor is then in the model, not in the wind.
 //!
 //! A rollout's cost: for each target hit, minus `hit` plus `hit_time_per_s` times its time in
 //! the horizon; the distance to the target being chased, integrated; the distance to the first
@@ -53,6 +56,7 @@ mod testing;
 #[cfg(test)]
 mod tests;
 
+use vehicle_sim::disturbance::{lag_share, lag_toward};
 use vehicle_sim::model::ModelParams;
 use vehicle_sim::{Target, Thrusts, World};
 
@@ -71,6 +75,9 @@ const ROLLOUT_LANES: usize = 8;
 
 type Knot = [f64; 2];
 
+/// Both motors at the hover command, where a flight's motors start.
+const HOVER_KNOT: Knot = [0.5, 0.5];
+
 /// The sampling planner; see the module docs.
 #[derive(Debug, Clone)]
 pub struct Expert {
@@ -88,6 +95,13 @@ pub struct Expert {
     /// Rollouts a call while a plan started at a hit is made; `None`: the knot's pace.
     hurried_rollouts: Option<usize>,
     guide: Option<Guide>,
+    /// Share of the gap to its command a motor closes in a step (1: instant motors).
+    motor_lag_share: f64,
+    /// The thrusts the motors give now as the expert believes (its commands through the lag;
+    /// with instant motors, unused).
+    motors: Knot,
+    /// Knot `k`'s factor on the estimated wind (empty: the wind held).
+    wind_factors: Vec<f64>,
 }
 
 impl Expert {
@@ -97,7 +111,18 @@ impl Expert {
         config: PlannerConfig,
     ) -> Result<Self, PolicyError> {
         config.validate()?;
+        let knot_secs = config.knot_steps as f64 * model.dt_secs;
+        let wind_factors = if config.wind_decay_secs > 0.0 {
+            (0..config.horizon_knots)
+                .map(|k| (-(k as f64 + 0.5) * knot_secs / config.wind_decay_secs).exp())
+                .collect()
+        } else {
+            Vec::new()
+        };
         Ok(Self {
+            motor_lag_share: lag_share(config.motor_lag_secs, model.dt_secs),
+            motors: HOVER_KNOT,
+            wind_factors,
             model,
             world,
             committed: vec![[0.5, 0.5]; config.horizon_knots],
@@ -167,6 +192,52 @@ impl Expert {
         Thrusts::new(knot[0], knot[1])
     }
 
+    /// The same planner (its guide too) flying motors of lag `motor_lag_secs`, fresh: for a
+    /// teacher whose flights' airframes differ.
+    pub fn with_motor_lag(self, motor_lag_secs: f64) -> Result<Self, PolicyError> {
+        let config = PlannerConfig {
+            motor_lag_secs,
+            ..self.config
+        };
+        let mut expert = Self::new(self.model, self.world, config)?;
+        expert.guide = self.guide;
+        expert.reset();
+        Ok(expert)
+    }
+
+    /// Tells the planner the thrusts its motors give now (each a fraction of full thrust),
+    /// for a caller who knows them better than the expert's record of its own commands: one
+    /// asking [`Expert::decide_now`] along a flight another flies. Without motor lag it
+    /// changes nothing.
+    pub fn set_motors(&mut self, thrusts: Thrusts) {
+        self.motors = [thrusts.left, thrusts.right];
+    }
+
+    /// The motors' thrusts a step after `motors` under `command` (clamped, as a motor is).
+    #[inline(always)]
+    fn motors_after(&self, motors: Knot, command: Knot) -> Knot {
+        let (command, _) = Thrusts::new(command[0], command[1]).clamped();
+        [
+            lag_toward(motors[0], command.left, self.motor_lag_share),
+            lag_toward(motors[1], command.right, self.motor_lag_share),
+        ]
+    }
+
+    /// Whether the plans fly the motors' lag.
+    #[inline(always)]
+    fn lags(&self) -> bool {
+        self.motor_lag_share < 1.0
+    }
+
+    /// The wind knot `knot` of a plan is flown in, from the estimate at its start.
+    #[inline(always)]
+    fn knot_wind(&self, wind_mps: Knot, knot: usize) -> Knot {
+        match self.wind_factors.get(knot) {
+            Some(factor) => [wind_mps[0] * factor, wind_mps[1] * factor],
+            None => wind_mps,
+        }
+    }
+
     /// Rollouts each call does: a plan's work spread over a knot's steps.
     fn rollouts_per_step(&self) -> usize {
         self.config
@@ -192,6 +263,7 @@ impl Policy for Expert {
         self.planning = None;
         self.seen_target = None;
         self.hurried_rollouts = None;
+        self.motors = HOVER_KNOT;
         if let Some(guide) = &mut self.guide {
             guide.flier.reset();
             guide.flying_steps = 0;
@@ -253,6 +325,9 @@ impl Policy for Expert {
         self.step_in_knot += 1;
         if self.step_in_knot == self.config.knot_steps {
             self.step_in_knot = 0;
+        }
+        if self.lags() {
+            self.motors = self.motors_after(self.motors, [thrusts.left, thrusts.right]);
         }
         thrusts
     }

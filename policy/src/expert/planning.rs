@@ -18,6 +18,8 @@ pub(super) struct Planning {
     pub(super) start: State,
     /// The knot flown before the plan starts.
     pub(super) previous: Knot,
+    /// The motors' thrusts at the plan's start (with instant motors, `previous`).
+    pub(super) motors: Knot,
     /// The wind the plan is made in (the observation's at its start; steady over the
     /// horizon), m/s.
     pub(super) wind_mps: Knot,
@@ -45,6 +47,7 @@ impl Planning {
         Self {
             start: State::START,
             previous: [0.5, 0.5],
+            motors: [0.5, 0.5],
             wind_mps: [0.0, 0.0],
             chase: Chase {
                 targets: [Target::ORIGIN; MAX_LOOK_AHEAD + 1],
@@ -79,6 +82,7 @@ impl Expert {
     pub(super) fn start_planning(&mut self, observation: &Observation, mut planning: Planning) {
         let chase = Chase::new(observation, self.config.look_ahead);
         let mut flown = self.committed[0];
+        let mut motors = self.motors;
         let mut state = observation.state;
         let mut hits = 0;
         // The guide is asked along the way from a copy of its feedback, so its rollout starts
@@ -96,7 +100,11 @@ impl Expert {
                     flown = [thrusts.left, thrusts.right];
                 }
             }
-            let thrusts = Thrusts::new(flown[0], flown[1]);
+            let mut thrusts = Thrusts::new(flown[0], flown[1]);
+            if self.lags() {
+                motors = self.motors_after(motors, flown);
+                thrusts = Thrusts::new(motors[0], motors[1]);
+            }
             state = step_in_wind(&self.model, &state, thrusts, observation.wind_mps);
             if hits < chase.len && self.world.is_hit(&state, chase.at(hits)) {
                 hits += 1;
@@ -104,6 +112,7 @@ impl Expert {
         }
         planning.start = state;
         planning.previous = flown;
+        planning.motors = if self.lags() { motors } else { flown };
         planning.wind_mps = observation.wind_mps;
         planning.chase = chase.advanced(hits);
         planning.mean.clear();
@@ -153,6 +162,7 @@ impl Expert {
                 costs = self.rollouts(
                     planning.start,
                     planning.previous,
+                    planning.motors,
                     planning.wind_mps,
                     &planning.chase,
                     plans,
@@ -162,6 +172,7 @@ impl Expert {
                     *cost = self.rollout(
                         planning.start,
                         planning.previous,
+                        planning.motors,
                         planning.wind_mps,
                         &planning.chase,
                         plan,
@@ -277,6 +288,7 @@ mod tests {
         let best = expert.rollout(
             planning.start,
             planning.previous,
+            planning.motors,
             planning.wind_mps,
             &planning.chase,
             &planning.best,

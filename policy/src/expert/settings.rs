@@ -91,6 +91,19 @@ pub struct PlannerConfig {
     /// pace (and then not written).
     #[serde(default, skip_serializing_if = "is_zero_steps")]
     pub replan_at_hit_steps: usize,
+    /// The motors' first-order time constant the plans are flown with, s: the airframe's,
+    /// known to its autopilot as a parameter. Each rollout, and the prediction of where the
+    /// knot in flight ends, passes the commands through the lag from the thrusts the expert's
+    /// own commands have left (`Expert::set_motors` where another flies). Default 0: instant
+    /// motors, the seed's model (and then not written).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub motor_lag_secs: f64,
+    /// Time constant over which the plans expect the estimated wind to die away, s (a gust's
+    /// correlation time): knot `k` of a plan flies in the estimate times `exp(-(k + 1/2) *
+    /// knot / wind_decay_secs)`. A steady wind is still met, by replanning. Default 0: the
+    /// estimate held over the whole horizon (and then not written).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub wind_decay_secs: f64,
 }
 
 fn is_zero_steps(value: &usize) -> bool {
@@ -111,6 +124,8 @@ impl Default for PlannerConfig {
             seed: 1,
             weights: CostWeights::default(),
             replan_at_hit_steps: 0,
+            motor_lag_secs: 0.0,
+            wind_decay_secs: 0.0,
         }
     }
 }
@@ -157,6 +172,8 @@ impl PlannerConfig {
         PolicyError::check_non_negative(&[
             ("planner.initial_std", self.initial_std),
             ("planner.min_std", self.min_std),
+            ("planner.motor_lag_secs", self.motor_lag_secs),
+            ("planner.wind_decay_secs", self.wind_decay_secs),
             ("planner.weights.hit", w.hit),
             ("planner.weights.hit_time_per_s", w.hit_time_per_s),
             ("planner.weights.distance_per_m_s", w.distance_per_m_s),
@@ -236,6 +253,20 @@ mod tests {
                 },
                 "planner.replan_at_hit_steps",
             ),
+            (
+                PlannerConfig {
+                    motor_lag_secs: -0.01,
+                    ..small()
+                },
+                "planner.motor_lag_secs",
+            ),
+            (
+                PlannerConfig {
+                    wind_decay_secs: f64::INFINITY,
+                    ..small()
+                },
+                "planner.wind_decay_secs",
+            ),
         ] {
             let error = Expert::new(ModelParams::default(), World::default(), config).unwrap_err();
             assert!(error.to_string().contains(field), "{error}");
@@ -250,5 +281,20 @@ mod tests {
         };
         assert_eq!((largest.samples, largest.knot_steps), (32, 20));
         Expert::new(ModelParams::default(), World::default(), largest).unwrap();
+    }
+
+    #[test]
+    fn instant_motors_and_a_held_wind_are_not_written() {
+        // So an expert file written before the two settings existed reads and writes the same.
+        let written = serde_json::to_string(&PlannerConfig::default()).unwrap();
+        assert!(!written.contains("motor_lag_secs") && !written.contains("wind_decay_secs"));
+        let lagged = PlannerConfig {
+            motor_lag_secs: 0.08,
+            wind_decay_secs: 2.0,
+            ..PlannerConfig::default()
+        };
+        let written = serde_json::to_string(&lagged).unwrap();
+        let read: PlannerConfig = serde_json::from_str(&written).unwrap();
+        assert_eq!(read, lagged);
     }
 }

@@ -124,6 +124,57 @@ fn a_plan_starts_where_the_knot_in_flight_leaves_the_drone() {
     assert_eq!((planning.chase.len, planning.chase.at(0)), (1, next));
 }
 
+/// Told its motors' lag, the planner predicts where each knot leaves the drone exactly, on
+/// `vehicle_sim`'s lagged motors, from the thrusts its own commands left; told nothing of
+/// it, it does not.
+#[test]
+fn told_the_motors_lag_a_plan_starts_where_the_lagged_motors_leave_the_drone() {
+    use vehicle_sim::disturbance::MotorSettings;
+    use vehicle_sim::{Disturbance, Disturbances};
+    let sluggish_motors = Disturbances {
+        motors: MotorSettings {
+            lag_tau_secs: 0.08,
+            ..Disturbances::CALM.motors
+        },
+        ..Disturbances::CALM
+    };
+    let target = Target::new(0.4, 0.3);
+    let mispredicted = |config: PlannerConfig| {
+        let mut expert = Expert::new(ModelParams::default(), World::default(), config).unwrap();
+        let mut world = Disturbance::new(&sluggish_motors, &ModelParams::default(), State::START);
+        let mut predicted = None;
+        let mut wrong = 0;
+        for step in 0..config.knot_steps * 12 {
+            if step % config.knot_steps == 0
+                && let Some(state) = predicted
+            {
+                wrong += usize::from(state != world.truth().state);
+            }
+            let seen = Observation::new(world.sensed(), target);
+            let thrusts = expert.act(&seen);
+            if step % config.knot_steps == 0 {
+                predicted = Some(expert.planning.as_ref().unwrap().start);
+            }
+            world.step(thrusts);
+        }
+        wrong
+    };
+    let lagged = PlannerConfig {
+        motor_lag_secs: 0.08,
+        ..small()
+    };
+    // Eleven switches are compared; the first plan starts from hover, where a lag is still.
+    assert_eq!(mispredicted(lagged), 0);
+    let unaware = mispredicted(small());
+    assert!(unaware >= 9, "{unaware} of 11 mispredicted");
+    // Where another flies, it is told the motors; reset puts them back at hover.
+    let mut expert = Expert::new(ModelParams::default(), World::default(), lagged).unwrap();
+    expert.set_motors(Thrusts::new(0.7, 0.3));
+    assert_eq!(expert.motors, [0.7, 0.3]);
+    expert.reset();
+    assert_eq!(expert.motors, HOVER);
+}
+
 #[test]
 fn the_guide_flies_a_knot_when_its_flight_costs_at_most_the_margin_more() {
     let config = small();

@@ -116,6 +116,12 @@ pub struct DistillConfig {
     /// Default 0 (and then not written).
     #[serde(skip_serializing_if = "is_zero")]
     pub calm_share: f64,
+    /// The teacher plans on each labelling flight's motors: its `motor_lag_secs` is the
+    /// flight's world's lag (0 in still air), and each knot it is told the thrusts the motors
+    /// give (the commands flown, lagged), as an autopilot that knows its airframe is. The
+    /// student is told neither. Default false (and then not written).
+    #[serde(skip_serializing_if = "is_false")]
+    pub teacher_knows_motors: bool,
     /// A flight ends when the drone is farther than this outside the screen, m. Default 0.3.
     pub abandon_outside_m: f64,
     /// Some of the training flights' targets drawn near the target area's border
@@ -259,6 +265,7 @@ impl Default for DistillConfig {
             max_delay_steps: 0,
             hold_secs: 3.0,
             calm_share: 0.0,
+            teacher_knows_motors: false,
             abandon_outside_m: 0.3,
             edge_targets: None,
             epochs: 20,
@@ -347,4 +354,8 @@ impl DistillConfig {
 
 fn is_zero(value: &f64) -> bool {
     *value == 0.0
+}
+
+fn is_false(value: &bool) -> bool {
+    !*value
 }

@@ -27,6 +27,8 @@ pub(super) struct Dagger<'a> {
     area: TargetArea,
     features: &'a [Feature],
     teacher: &'a Expert,
+    /// The teacher of the flights in the configured world when it knows their motors.
+    motors_teacher: Option<&'a Expert>,
     flight_steps: u64,
     inputs: Vec<f32>,
     labels: Vec<f32>,
@@ -44,6 +46,7 @@ impl<'a> Dagger<'a> {
         area: TargetArea,
         features: &'a [Feature],
         teacher: &'a Expert,
+        motors_teacher: Option<&'a Expert>,
     ) -> Self {
         Self {
             config,
@@ -51,6 +54,7 @@ impl<'a> Dagger<'a> {
             area,
             features,
             teacher,
+            motors_teacher,
             flight_steps: crate::eval::step_count(config.flight_secs, sim.model.dt_secs),
             inputs: Vec::new(),
             labels: Vec::new(),
@@ -90,8 +94,13 @@ impl<'a> Dagger<'a> {
                 let student = learner
                     .clone()
                     .and_then(|mlp| MlpPolicy::new(mlp, self.features.to_vec()).ok());
+                let flight_teacher = match world {
+                    FlightWorld::StillAir => None,
+                    _ => self.motors_teacher.cloned(),
+                };
                 let pilots = Pilots {
                     teacher: self.teacher.clone(),
+                    flight_teacher,
                     student,
                     teacher_share,
                     mix,

@@ -20,6 +20,9 @@ pub(super) struct Labelled {
 /// with probability `teacher_share`, else the student.
 pub(super) struct Pilots {
     pub teacher: Expert,
+    /// The teacher from the hold's end on, when it plans on the flight's motors
+    /// (`teacher_knows_motors` in a world of lagged motors).
+    pub flight_teacher: Option<Expert>,
     pub student: Option<MlpPolicy>,
     pub teacher_share: f64,
     pub mix: rand_chacha::ChaCha8Rng,
@@ -40,9 +43,20 @@ struct Labeller<'a> {
 impl Labeller<'_> {
     /// The command of the step: at each knot the teacher answers from `truth` (the state the
     /// drone is in) and the student's features of `seen` are stored with its answer.
-    fn decide(&mut self, truth: &Observation, seen: &Observation) -> vehicle_sim::Thrusts {
+    /// `motors`: the thrusts the motors give, told to a teacher that knows them.
+    fn decide(
+        &mut self,
+        truth: &Observation,
+        seen: &Observation,
+        motors: Option<[f64; 2]>,
+    ) -> vehicle_sim::Thrusts {
         // `out.steps` counts the decisions so far: the hold's and the flight's.
         if (self.out.steps as usize).is_multiple_of(self.knot_steps) {
+            if let Some([left, right]) = motors {
+                self.pilots
+                    .teacher
+                    .set_motors(vehicle_sim::Thrusts::new(left, right));
+            }
             self.label = self.pilots.teacher.decide_now(truth);
             self.out.teacher_steps += self.pilots.teacher.config().model_steps_per_plan() as u64;
             Feature::fill(self.features, seen, self.last, &mut self.row);
@@ -111,7 +125,7 @@ pub(super) fn label_flight(
         let home = Target::ORIGIN;
         let truth = Observation::new(state, home);
         let seen = Observation::new(line.push(state), home);
-        let thrusts = labeller.decide(&truth, &seen);
+        let thrusts = labeller.decide(&truth, &seen, None);
         state = vehicle_sim::step(&sim.model, &state, thrusts);
         if sim.world.outside_by_m(&state) > config.abandon_outside_m {
             return labeller.out;
@@ -123,9 +137,18 @@ pub(super) fn label_flight(
         .estimating_wind(true)
         .starting_from(state, line)
         .in_world(world);
+    // The hold was flown on instant motors; the flight is on its world's.
+    if let Some(teacher) = labeller.pilots.flight_teacher.take() {
+        labeller.pilots.teacher = teacher;
+    }
+    let motors_known = config.teacher_knows_motors;
     for _ in 0..flight_steps {
         let truth = flight.observation();
-        flight.step(|seen| labeller.decide(&truth, seen));
+        let motors = flight
+            .disturbance()
+            .filter(|_| motors_known)
+            .map(|d| d.truth().motors);
+        flight.step(|seen| labeller.decide(&truth, seen, motors));
         if sim.world.outside_by_m(&flight.state()) > config.abandon_outside_m {
             break;
         }

@@ -83,6 +83,7 @@ pub fn train(
     }
     let features = config.parsed_features();
     let teacher = teacher(config, teacher_guide, sim)?;
+    let motors_teacher = motors_teacher(config, &teacher, sim)?;
     let mut targets_rng = streams::rng(config.seed, streams::TRAINING);
     let mut fit_rng = streams::rng(config.seed, streams::DISTILL_FIT);
     let mut selection = Selection::new(
@@ -93,7 +94,14 @@ pub fn train(
         &features,
         area,
     );
-    let mut dagger = Dagger::new(config, sim, area, &features, &teacher);
+    let mut dagger = Dagger::new(
+        config,
+        sim,
+        area,
+        &features,
+        &teacher,
+        motors_teacher.as_ref(),
+    );
     let mut curve = Vec::new();
     for round in 0..config.rounds {
         let fitted = dagger.round(round, &mut targets_rng, &mut fit_rng);
@@ -175,6 +183,24 @@ fn teacher(
         .map_err(|e| e.to_string())
         .and_then(|network| teacher.with_guide(network, 0.0).map_err(|e| e.to_string()))
         .map_err(|e| ConfigError::Invalid(format!("distill.teacher_guide: {e}")))
+}
+
+/// With `teacher_knows_motors`, the teacher of the flights in the configured world: planning
+/// on its motors' lag (none when the world's motors are instant or the world is calm).
+fn motors_teacher(
+    config: &DistillConfig,
+    teacher: &Expert,
+    sim: &SimConfig,
+) -> Result<Option<Expert>, ConfigError> {
+    let lag_secs = sim.disturbances.motors.lag_tau_secs;
+    if !config.teacher_knows_motors || lag_secs == 0.0 || sim.disturbances.is_calm() {
+        return Ok(None);
+    }
+    teacher
+        .clone()
+        .with_motor_lag(lag_secs)
+        .map(Some)
+        .map_err(|e| ConfigError::Invalid(format!("distill.teacher_knows_motors: {e}")))
 }
 
 /// The learning rate of step `index` of `count`: geometric from `start` at the first to `end`

@@ -213,6 +213,37 @@ fn a_disturbed_world_trains_deterministically_and_teaches_other_lessons() {
     assert_ne!(parameter_bits(&c), parameter_bits(&calm));
 }
 
+/// A teacher that knows the motors teaches other lessons where the motors lag, as
+/// deterministically; where they do not, it is the teacher it was, bit for bit.
+#[test]
+fn a_teacher_knowing_the_motors_teaches_other_lessons_where_they_lag() {
+    let knowing = DistillConfig {
+        teacher_knows_motors: true,
+        ..tiny()
+    };
+    let world = |preset: &str| SimConfig {
+        disturbances: vehicle_sim::Disturbances::preset(preset).unwrap(),
+        ..SimConfig::default()
+    };
+    let run = |threads, config: &DistillConfig, sim: &SimConfig| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| train(config, None, sim, TargetArea::default(), &Silent).unwrap())
+    };
+    let sluggish = world("sluggish");
+    let (a, b) = (run(1, &knowing, &sluggish), run(2, &knowing, &sluggish));
+    assert_eq!(parameter_bits(&a), parameter_bits(&b));
+    let unknowing = run(2, &tiny(), &sluggish);
+    assert_ne!(parameter_bits(&a), parameter_bits(&unknowing));
+    let gusty = world("gusty");
+    assert_eq!(
+        parameter_bits(&run(2, &knowing, &gusty)),
+        parameter_bits(&run(2, &tiny(), &gusty))
+    );
+}
+
 #[test]
 fn learning_rates_fall_geometrically_from_the_first_step_to_the_last() {
     let close = |a: f64, b: f64| (a - b).abs() < 1e-15;
