@@ -71,8 +71,9 @@ impl<const N: usize> F64s<N> {
         Self(values)
     }
 
+    /// Each lane's `op` of its value.
     #[inline(always)]
-    fn map(self, op: impl Fn(f64) -> f64) -> Self {
+    pub fn map(self, op: impl Fn(f64) -> f64) -> Self {
         let mut values = self.0;
         for value in &mut values {
             *value = op(*value);

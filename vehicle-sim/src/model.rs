@@ -301,6 +301,21 @@ impl Drive<f64> {
 }
 
 impl<const N: usize> Drive<F64s<N>> {
+    /// Lane `l` driven by thrusts `left[l]`, `right[l]` (fractions of full thrust): each
+    /// lane the bits of [`Drive::new`] of its pair, the inverse mass computed once.
+    #[inline(always)]
+    pub fn from_thrusts(params: &ModelParams, left: F64s<N>, right: F64s<N>) -> Self {
+        let max_thrust_n = F64s::splat(params.max_thrust_n);
+        let thrust_left = left.map(clamp_fraction) * max_thrust_n;
+        let thrust_right = right.map(clamp_fraction) * max_thrust_n;
+        let inverse_mass = F64s::splat(1.0 / params.mass_kg);
+        let torque = (thrust_left - thrust_right) * F64s::splat(params.turning_constant_m);
+        Self {
+            thrust_per_mass: (thrust_left + thrust_right) * inverse_mass,
+            torque_per_mass: torque * inverse_mass,
+        }
+    }
+
     /// Lane `l` driven by `drives[l]`.
     #[inline(always)]
     pub fn lanes(drives: &[Drive<f64>; N]) -> Self {

@@ -257,7 +257,12 @@ impl Expert {
         let mut tally = Tally::<N>::new(self, chase);
         let mut states = Kinematics::<F64s<N>>::splat(start);
         let mut before = [previous; N];
-        let mut motors = [motors; N];
+        // Each lane's motors (left, right), stepped as `Expert::motors_after` steps them.
+        let mut motors = [
+            F64s::<N>::from_fn(|_| motors[0]),
+            F64s::from_fn(|_| motors[1]),
+        ];
+        let share = F64s::<N>::from_fn(|_| self.motor_lag_share);
         let knots = plans.iter().map(|plan| plan.len()).min().unwrap_or(0);
         debug_assert!(plans.iter().all(|plan| plan.len() == knots));
         for knot in 0..knots {
@@ -269,11 +274,19 @@ impl Expert {
             }
             if self.lags() {
                 // The motors move every step: each lane's drive is made from its thrusts.
+                let clamped: [Thrusts; N] = std::array::from_fn(|lane| {
+                    let [left, right] = plans[lane][knot];
+                    Thrusts::new(left, right).clamped().0
+                });
+                let commands = [
+                    F64s::from_fn(|lane| clamped[lane].left),
+                    F64s::from_fn(|lane| clamped[lane].right),
+                ];
                 for _ in 0..self.config.knot_steps {
-                    let drives = Drive::lanes(&std::array::from_fn(|lane| {
-                        motors[lane] = self.motors_after(motors[lane], plans[lane][knot]);
-                        Drive::new(&self.model, Thrusts::new(motors[lane][0], motors[lane][1]))
-                    }));
+                    for (motor, command) in motors.iter_mut().zip(commands) {
+                        *motor = *motor + share * (command - *motor);
+                    }
+                    let drives = Drive::from_thrusts(&self.model, motors[0], motors[1]);
                     states = step_lanes_in_wind(&self.model, &states, &drives, wind_mps);
                     tally.stepped(&states);
                 }
