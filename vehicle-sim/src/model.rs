@@ -378,6 +378,32 @@ mod tests {
     use super::*;
 
     #[test]
+    fn drives_made_from_thrust_lanes_are_each_pairs_drive() {
+        let params = ModelParams {
+            mass_kg: 1.3,
+            turning_constant_m: 0.7,
+            ..ModelParams::default()
+        };
+        let left = [0.5, 0.0, 1.0, 0.3, -0.2, 1.4, f64::NAN, 0.123_456_789];
+        let right = [0.5, 1.0, 0.0, 0.7, 0.4, 0.9, 0.2, 0.987_654_321];
+        let lanes = Drive::from_thrusts(&params, F64s(left), F64s(right));
+        for lane in 0..8 {
+            let alone = Drive::new(&params, Thrusts::new(left[lane], right[lane]));
+            assert_eq!(
+                (
+                    lanes.thrust_per_mass.lane(lane).to_bits(),
+                    lanes.torque_per_mass.lane(lane).to_bits()
+                ),
+                (
+                    alone.thrust_per_mass.to_bits(),
+                    alone.torque_per_mass.to_bits()
+                ),
+                "lane {lane}"
+            );
+        }
+    }
+
+    #[test]
     fn hover_thrust_holds_the_start_state() {
         let params = ModelParams::default();
         let mut state = State::START;
