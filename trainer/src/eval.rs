@@ -619,7 +619,8 @@ mod tests {
     #[test]
     fn lockstep_flights_that_break_down_end_as_alone() {
         let sim = SimConfig::default();
-        let sets: Vec<Vec<Target>> = (1..4)
+        // Nine sets: eight flights stepped side by side, and one alone.
+        let sets: Vec<Vec<Target>> = (1..10)
             .map(|seed| generate(seed, 50, TargetArea::default()))
             .collect();
         let sets: Vec<&[Target]> = sets.iter().map(Vec::as_slice).collect();

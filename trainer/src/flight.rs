@@ -7,7 +7,9 @@ use policy::observation::{Upcoming, upcoming_after};
 use policy::{BatchPolicy, Observation};
 use vehicle_sim::disturbance::Truth;
 use vehicle_sim::estimator::{Estimate, Estimator};
-use vehicle_sim::{Disturbance, SimConfig, State, Target, TargetQueue, Thrusts, step};
+use vehicle_sim::{
+    Disturbance, Drive, Kinematics, SimConfig, State, Target, TargetQueue, Thrusts, step,
+};
 
 /// The states a controller sees, `delay_steps` old: the start state until the flight is that
 /// old. With no delay it is the current state.
@@ -248,8 +250,8 @@ impl<'a> Flight<'a> {
         let target = self.seen.target;
         let hit = match &mut self.disturbance {
             None => {
-                self.state = step(&self.sim.model, &self.state, thrusts);
-                self.queue.update(&self.sim.world, &self.state)
+                let next = step(&self.sim.model, &self.state, thrusts);
+                return self.advance_calm_to(thrusts, next);
             }
             Some(disturbance) => {
                 self.state = disturbance.step(thrusts);
@@ -269,6 +271,22 @@ impl<'a> Flight<'a> {
                 hit
             }
         };
+        Step {
+            thrusts,
+            target,
+            hit,
+            in_bounds: self.sim.world.in_bounds(&self.state),
+        }
+    }
+
+    /// [`Flight::advance`] of a calm flight (no disturbances) whose step under `thrusts`,
+    /// `next`, was taken elsewhere: side by side with other flights' ([`Flights`]).
+    #[inline]
+    fn advance_calm_to(&mut self, thrusts: Thrusts, next: State) -> Step {
+        debug_assert!(self.disturbance.is_none());
+        let target = self.seen.target;
+        self.state = next;
+        let hit = self.queue.update(&self.sim.world, &self.state);
         Step {
             thrusts,
             target,
@@ -426,24 +444,40 @@ impl<'a> Flight<'a> {
     }
 }
 
+/// Calm flights whose model steps [`Flights`] takes side by side (`vehicle_sim::step_eight`).
+const SIDE_BY_SIDE: usize = 8;
+
 /// Many flights in lockstep under one [`BatchPolicy`], lane `l` flying flight `l`: each
 /// step observes every flight still flying, decides for all in one batched pass, then
-/// steps each. A flight stopped by its caller stays where it stopped while the others go on,
-/// and each flight's steps are those it flies alone.
+/// steps each; calm flights eight at a time, their model steps side by side. A flight
+/// stopped by its caller stays where it stopped while the others go on, and each flight's
+/// steps are those it flies alone.
 #[derive(Debug, Clone)]
 pub struct Flights<'a> {
     flights: Vec<Flight<'a>>,
     flying: Vec<bool>,
     thrusts: Vec<Thrusts>,
+    /// Per group of eight from lane 0: all calm on one model, so stepped side by side.
+    calm_groups: Vec<bool>,
 }
 
 impl<'a> Flights<'a> {
     pub fn new(flights: Vec<Flight<'a>>) -> Self {
         let lanes = flights.len();
+        let calm_groups = flights
+            .chunks_exact(SIDE_BY_SIDE)
+            .map(|group| {
+                let model = &group[0].sim.model;
+                group
+                    .iter()
+                    .all(|flight| flight.disturbance.is_none() && flight.sim.model == *model)
+            })
+            .collect();
         Self {
             flights,
             flying: vec![true; lanes],
             thrusts: vec![Thrusts::HALF; lanes],
+            calm_groups,
         }
     }
 
@@ -461,10 +495,40 @@ impl<'a> Flights<'a> {
             }
         }
         policy.act(&mut self.thrusts);
-        for (lane, flight) in self.flights.iter_mut().enumerate() {
+        let mut lane = 0;
+        while lane < self.flights.len() {
+            let calm_group = lane.is_multiple_of(SIDE_BY_SIDE)
+                && self.calm_groups.get(lane / SIDE_BY_SIDE) == Some(&true);
+            if calm_group && self.flying[lane..lane + SIDE_BY_SIDE].contains(&true) {
+                self.advance_eight_calm(lane, &mut each);
+                lane += SIDE_BY_SIDE;
+                continue;
+            }
             if self.flying[lane] {
+                let flight = &mut self.flights[lane];
                 let step = flight.advance(self.thrusts[lane]);
                 each(lane, flight, step);
+            }
+            lane += 1;
+        }
+    }
+
+    /// The flights `lane..lane + 8` stepped side by side (`vehicle_sim::step_eight`, each lane
+    /// the bits of its step alone), then each flying one's hit test and bounds.
+    #[inline]
+    fn advance_eight_calm(&mut self, lane: usize, each: &mut impl FnMut(usize, &Flight<'a>, Step)) {
+        let group = &self.flights[lane..lane + SIDE_BY_SIDE];
+        let model = group[0].sim.model;
+        let states = Kinematics::lanes(&std::array::from_fn(|l| group[l].state));
+        let drives = Drive::lanes(&std::array::from_fn(|l| {
+            Drive::new(&model, self.thrusts[lane + l])
+        }));
+        let stepped = vehicle_sim::step_eight(&model, &states, &drives);
+        for l in 0..SIDE_BY_SIDE {
+            if self.flying[lane + l] {
+                let flight = &mut self.flights[lane + l];
+                let step = flight.advance_calm_to(self.thrusts[lane + l], stepped.lane(l));
+                each(lane + l, flight, step);
             }
         }
     }

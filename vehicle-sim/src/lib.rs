@@ -29,7 +29,7 @@ pub mod world;
 pub use config::{SimConfig, SimConfigError};
 pub use disturbance::{Disturbance, Disturbances};
 pub use model::{
-    Drive, Kinematics, ModelParams, State, Thrusts, step, step_in_wind, step_lanes,
+    Drive, Kinematics, ModelParams, State, Thrusts, step, step_eight, step_in_wind, step_lanes,
     step_lanes_in_wind,
 };
 pub use targets::{Target, TargetSetError};

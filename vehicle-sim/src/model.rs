@@ -190,6 +190,37 @@ pub fn step_lanes<const N: usize>(
     integrate(params, states, drives, [F64s::splat(0.0); 2])
 }
 
+/// [`step_lanes`] of eight flights, compiled for AVX2 where the CPU has it (a cached check per
+/// call): each lane's state is the bits [`step`] gives it alone. For loops that step many
+/// flights one step at a time (`trainer::Flights`).
+#[inline]
+pub fn step_eight(
+    params: &ModelParams,
+    states: &Kinematics<F64s<8>>,
+    drives: &Drive<F64s<8>>,
+) -> Kinematics<F64s<8>> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        #[allow(unsafe_code)]
+        let stepped = unsafe { step_eight_avx2(params, states, drives) };
+        return stepped;
+    }
+    step_lanes(params, states, drives)
+}
+
+/// [`step_lanes`] compiled for AVX2: no fused multiply-adds (Rust never contracts `a * b + c`),
+/// so each lane rounds as alone.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn step_eight_avx2(
+    params: &ModelParams,
+    states: &Kinematics<F64s<8>>,
+    drives: &Drive<F64s<8>>,
+) -> Kinematics<F64s<8>> {
+    step_lanes(params, states, drives)
+}
+
 /// [`step_lanes`] in a wind of `wind_mps` (x, y), the same in every lane: each lane's state is
 /// the bits [`step_in_wind`] gives it alone.
 #[inline(always)]
@@ -257,6 +288,19 @@ impl<const N: usize> Kinematics<F64s<N>> {
             velocity_y_mps: F64s::splat(state.velocity_y_mps),
             pitch_rad: F64s::splat(state.pitch_rad),
             pitch_velocity_radps: F64s::splat(state.pitch_velocity_radps),
+        }
+    }
+
+    /// Lane `l` at `states[l]`.
+    #[inline(always)]
+    pub fn lanes(states: &[State; N]) -> Self {
+        Self {
+            x_m: F64s::from_fn(|l| states[l].x_m),
+            y_m: F64s::from_fn(|l| states[l].y_m),
+            velocity_x_mps: F64s::from_fn(|l| states[l].velocity_x_mps),
+            velocity_y_mps: F64s::from_fn(|l| states[l].velocity_y_mps),
+            pitch_rad: F64s::from_fn(|l| states[l].pitch_rad),
+            pitch_velocity_radps: F64s::from_fn(|l| states[l].pitch_velocity_radps),
         }
     }
 
@@ -511,7 +555,7 @@ mod tests {
         for params in [ModelParams::default(), odd] {
             for round in 0..2000 {
                 let pitch_spread = if round % 2 == 0 { 0.5 } else { 3.0 };
-                let states: [State; 4] = std::array::from_fn(|_| State {
+                let states: [State; 8] = std::array::from_fn(|_| State {
                     x_m: rng.random_range(-1.0..1.0),
                     y_m: rng.random_range(-1.0..1.0),
                     velocity_x_mps: rng.random_range(-2.0..2.0),
@@ -519,28 +563,28 @@ mod tests {
                     pitch_rad: rng.random_range(-pitch_spread..pitch_spread),
                     pitch_velocity_radps: rng.random_range(-5.0..5.0),
                 });
-                let thrusts: [Thrusts; 4] = std::array::from_fn(|lane| match (round, lane) {
+                let thrusts: [Thrusts; 8] = std::array::from_fn(|lane| match (round, lane) {
                     (7, 0) => Thrusts::new(f64::NAN, 1.5),
                     _ => Thrusts::new(rng.random_range(-0.1..1.1), rng.random_range(-0.1..1.1)),
                 });
-                let lanes = Kinematics {
-                    x_m: F64s::from_fn(|l| states[l].x_m),
-                    y_m: F64s::from_fn(|l| states[l].y_m),
-                    velocity_x_mps: F64s::from_fn(|l| states[l].velocity_x_mps),
-                    velocity_y_mps: F64s::from_fn(|l| states[l].velocity_y_mps),
-                    pitch_rad: F64s::from_fn(|l| states[l].pitch_rad),
-                    pitch_velocity_radps: F64s::from_fn(|l| states[l].pitch_velocity_radps),
-                };
+                let lanes = Kinematics::lanes(&states);
                 let drives = Drive::lanes(&thrusts.map(|t| Drive::new(&params, t)));
                 let stepped = step_lanes(&params, &lanes, &drives);
+                let eight = step_eight(&params, &lanes, &drives);
                 let wind = [rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
                 let in_wind = step_lanes_in_wind(&params, &lanes, &drives, wind);
-                for lane in 0..4 {
+                for lane in 0..8 {
                     let alone = step(&params, &states[lane], thrusts[lane]);
+                    let alone_calm = alone.to_array().map(f64::to_bits);
                     assert_eq!(
                         stepped.lane(lane).to_array().map(f64::to_bits),
-                        alone.to_array().map(f64::to_bits),
+                        alone_calm,
                         "round {round} lane {lane}"
+                    );
+                    assert_eq!(
+                        eight.lane(lane).to_array().map(f64::to_bits),
+                        alone_calm,
+                        "step_eight: round {round} lane {lane}"
                     );
                     let alone = step_in_wind(&params, &states[lane], thrusts[lane], wind);
                     assert_eq!(

@@ -308,7 +308,8 @@ mod tests {
             ..Topology::REPORT
         };
         let mut rng = streams::rng(11, 0);
-        let networks: Vec<Network> = (0..7)
+        // Eight: a group whose model steps are taken side by side.
+        let networks: Vec<Network> = (0..8)
             .map(|n| {
                 let scale = 0.05 + 0.15 * n as f32;
                 let params = (0..topology.parameter_count())
@@ -317,7 +318,7 @@ mod tests {
                 Network::new(topology, params).unwrap()
             })
             .collect();
-        let flights: Vec<FitnessFlight> = (0..7)
+        let flights: Vec<FitnessFlight> = (0..8)
             .map(|f| FitnessFlight {
                 targets: generate_with(&mut rng, 40, TargetArea::default()),
                 delay_steps: f % 5,
