@@ -330,17 +330,26 @@ impl Drive<f64> {
     #[inline(always)]
     pub fn new(params: &ModelParams, thrusts: Thrusts) -> Self {
         let (thrusts, _) = thrusts.clamped();
-        let thrust_left = thrusts.left * params.max_thrust_n;
-        let thrust_right = thrusts.right * params.max_thrust_n;
-        // Multiplying by 1/mass keeps the division off the step-to-step dependency chain (the
-        // thrusts depend on the state through the policy). At the seed's mass of 1 this is
-        // bit-identical to the seed's `(thrust * sin) / mass`; at other masses within an ulp.
-        let inverse_mass = 1.0 / params.mass_kg;
-        let torque = (thrust_left - thrust_right) * params.turning_constant_m;
-        Self {
-            thrust_per_mass: (thrust_left + thrust_right) * inverse_mass,
-            torque_per_mass: torque * inverse_mass,
-        }
+        per_mass(
+            params,
+            thrusts.left * params.max_thrust_n,
+            thrusts.right * params.max_thrust_n,
+        )
+    }
+}
+
+/// The drive of propeller thrusts `thrust_left_n`, `thrust_right_n` (clamped commands times
+/// the maximum), in any [`Real`].
+#[inline(always)]
+fn per_mass<R: Real>(params: &ModelParams, thrust_left_n: R, thrust_right_n: R) -> Drive<R> {
+    // Multiplying by 1/mass keeps the division off the step-to-step dependency chain (the
+    // thrusts depend on the state through the policy). At the seed's mass of 1 this is
+    // bit-identical to the seed's `(thrust * sin) / mass`; at other masses within an ulp.
+    let inverse_mass = R::splat(1.0 / params.mass_kg);
+    let torque = (thrust_left_n - thrust_right_n) * R::splat(params.turning_constant_m);
+    Drive {
+        thrust_per_mass: (thrust_left_n + thrust_right_n) * inverse_mass,
+        torque_per_mass: torque * inverse_mass,
     }
 }
 
@@ -350,14 +359,11 @@ impl<const N: usize> Drive<F64s<N>> {
     #[inline(always)]
     pub fn from_thrusts(params: &ModelParams, left: F64s<N>, right: F64s<N>) -> Self {
         let max_thrust_n = F64s::splat(params.max_thrust_n);
-        let thrust_left = left.map(clamp_fraction) * max_thrust_n;
-        let thrust_right = right.map(clamp_fraction) * max_thrust_n;
-        let inverse_mass = F64s::splat(1.0 / params.mass_kg);
-        let torque = (thrust_left - thrust_right) * F64s::splat(params.turning_constant_m);
-        Self {
-            thrust_per_mass: (thrust_left + thrust_right) * inverse_mass,
-            torque_per_mass: torque * inverse_mass,
-        }
+        per_mass(
+            params,
+            left.map(clamp_fraction) * max_thrust_n,
+            right.map(clamp_fraction) * max_thrust_n,
+        )
     }
 
     /// Lane `l` driven by `drives[l]`.
