@@ -29,6 +29,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
+use crate::lanes::Real;
 use crate::model::{ModelParams, State, Thrusts, step_in_wind};
 
 /// The first ChaCha8 stream of the disturbance families: far above every stream the trainer
@@ -280,9 +281,10 @@ pub fn lag_share(lag_tau_secs: f64, dt_secs: f64) -> f64 {
     }
 }
 
-/// A lagged motor's thrust after one step toward `command` ([`lag_share`]'s `share`).
+/// A lagged motor's thrust after one step toward `command` ([`lag_share`]'s `share`), in any
+/// [`Real`]: one motor's, or lanes of several.
 #[inline(always)]
-pub fn lag_toward(lagged: f64, command: f64, share: f64) -> f64 {
+pub fn lag_toward<R: Real>(lagged: R, command: R, share: R) -> R {
     lagged + share * (command - lagged)
 }
 

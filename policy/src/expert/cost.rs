@@ -1,6 +1,7 @@
 //! What a rollout costs (the terms of the module docs): the running tally of rollouts, and a
 //! plan's rollouts scored side by side.
 
+use vehicle_sim::disturbance::lag_toward;
 use vehicle_sim::lanes::F64s;
 use vehicle_sim::{Band, Drive, Kinematics, State, Thrusts, World, step_lanes_in_wind};
 
@@ -284,7 +285,7 @@ impl Expert {
                 ];
                 for _ in 0..self.config.knot_steps {
                     for (motor, command) in motors.iter_mut().zip(commands) {
-                        *motor = *motor + share * (command - *motor);
+                        *motor = lag_toward(*motor, command, share);
                     }
                     let drives = Drive::from_thrusts(&self.model, motors[0], motors[1]);
                     states = step_lanes_in_wind(&self.model, &states, &drives, wind_mps);

@@ -17,6 +17,23 @@ fn parameter_bits(outcome: &DistillOutcome) -> Vec<u32> {
     parameters.iter().map(|p| p.to_bits()).collect()
 }
 
+/// `train` of `config` in `sim` on a pool of `threads` threads.
+fn train_on(threads: usize, config: &DistillConfig, sim: &SimConfig) -> DistillOutcome {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap()
+        .install(|| train(config, None, sim, TargetArea::default(), &Silent).unwrap())
+}
+
+/// The default world under the disturbance preset `name`.
+fn world(name: &str) -> SimConfig {
+    SimConfig {
+        disturbances: vehicle_sim::Disturbances::preset(name).unwrap(),
+        ..SimConfig::default()
+    }
+}
+
 fn tiny() -> DistillConfig {
     DistillConfig {
         teacher: PlannerConfig {
@@ -186,28 +203,18 @@ fn a_disturbed_world_trains_deterministically_and_teaches_other_lessons() {
     config
         .features
         .extend(["wind_x_mps".to_string(), "wind_y_mps".to_string()]);
-    let gusty = SimConfig {
-        disturbances: vehicle_sim::Disturbances::preset("gusty").unwrap(),
-        ..SimConfig::default()
-    };
-    let run = |threads, config: &DistillConfig, sim: &SimConfig| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| train(config, None, sim, TargetArea::default(), &Silent).unwrap())
-    };
-    let (a, b) = (run(1, &config, &gusty), run(2, &config, &gusty));
+    let gusty = world("gusty");
+    let (a, b) = (train_on(1, &config, &gusty), train_on(2, &config, &gusty));
     assert_eq!(parameter_bits(&a), parameter_bits(&b));
     assert_eq!((a.steps, a.labels), (b.steps, b.labels));
-    let calm = run(2, &config, &SimConfig::default());
+    let calm = train_on(2, &config, &SimConfig::default());
     assert_ne!(parameter_bits(&a), parameter_bits(&calm));
     // Half the flights in still air: a third lesson, as deterministic.
     let half = DistillConfig {
         calm_share: 0.5,
         ..config.clone()
     };
-    let (c, d) = (run(1, &half, &gusty), run(2, &half, &gusty));
+    let (c, d) = (train_on(1, &half, &gusty), train_on(2, &half, &gusty));
     assert_eq!(parameter_bits(&c), parameter_bits(&d));
     assert_ne!(parameter_bits(&c), parameter_bits(&a));
     assert_ne!(parameter_bits(&c), parameter_bits(&calm));
@@ -221,26 +228,18 @@ fn a_teacher_knowing_the_motors_teaches_other_lessons_where_they_lag() {
         teacher_knows_motors: true,
         ..tiny()
     };
-    let world = |preset: &str| SimConfig {
-        disturbances: vehicle_sim::Disturbances::preset(preset).unwrap(),
-        ..SimConfig::default()
-    };
-    let run = |threads, config: &DistillConfig, sim: &SimConfig| {
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| train(config, None, sim, TargetArea::default(), &Silent).unwrap())
-    };
     let sluggish = world("sluggish");
-    let (a, b) = (run(1, &knowing, &sluggish), run(2, &knowing, &sluggish));
+    let (a, b) = (
+        train_on(1, &knowing, &sluggish),
+        train_on(2, &knowing, &sluggish),
+    );
     assert_eq!(parameter_bits(&a), parameter_bits(&b));
-    let unknowing = run(2, &tiny(), &sluggish);
+    let unknowing = train_on(2, &tiny(), &sluggish);
     assert_ne!(parameter_bits(&a), parameter_bits(&unknowing));
     let gusty = world("gusty");
     assert_eq!(
-        parameter_bits(&run(2, &knowing, &gusty)),
-        parameter_bits(&run(2, &tiny(), &gusty))
+        parameter_bits(&train_on(2, &knowing, &gusty)),
+        parameter_bits(&train_on(2, &tiny(), &gusty))
     );
 }
 
@@ -394,14 +393,7 @@ fn edge_targets_train_deterministically_and_change_what_is_learned() {
         finetune: Finetune::default(),
         ..tiny()
     };
-    let run = |config: &DistillConfig, threads| {
-        let outcome = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap()
-            .install(|| train(config, None, &sim, TargetArea::default(), &Silent).unwrap());
-        parameter_bits(&outcome)
-    };
+    let run = |config: &DistillConfig, threads| parameter_bits(&train_on(threads, config, &sim));
     let edges = run(&with_edges, 1);
     assert_eq!(edges, run(&with_edges, 2));
     let without = DistillConfig {
