@@ -145,10 +145,13 @@ fn multiply_adds(layers: &[usize]) -> u64 {
     layers.windows(2).map(|w| (w[0] * w[1]) as u64).sum()
 }
 
-/// The report's 8-64-2 (sigmoid hidden units; `neural.json`'s tanh costs about the same) with
-/// fixed parameters of the size training gives.
+/// The report's 8-64-2 with `neural.json`'s relu hidden units (the report's sigmoid ones cost
+/// about twice as much a pass) and fixed parameters of the size training gives.
 fn report_shape() -> Network {
-    let topology = Topology::REPORT;
+    let topology = Topology {
+        hidden_activation: policy::neural::Activation::Relu,
+        ..Topology::REPORT
+    };
     Network::new(
         topology,
         (0..topology.parameter_count())

@@ -119,9 +119,9 @@ fn shipped_policies_score_the_readme_table() {
         (
             path("neural.json"),
             [
-                (53, 0.98, 0.0082, 0.0703),
-                (49, 0.0, 0.0081, 0.0813),
-                (53, 0.0, 0.0083, 0.0694),
+                (54, 0.0, 0.00901, 0.13088),
+                (50, 0.0, 0.00929, 0.13933),
+                (55, 0.0, 0.00957, 0.12496),
             ],
         ),
         // Taught by the expert (trainer train distill), then fine-tuned by the evolution

@@ -33,4 +33,4 @@ pub use model::{
     step_lanes_in_wind,
 };
 pub use targets::{Target, TargetSetError};
-pub use world::{Band, TargetQueue, World};
+pub use world::{Band, HitTest, TargetQueue, World};

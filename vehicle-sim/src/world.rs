@@ -95,6 +95,51 @@ impl World {
     }
 }
 
+/// [`World::is_within`] for one radius without its square root: the squared distance is
+/// compared with the least square whose root reaches the radius. The root is correctly
+/// rounded and so never decreases as the square grows: below that square every root is
+/// below the radius, and from it on none is, so the answer is the seed's for every state
+/// (NaN included). Flights test a hit every step; the root's latency was a tenth of it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HitTest {
+    radius_m: f64,
+    below_m2: f64,
+}
+
+impl HitTest {
+    pub fn new(radius_m: f64) -> Self {
+        let below_m2 = if radius_m > 0.0 {
+            // r² is within an ulp or two of the least square whose root reaches r.
+            let mut s = radius_m * radius_m;
+            while s > 0.0 && s.next_down().sqrt() >= radius_m {
+                s = s.next_down();
+            }
+            while s.sqrt() < radius_m {
+                s = s.next_up();
+            }
+            s
+        } else {
+            // No root is below a radius of 0 or less, nor below NaN; no square below 0
+            // (or NaN) either.
+            radius_m.max(0.0)
+        };
+        Self { radius_m, below_m2 }
+    }
+
+    /// The radius it tests, m.
+    pub fn radius_m(&self) -> f64 {
+        self.radius_m
+    }
+
+    /// `World::is_within(state, target, radius_m)`, bit for bit.
+    #[inline]
+    pub fn is_within(&self, state: &State, target: Target) -> bool {
+        let dx = state.x_m - target.x_m;
+        let dy = state.y_m - target.y_m;
+        dx * dx + dy * dy < self.below_m2
+    }
+}
+
 /// The screen shrunk by a band along its edges ([`World::band`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Band {
@@ -144,6 +189,8 @@ pub struct TargetQueue<'a> {
     targets: &'a [Target],
     next: usize,
     end: Target,
+    /// The hit test of the last world updated with, made again if its radius changes.
+    hit: HitTest,
 }
 
 impl<'a> TargetQueue<'a> {
@@ -152,6 +199,7 @@ impl<'a> TargetQueue<'a> {
             targets,
             next: 0,
             end: Target::ORIGIN,
+            hit: HitTest::new(World::default().hit_radius_m),
         }
     }
 
@@ -195,9 +243,13 @@ impl<'a> TargetQueue<'a> {
 
     /// Applies the seed's post-step rule: if the state is within the hit radius of the
     /// current target, that target is consumed. Returns whether it was.
+    #[inline]
     pub fn update(&mut self, world: &World, state: &State) -> bool {
+        if self.hit.radius_m.to_bits() != world.hit_radius_m.to_bits() {
+            self.hit = HitTest::new(world.hit_radius_m);
+        }
         match self.current() {
-            Some(target) if world.is_hit(state, target) => {
+            Some(target) if self.hit.is_within(state, target) => {
                 self.next += 1;
                 true
             }
@@ -251,6 +303,60 @@ mod tests {
             "0.5 m exactly"
         );
         assert!(World::is_within(&off(0.3, 0.4), Target::ORIGIN, 0.5001));
+    }
+
+    /// The test without the root answers as the seed's, at and around the boundary square
+    /// of every radius and for any offset.
+    #[test]
+    fn a_hit_test_without_the_root_is_the_seeds() {
+        let at = |x_m, y_m| State {
+            x_m,
+            y_m,
+            ..State::START
+        };
+        let radii = [0.1, 0.05, 0.3, 1e-3, 1.0, 7.0, 1e-160, 1e160, f64::MAX];
+        let odd = [0.0, -0.0, -0.1, f64::NAN, f64::INFINITY, f64::MIN_POSITIVE];
+        for radius_m in radii.into_iter().chain(odd) {
+            let hit = HitTest::new(radius_m);
+            let mut square = hit.below_m2;
+            for _ in 0..3 {
+                square = square.next_down();
+            }
+            // Squares around the threshold, as offsets along x from the origin.
+            for _ in 0..7 {
+                let state = at(square.sqrt(), 0.0);
+                assert_eq!(
+                    hit.is_within(&state, Target::ORIGIN),
+                    World::is_within(&state, Target::ORIGIN, radius_m),
+                    "radius {radius_m}, square {square:e}"
+                );
+                square = square.next_up();
+            }
+            for state in [at(f64::NAN, 0.0), at(f64::INFINITY, 0.0), at(0.0, 0.0)] {
+                assert_eq!(
+                    hit.is_within(&state, Target::ORIGIN),
+                    World::is_within(&state, Target::ORIGIN, radius_m),
+                    "radius {radius_m}, {state:?}"
+                );
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn any_offset_hits_as_the_seeds_test(
+            x_m in -1.0f64..1.0,
+            y_m in -1.0f64..1.0,
+            target_x_m in -1.0f64..1.0,
+            radius_m in 0.0f64..2.0,
+        ) {
+            let state = State { x_m, y_m, ..State::START };
+            let target = Target::new(target_x_m, 0.25);
+            proptest::prop_assert_eq!(
+                HitTest::new(radius_m).is_within(&state, target),
+                World::is_within(&state, target, radius_m)
+            );
+        }
     }
 
     #[test]

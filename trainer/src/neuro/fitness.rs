@@ -108,12 +108,16 @@ pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
     );
     let mut stopped = Vec::new();
     while steps > 0 && lockstep.any_flying() {
-        lockstep.step(policy, |lane, flight, step| {
-            if !scorers[lane].score(&step, &flight.state()) {
-                hits[lane] = flight.hits();
-                stopped.push(lane);
-            }
-        });
+        lockstep.step(
+            policy,
+            #[inline(always)]
+            |lane, flight, step| {
+                if !scorers[lane].score(&step, &flight.state()) {
+                    hits[lane] = flight.hits();
+                    stopped.push(lane);
+                }
+            },
+        );
         for lane in stopped.drain(..) {
             lockstep.stop(lane);
         }
@@ -165,14 +169,22 @@ impl Scorer {
     }
 
     /// Adds a step that left the drone in `state`; false once the flight is over.
-    #[inline]
+    #[inline(always)]
     fn score(&mut self, step: &Step, state: &State) -> bool {
         self.flown += 1;
         if step.hit {
             self.reward += self.hit;
         }
         let (dx, dy) = (step.target.x_m - state.x_m, step.target.y_m - state.y_m);
-        let distance_m = (dx * dx + dy * dy).sqrt();
+        let squared_m2 = dx * dx + dy * dy;
+        let distance_m = if self.distance_weight == 0.0 && self.progress_per_m == 0.0 {
+            // Only multiplied by a zero weight below, where the square gives the bits the
+            // root would (0 for any finite value, NaN for an infinite or NaN one): the root's
+            // latency was a tenth of the evolution strategy's run.
+            squared_m2
+        } else {
+            squared_m2.sqrt()
+        };
         // Subtracted term by term: the order of these sums is part of the shipped results.
         self.reward -= self.distance_weight * distance_m;
         if self.progress_per_m != 0.0 {
