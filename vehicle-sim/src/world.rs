@@ -99,7 +99,7 @@ impl World {
 /// compared with the least square whose root reaches the radius. The root is correctly
 /// rounded and so never decreases as the square grows: below that square every root is
 /// below the radius, and from it on none is, so the answer is the seed's for every state
-/// (NaN included). Flights test a hit every step; the root's latency was a tenth of it.
+/// (NaN included). Every offline flight tests a hit every step.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HitTest {
     radius_m: f64,

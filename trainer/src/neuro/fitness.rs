@@ -179,8 +179,8 @@ impl Scorer {
         let squared_m2 = dx * dx + dy * dy;
         let distance_m = if self.distance_weight == 0.0 && self.progress_per_m == 0.0 {
             // Only multiplied by a zero weight below, where the square gives the bits the
-            // root would (0 for any finite value, NaN for an infinite or NaN one): the root's
-            // latency was a tenth of the evolution strategy's run.
+            // root would (0 for any finite value, NaN for an infinite or NaN one), without a
+            // root to wait for every step.
             squared_m2
         } else {
             squared_m2.sqrt()
