@@ -241,12 +241,19 @@ impl<'a> TargetQueue<'a> {
         self.next >= self.targets.len()
     }
 
+    /// A new radius's hit test, out of the line every step runs.
+    #[cold]
+    #[inline(never)]
+    fn retest(&mut self, radius_m: f64) {
+        self.hit = HitTest::new(radius_m);
+    }
+
     /// Applies the seed's post-step rule: if the state is within the hit radius of the
     /// current target, that target is consumed. Returns whether it was.
     #[inline]
     pub fn update(&mut self, world: &World, state: &State) -> bool {
         if self.hit.radius_m.to_bits() != world.hit_radius_m.to_bits() {
-            self.hit = HitTest::new(world.hit_radius_m);
+            self.retest(world.hit_radius_m);
         }
         match self.current() {
             Some(target) if self.hit.is_within(state, target) => {
