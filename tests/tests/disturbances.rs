@@ -105,15 +105,26 @@ fn the_estimators_wind_reaches_the_ground_station_in_wind_cov() {
         .start();
     let mut gcs = GcsClient::listen(stack.gcs_ports[0]);
     // The filter needs a few seconds of sim time to find the wind; the sim runs faster than
-    // real time, WIND_COV comes at 1 Hz of wall time.
-    let settled = gcs.wait_for(Duration::from_secs(60), |message| match message {
-        sitl_link::MavMessage::WIND_COV(w) if w.time_usec > 20_000_000 => Some(w.clone()),
-        _ => None,
-    });
-    let wind = settled.expect("a WIND_COV after 20 s of sim time");
+    // real time, WIND_COV comes at 1 Hz of wall time, so reports are many sim seconds apart.
+    // One report's error is up to about 0.04 m/s (its own sigma is 0.047): judged alone, one
+    // run in ten failed; the mean of four is within 0.03 m/s.
+    let mut reports = Vec::new();
+    while reports.len() < 4 {
+        let settled = gcs.wait_for(Duration::from_secs(60), |message| match message {
+            sitl_link::MavMessage::WIND_COV(w) if w.time_usec > 20_000_000 => Some(w.clone()),
+            _ => None,
+        });
+        let wind = settled.expect("a WIND_COV after 20 s of sim time");
+        assert!(wind.wind_y == 0.0, "{wind:?}");
+        assert!(wind.var_horiz > 0.0 && wind.var_horiz < 0.01, "{wind:?}");
+        reports.push(wind);
+    }
+    let mean = |of: fn(&mavlink::dialects::common::WIND_COV_DATA) -> f32| {
+        reports.iter().map(of).sum::<f32>() / reports.len() as f32
+    };
+    let (north, down) = (mean(|w| w.wind_x), mean(|w| w.wind_z));
     assert!(
-        (wind.wind_x - 0.1).abs() < 0.03 && wind.wind_y == 0.0 && wind.wind_z.abs() < 0.03,
-        "{wind:?}"
+        (north - 0.1).abs() < 0.03 && down.abs() < 0.03,
+        "mean north {north}, down {down} of {reports:?}"
     );
-    assert!(wind.var_horiz > 0.0 && wind.var_horiz < 0.01, "{wind:?}");
 }
