@@ -82,10 +82,16 @@ impl World {
     /// also needs it computes it once.
     #[inline]
     pub fn distance_m(state: &State, target: Target) -> f64 {
+        // sqrt(dx²+dy²) rather than hypot: the same rounding as the seed at the boundary.
+        Self::squared_distance_m2(state, target).sqrt()
+    }
+
+    /// The square under [`World::distance_m`]'s root, m².
+    #[inline]
+    pub fn squared_distance_m2(state: &State, target: Target) -> f64 {
         let dx = state.x_m - target.x_m;
         let dy = state.y_m - target.y_m;
-        // sqrt(dx²+dy²) rather than hypot: the same rounding as the seed at the boundary.
-        (dx * dx + dy * dy).sqrt()
+        dx * dx + dy * dy
     }
 
     /// The seed's hit test with this world's radius.
@@ -126,17 +132,10 @@ impl HitTest {
         Self { radius_m, below_m2 }
     }
 
-    /// The radius it tests, m.
-    pub fn radius_m(&self) -> f64 {
-        self.radius_m
-    }
-
     /// `World::is_within(state, target, radius_m)`, bit for bit.
     #[inline]
     pub fn is_within(&self, state: &State, target: Target) -> bool {
-        let dx = state.x_m - target.x_m;
-        let dy = state.y_m - target.y_m;
-        dx * dx + dy * dy < self.below_m2
+        World::squared_distance_m2(state, target) < self.below_m2
     }
 }
 
