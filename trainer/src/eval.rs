@@ -444,8 +444,8 @@ pub fn fly_lockstep<P: BatchPolicy + ?Sized>(
     let mut scorings = vec![Scoring::new(sim, settings); sets.len()];
     let mut ended = Vec::new();
     for index in 0..scorings[0].steps {
-        flights.step(policy, |lane, flight, step| {
-            if !scorings[lane].record(index, &step, &flight.state()) {
+        flights.step(policy, |lane, _, step| {
+            if !scorings[lane].record(index, &step, &step.state) {
                 ended.push(lane);
             }
         });

@@ -89,6 +89,9 @@ pub struct Step {
     pub hit: bool,
     /// The state after the step is on screen.
     pub in_bounds: bool,
+    /// The true state after the step (what [`Flight::state`] gives then), handed on from
+    /// registers: read back at once from the flight, it waits for its stores to land.
+    pub state: State,
 }
 
 /// A flight from the seed's start state through a target set.
@@ -276,6 +279,7 @@ impl<'a> Flight<'a> {
             target,
             hit,
             in_bounds: self.sim.world.in_bounds(&self.state),
+            state: self.state,
         }
     }
 
@@ -286,12 +290,15 @@ impl<'a> Flight<'a> {
         debug_assert!(self.disturbance.is_none());
         let target = self.seen.target;
         self.state = next;
-        let hit = self.queue.update(&self.sim.world, &self.state);
+        // Tested on `next`, not read back from `self.state`: the state is stored a field at a
+        // time, and reading two fields back at once waits for the stores to land.
+        let hit = self.queue.update(&self.sim.world, &next);
         Step {
             thrusts,
             target,
             hit,
-            in_bounds: self.sim.world.in_bounds(&self.state),
+            in_bounds: self.sim.world.in_bounds(&next),
+            state: next,
         }
     }
 

@@ -13,7 +13,9 @@ use serde::Serialize;
 use vehicle_sim::targets::{TargetArea, generate};
 use vehicle_sim::{SimConfig, State, Thrusts, step};
 
-use crate::flight::{Flight, Flights};
+use crate::flight::{Flight, FlightWorld, Flights};
+use crate::neuro::calm::calm_fitness;
+use crate::neuro::{FitnessFlight, NeuroRewards};
 
 /// Steps per second measured for one configuration (for a forward pass alone, a step is one
 /// state's pass; for the peak row, one multiply-add).
@@ -217,6 +219,14 @@ fn bench_batched(sim: &SimConfig, targets: &[vehicle_sim::Target], steps: u64) -
             rows.push(against_peak(row.with_network(macs, Some(batch))));
         }
     }
+    // An ES generation's calm fitness flights (`neuro::calm`): eight networks, one a lane.
+    let row = measure("model+neural(8-64-2) ES lanes", steps / 10, |n| {
+        fly_es_lanes(&network, sim, targets, n);
+    });
+    rows.push(against_peak(row.with_network(
+        multiply_adds(&[8, 64, 2]),
+        Some(policy::batch::LANES),
+    )));
     // The model, hit test and policy together: lockstep flights of one network.
     for batch in [8, 64] {
         let row = measure("model+neural(8-64-2) lockstep", steps / 10, |n| {
@@ -262,6 +272,51 @@ fn chase_lockstep<P: BatchPolicy>(
         }
     }
     black_box((flights.flight(0).state(), flights.flight(lanes - 1).hits()));
+}
+
+/// At least `n` steps of eight networks near `network` (one a lane) flying fitness flights in
+/// still air side by side ([`crate::neuro::calm`]), each lane from its own target; a flight
+/// that leaves the screen ends there (charged past the early stop at once), and the group
+/// flies again until the steps are flown. Stopped lanes still ride in the pass, as in
+/// training; only the steps flown count.
+fn fly_es_lanes(network: &Network, sim: &SimConfig, targets: &[vehicle_sim::Target], n: u64) {
+    let lanes = policy::batch::LANES;
+    let networks: Vec<Network> = (0..lanes)
+        .map(|lane| {
+            let nudged = network
+                .parameters()
+                .iter()
+                .enumerate()
+                .map(|(i, p)| p + ((i * 31 + lane * 17) % 13) as f32 * 1e-3);
+            Network::new(network.topology(), nudged.collect()).expect("finite parameters")
+        })
+        .collect();
+    let network_refs: Vec<&Network> = networks.iter().collect();
+    let group = policy::batch::NetworkLanes::new(&network_refs);
+    let per_lane = targets.len() / lanes;
+    let flights: Vec<FitnessFlight> = (0..lanes)
+        .map(|lane| FitnessFlight {
+            targets: targets[lane * per_lane..(lane + 1) * per_lane].to_vec(),
+            delay_steps: 0,
+            look_ahead: 0,
+            world: FlightWorld::AsConfigured,
+        })
+        .collect();
+    let flight_refs: Vec<&FitnessFlight> = flights.iter().collect();
+    let rewards = NeuroRewards {
+        hit: 30.0,
+        distance_per_m_s: 0.0,
+        out_of_bounds_per_s: 1e6,
+        early_stop_below: 0.0,
+        progress_per_m: 0.0,
+    };
+    let mut flown = 0;
+    while flown < n {
+        let budget = (n - flown).div_ceil(lanes as u64);
+        let fitness = calm_fitness(&group, sim, &flight_refs, budget, &rewards);
+        flown += fitness.iter().map(|f| f.steps).sum::<u64>();
+        black_box(&fitness);
+    }
 }
 
 /// A tanh MLP with these hidden widths reading the look-ahead distilled network's features,

@@ -137,6 +137,13 @@ impl HitTest {
     pub fn is_within(&self, state: &State, target: Target) -> bool {
         World::squared_distance_m2(state, target) < self.below_m2
     }
+
+    /// The square a hit's squared distance ([`World::squared_distance_m2`]) is below: for
+    /// tests of many states side by side.
+    #[inline]
+    pub fn below_m2(&self) -> f64 {
+        self.below_m2
+    }
 }
 
 /// The screen shrunk by a band along its edges ([`World::band`]).

@@ -87,7 +87,7 @@ impl Tuning<'_> {
             steps += step.steps;
             let index = config.rounds as u64 + generation + 1;
             let mut message = format!(
-                "ES generation {}: training hits {}",
+                "ES generation {}: training hits {:.1}",
                 generation + 1,
                 step.reported.hits
             );
@@ -103,8 +103,7 @@ impl Tuning<'_> {
             curve.push(CurvePoint {
                 iteration: index,
                 // At the selection flights' length (the rounds' points), so one axis fits both.
-                mean_hits: step.reported.hits as f64 / tune.flights as f64
-                    * validation_steps as f64
+                mean_hits: step.reported.hits / tune.flights as f64 * validation_steps as f64
                     / tune_steps as f64,
                 mean_reward: step.reported.reward / tune.flights as f64,
                 exploration: tune.sigma,

@@ -188,7 +188,7 @@ fn the_tiny_run_trains_what_it_trained_when_recorded() {
             outcome.kept_round,
             outcome.kept_generation
         ),
-        (18_019_141_129_439_763_202, 75, 300_943, 0, None),
+        (3_107_041_971_054_526_200, 75, 300_743, 0, None),
         "{:?}",
         outcome.round_selection_hits
     );

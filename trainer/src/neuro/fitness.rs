@@ -2,8 +2,8 @@
 //! asked) and is scored by its rewards.
 
 use policy::{BatchPolicy, Network, NeuralPolicy, Policy};
+use vehicle_sim::SimConfig;
 use vehicle_sim::targets::Target;
-use vehicle_sim::{SimConfig, State};
 
 use super::config::NeuroRewards;
 use crate::flight::{Flight, FlightWorld, Flights, Step};
@@ -80,7 +80,7 @@ pub fn policy_fitness<P: Policy>(
     }
     loop {
         let step = flight.step(|observation| policy.act(observation));
-        if !scorer.score(&step, &flight.state()) {
+        if !scorer.score(&step) {
             return scorer.fitness(flight.hits());
         }
     }
@@ -112,7 +112,7 @@ pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
             policy,
             #[inline(always)]
             |lane, flight, step| {
-                if !scorers[lane].score(&step, &flight.state()) {
+                if !scorers[lane].score(&step) {
                     hits[lane] = flight.hits();
                     stopped.push(lane);
                 }
@@ -130,7 +130,7 @@ pub fn lockstep_fitness<P: BatchPolicy + ?Sized>(
 }
 
 impl FitnessFlight {
-    fn flight<'a>(&'a self, sim: &'a SimConfig) -> Flight<'a> {
+    pub(super) fn flight<'a>(&'a self, sim: &'a SimConfig) -> Flight<'a> {
         Flight::new(sim, &self.targets, self.delay_steps)
             .with_look_ahead(self.look_ahead)
             .in_world(self.world)
@@ -152,6 +152,13 @@ struct Scorer {
     before_m: Option<f64>,
 }
 
+/// A square root out of line: inlined, the compiler takes it every step and keeps or drops it
+/// afterwards, so the flights that skip it (no distance weight) would wait for it anyway.
+#[inline(never)]
+fn root(value: f64) -> f64 {
+    value.sqrt()
+}
+
 impl Scorer {
     fn new(sim: &SimConfig, steps: u64, rewards: &NeuroRewards) -> Self {
         let dt = sim.model.dt_secs;
@@ -168,9 +175,10 @@ impl Scorer {
         }
     }
 
-    /// Adds a step that left the drone in `state`; false once the flight is over.
+    /// Adds a step (which left the drone in `step.state`); false once the flight is over.
     #[inline(always)]
-    fn score(&mut self, step: &Step, state: &State) -> bool {
+    fn score(&mut self, step: &Step) -> bool {
+        let state = &step.state;
         self.flown += 1;
         if step.hit {
             self.reward += self.hit;
@@ -183,7 +191,7 @@ impl Scorer {
             // root to wait for every step.
             squared_m2
         } else {
-            squared_m2.sqrt()
+            root(squared_m2)
         };
         // Subtracted term by term: the order of these sums is part of the shipped results.
         self.reward -= self.distance_weight * distance_m;

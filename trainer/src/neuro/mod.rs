@@ -14,12 +14,15 @@
 //!
 //! - [`config`]: the hyper-parameters and rewards.
 //! - [`fitness`]: fitness flights.
+//! - [`calm`]: fitness flights in still air, eight report networks side by side.
 //! - [`search`]: random search and the evolution strategy.
 
+pub mod calm;
 pub mod config;
 pub mod fitness;
 pub mod search;
 
+use policy::batch::NetworkLanes;
 use policy::policy_file::{NeuralFile, Provenance};
 use policy::{Network, NeuralBatch, NeuralPolicy, PolicyFile};
 use rand::Rng;
@@ -168,14 +171,14 @@ impl Searches<'_> {
             self.generation_index += 1;
             self.curve.push(CurvePoint {
                 iteration: self.generation_index,
-                mean_hits: kept_fitness.hits as f64,
+                mean_hits: kept_fitness.hits,
                 mean_reward: kept_fitness.reward,
                 exploration: mutation,
             });
             progress.update(
                 self.generation_index,
                 &format!(
-                    "restart {}/{}, fitness {:.1}, hits {}{}",
+                    "restart {}/{}, fitness {:.1}, hits {:.1}{}",
                     restart + 1,
                     config.restarts,
                     kept_fitness.reward,
@@ -235,6 +238,10 @@ pub fn generation_fitness(
             let lane_networks: Vec<&Network> = lanes.iter().map(|&(n, _)| &networks[n]).collect();
             let lane_flights: Vec<&FitnessFlight> =
                 lanes.iter().map(|&(_, f)| &flights[f]).collect();
+            if lane_flights.iter().all(|f| calm::flies_calm(f, sim)) {
+                let networks = NetworkLanes::new(&lane_networks);
+                return calm::calm_fitness(&networks, sim, &lane_flights, steps, rewards);
+            }
             let mut policy = NeuralBatch::per_lane(&lane_networks);
             lockstep_fitness(&mut policy, sim, &lane_flights, steps, rewards)
         })

@@ -17,11 +17,39 @@ pub type Score<'a> = dyn Fn(&[Vec<f32>]) -> Vec<Fitness> + Sync + 'a;
 pub struct GenerationStep {
     /// Model steps flown.
     pub steps: u64,
-    /// Fitness shown on the curve: the kept network's (random search), the mean's (ES).
-    pub reported: Fitness,
+    /// What the curve shows: the kept network's fitness (random search), or the average of
+    /// the candidates' (ES: the mean itself is not flown).
+    pub reported: Reported,
     /// Random search: a candidate replaced the incumbent (ES: always false, the mean moves
     /// every generation).
     pub improved: bool,
+}
+
+/// A generation's fitness as its curve point shows it: hits and reward summed over its
+/// flights, of one network or averaged over the candidates.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reported {
+    pub hits: f64,
+    pub reward: f64,
+}
+
+impl Reported {
+    fn of(fitness: Fitness) -> Self {
+        Self {
+            hits: fitness.hits as f64,
+            reward: fitness.reward,
+        }
+    }
+
+    /// The candidates' average (0 for none). A diverged candidate's -inf reward makes the
+    /// average -inf, as it made the generation's.
+    fn average(flown: &[Fitness]) -> Self {
+        let count = flown.len().max(1) as f64;
+        Self {
+            hits: flown.iter().map(|f| f.hits as f64).sum::<f64>() / count,
+            reward: flown.iter().map(|f| f.reward).sum::<f64>() / count,
+        }
+    }
 }
 
 /// The report's generation: n uniform mutants of `best`; the best of them replaces it if it
@@ -63,7 +91,7 @@ pub(super) fn random_search_step(
             winner = Some(index);
         }
     }
-    let reported = winner.map_or(incumbent_fitness, |w| results[w].0);
+    let reported = Reported::of(winner.map_or(incumbent_fitness, |w| results[w].0));
     if let Some(params) = winner.and_then(|w| results[w].1.as_ref()) {
         best.clone_from(params);
     }
@@ -123,9 +151,11 @@ fn centred_ranks(rewards: &[f64]) -> Vec<f64> {
     ranks
 }
 
-/// One ES generation: n/2 antithetic pairs around `mean` (plus the mean itself, flown for the
-/// curve), then an Adam step along the rank-weighted perturbations.
-/// Perturbation `pair` draws from stream `stream0 + 1 + pair` of `seed`.
+/// One ES generation: n/2 antithetic pairs around `mean`, then an Adam step along the
+/// rank-weighted perturbations. Perturbation `pair` draws from stream `stream0 + 1 + pair` of
+/// `seed`. The mean itself is not flown: its fitness moves nothing, and flying it took a
+/// pass of eight lanes for one flight (a seventh of `neural.toml`'s generation).
+/// `score` gets the candidates in pair order, each pair's + then - perturbation.
 pub fn es_step(
     pairs: usize,
     seed: u64,
@@ -143,14 +173,10 @@ pub fn es_step(
             (0..count).map(|_| rng.sample(StandardNormal)).collect()
         })
         .collect();
-    // The mean first, then each pair's + and - perturbations.
-    let candidates: Vec<Vec<f32>> = (0..=2 * pairs)
+    let candidates: Vec<Vec<f32>> = (0..2 * pairs)
         .map(|index| {
-            if index == 0 {
-                return mean.to_vec();
-            }
-            let sign = if index % 2 == 1 { 1.0 } else { -1.0 };
-            let epsilon = &noises[(index - 1) / 2];
+            let sign = if index % 2 == 0 { 1.0 } else { -1.0 };
+            let epsilon = &noises[index / 2];
             mean.iter()
                 .zip(epsilon)
                 .map(|(&p, &e)| (f64::from(p) + sign * sigma * e) as f32)
@@ -160,7 +186,7 @@ pub fn es_step(
     let flown = score(&candidates);
     let steps = flown.iter().map(|f| f.steps).sum::<u64>();
     // A diverged flight scores -inf; ranks order it last without poisoning the arithmetic.
-    let ranks = centred_ranks(&flown[1..].iter().map(|f| f.reward).collect::<Vec<_>>());
+    let ranks = centred_ranks(&flown.iter().map(|f| f.reward).collect::<Vec<_>>());
     let mut gradient = vec![0.0f64; count];
     for (pair, epsilon) in noises.iter().enumerate() {
         let weight = ranks[2 * pair] - ranks[2 * pair + 1];
@@ -176,7 +202,7 @@ pub fn es_step(
     adam.ascend(mean, &gradient, learning_rate);
     GenerationStep {
         steps,
-        reported: flown[0],
+        reported: Reported::average(&flown),
         improved: false,
     }
 }
