@@ -15,7 +15,7 @@ use vehicle_sim::lanes::{F64s, Real};
 use vehicle_sim::{Drive, HitTest, Kinematics, ModelParams, SimConfig, State, Target};
 
 use super::config::NeuroRewards;
-use super::fitness::{Fitness, FitnessFlight};
+use super::fitness::{Fitness, FitnessFlight, StepWeights};
 
 /// One `f64` per lane.
 type Wide = F64s<LANES>;
@@ -77,24 +77,12 @@ fn fly(
     group.flown
 }
 
-/// The scorer's weights ([`super::fitness`]'s `Scorer`), per step.
-#[derive(Debug, Clone, Copy)]
-struct Weights {
-    hit: f64,
-    distance: f64,
-    out_of_bounds: f64,
-    progress_per_m: f64,
-    early_stop_below: f64,
-    /// The distance is only multiplied by a zero weight: its square gives the same bits.
-    root_free: bool,
-}
-
 /// Eight flights (lanes past the flights' count never fly).
 struct Group<'a> {
     model: ModelParams,
     /// The screen's edges: x min, x max, y min, y max, m.
     screen_m: [f64; 4],
-    weights: Weights,
+    weights: StepWeights,
     steps: u64,
     /// Steps taken (every flying lane has taken them all).
     taken: u64,
@@ -129,15 +117,7 @@ impl<'a> Group<'a> {
         steps: u64,
         rewards: &NeuroRewards,
     ) -> Self {
-        let dt = sim.model.dt_secs;
-        let weights = Weights {
-            hit: rewards.hit,
-            distance: rewards.distance_per_m_s * dt,
-            out_of_bounds: rewards.out_of_bounds_per_s * dt,
-            progress_per_m: rewards.progress_per_m,
-            early_stop_below: rewards.early_stop_below,
-            root_free: rewards.distance_per_m_s * dt == 0.0 && rewards.progress_per_m == 0.0,
-        };
+        let weights = StepWeights::new(sim, rewards);
         let lane_flight = |l: usize| flights.get(l).copied();
         let delay_steps: [usize; LANES] =
             std::array::from_fn(|l| lane_flight(l).map_or(0, |f| f.delay_steps));
@@ -283,7 +263,7 @@ impl<'a> Group<'a> {
         };
         // The scorer's sums, term by term in its order.
         let mut reward = select(&hit, self.reward + Wide::splat(w.hit), self.reward);
-        let distance_m = if w.root_free {
+        let distance_m = if w.root_free() {
             squared_m2
         } else {
             squared_m2.map(f64::sqrt)

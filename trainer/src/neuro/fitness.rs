@@ -137,14 +137,41 @@ impl FitnessFlight {
     }
 }
 
+/// The rewards as one step of `dt_secs` pays and charges them (the rates per second times
+/// the step): the fitness flights' scorer, alone or eight lanes at a time (`neuro::calm`).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct StepWeights {
+    pub hit: f64,
+    pub distance: f64,
+    pub out_of_bounds: f64,
+    pub progress_per_m: f64,
+    pub early_stop_below: f64,
+}
+
+impl StepWeights {
+    pub(super) fn new(sim: &SimConfig, rewards: &NeuroRewards) -> Self {
+        let dt = sim.model.dt_secs;
+        Self {
+            hit: rewards.hit,
+            distance: rewards.distance_per_m_s * dt,
+            out_of_bounds: rewards.out_of_bounds_per_s * dt,
+            progress_per_m: rewards.progress_per_m,
+            early_stop_below: rewards.early_stop_below,
+        }
+    }
+
+    /// Whether the distance is only multiplied by a zero weight: then its square gives the
+    /// bits the root would (0 for any finite value, NaN for an infinite or NaN one), without
+    /// a root to wait for every step.
+    pub(super) fn root_free(&self) -> bool {
+        self.distance == 0.0 && self.progress_per_m == 0.0
+    }
+}
+
 /// A fitness flight's running score, step by step.
 #[derive(Debug, Clone)]
 struct Scorer {
-    hit: f64,
-    distance_weight: f64,
-    out_of_bounds_weight: f64,
-    progress_per_m: f64,
-    early_stop_below: f64,
+    weights: StepWeights,
     steps: u64,
     reward: f64,
     flown: u64,
@@ -161,13 +188,8 @@ fn root(value: f64) -> f64 {
 
 impl Scorer {
     fn new(sim: &SimConfig, steps: u64, rewards: &NeuroRewards) -> Self {
-        let dt = sim.model.dt_secs;
         Self {
-            hit: rewards.hit,
-            distance_weight: rewards.distance_per_m_s * dt,
-            out_of_bounds_weight: rewards.out_of_bounds_per_s * dt,
-            progress_per_m: rewards.progress_per_m,
-            early_stop_below: rewards.early_stop_below,
+            weights: StepWeights::new(sim, rewards),
             steps,
             reward: 0.0,
             flown: 0,
@@ -178,43 +200,36 @@ impl Scorer {
     /// Adds a step (which left the drone in `step.state`); false once the flight is over.
     #[inline(always)]
     fn score(&mut self, step: &Step) -> bool {
-        let state = &step.state;
+        let (w, state) = (self.weights, &step.state);
         self.flown += 1;
         if step.hit {
-            self.reward += self.hit;
+            self.reward += w.hit;
         }
         let (dx, dy) = (step.target.x_m - state.x_m, step.target.y_m - state.y_m);
         let squared_m2 = dx * dx + dy * dy;
-        let distance_m = if self.distance_weight == 0.0 && self.progress_per_m == 0.0 {
-            // Only multiplied by a zero weight below, where the square gives the bits the
-            // root would (0 for any finite value, NaN for an infinite or NaN one), without a
-            // root to wait for every step.
+        let distance_m = if w.root_free() {
             squared_m2
         } else {
             root(squared_m2)
         };
         // Subtracted term by term: the order of these sums is part of the shipped results.
-        self.reward -= self.distance_weight * distance_m;
-        if self.progress_per_m != 0.0 {
+        self.reward -= w.distance * distance_m;
+        if w.progress_per_m != 0.0 {
             if let Some(before_m) = self.before_m {
-                self.reward += self.progress_per_m * (before_m - distance_m);
+                self.reward += w.progress_per_m * (before_m - distance_m);
             }
             self.before_m = (!step.hit).then_some(distance_m);
         }
         if !step.in_bounds {
-            self.reward -= self.out_of_bounds_weight;
+            self.reward -= w.out_of_bounds;
         }
         if !state.is_finite() {
             self.reward = f64::NEG_INFINITY;
             return false;
         }
-        if self.reward < self.early_stop_below {
-            let last_step = -self.distance_weight * distance_m
-                - if step.in_bounds {
-                    0.0
-                } else {
-                    self.out_of_bounds_weight
-                };
+        if self.reward < w.early_stop_below {
+            let last_step =
+                -w.distance * distance_m - if step.in_bounds { 0.0 } else { w.out_of_bounds };
             self.reward += last_step * (self.steps - self.flown) as f64;
             return false;
         }
