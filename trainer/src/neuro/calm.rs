@@ -90,7 +90,11 @@ struct Group<'a> {
     /// The last states, slot `t % len` holding step `t`'s (the start state before the
     /// flight is that old): a lane's delay line reads the slot of its delay.
     history: Vec<Kinematics<Wide>>,
+    /// The slot this step's state goes to (`taken % history.len()`).
+    slot: usize,
     delay_steps: [usize; LANES],
+    /// Every lane sees states of the same age.
+    delays_alike: bool,
     targets: [&'a [Target]; LANES],
     /// Each lane's hits so far (the index of its current target).
     hits: [usize; LANES],
@@ -119,8 +123,13 @@ impl<'a> Group<'a> {
     ) -> Self {
         let weights = StepWeights::new(sim, rewards);
         let lane_flight = |l: usize| flights.get(l).copied();
-        let delay_steps: [usize; LANES] =
-            std::array::from_fn(|l| lane_flight(l).map_or(0, |f| f.delay_steps));
+        // Lanes past the flights' count take the first flight's delay, so a part-filled group
+        // of flights of one age reads one slot too.
+        let delay_steps: [usize; LANES] = std::array::from_fn(|l| {
+            lane_flight(l)
+                .or(flights.first().copied())
+                .map_or(0, |f| f.delay_steps)
+        });
         let longest = delay_steps.iter().copied().max().unwrap_or(0);
         let targets: [&[Target]; LANES] =
             std::array::from_fn(|l| lane_flight(l).map_or(&[][..], |f| f.targets.as_slice()));
@@ -134,7 +143,9 @@ impl<'a> Group<'a> {
             taken: 0,
             state: Kinematics::splat(State::START),
             history: vec![Kinematics::splat(State::START); longest + 1],
+            slot: 0,
             delay_steps,
+            delays_alike: delay_steps.iter().all(|&d| d == delay_steps[0]),
             targets,
             hits: [0; LANES],
             aim_x_m: Wide::splat(0.0),
@@ -171,16 +182,22 @@ impl<'a> Group<'a> {
     #[inline(always)]
     fn seen(&mut self) -> Kinematics<Wide> {
         let len = self.history.len();
-        let now = (self.taken % len as u64) as usize;
+        let now = self.slot;
+        self.slot = if now + 1 == len { 0 } else { now + 1 };
         self.history[now] = self.state;
         if len == 1 {
             return self.state;
         }
         // `(now - delay) mod len` without a division per lane.
-        let slot: [usize; LANES] = std::array::from_fn(|l| {
-            let back = now + len - self.delay_steps[l];
+        let back = |delay: usize| {
+            let back = now + len - delay;
             if back >= len { back - len } else { back }
-        });
+        };
+        if self.delays_alike {
+            // Every lane the same age (an ES generation's flight): one slot, whole.
+            return self.history[back(self.delay_steps[0])];
+        }
+        let slot: [usize; LANES] = std::array::from_fn(|l| back(self.delay_steps[l]));
         let history = &self.history;
         let lanes = |field: fn(&Kinematics<Wide>) -> &Wide| {
             Wide::from_fn(|l| field(&history[slot[l]]).lane(l))
@@ -402,13 +419,17 @@ mod tests {
                     hidden_activation: activation,
                     ..Topology::REPORT
                 };
-                for &(count, targets, steps) in &[
-                    (8, 100, 3000),
-                    (8, 4, 3000),
-                    (5, 60, 2000),
-                    (8, 40, 0),
-                    (1, 20, 500),
+                // (flights, targets each, steps, one delay for all: an ES generation's groups)
+                for &(count, targets, steps, alike) in &[
+                    (8, 100, 3000, false),
+                    (8, 100, 3000, true),
+                    (8, 4, 3000, false),
+                    (5, 60, 2000, false),
+                    (5, 60, 2000, true),
+                    (8, 40, 0, false),
+                    (1, 20, 500, false),
                 ] {
+                    let shared_delay = rng.random_range(1..=4);
                     let networks: Vec<Network> = (0..count)
                         .map(|lane| {
                             let sigma = [0.0, 0.02, 0.05, 0.1, 0.2, 0.4, 1.0, 3.0][lane];
@@ -422,7 +443,11 @@ mod tests {
                     let flights: Vec<FitnessFlight> = (0..count)
                         .map(|_| FitnessFlight {
                             targets: generate_with(&mut rng, targets, TargetArea::default()),
-                            delay_steps: rng.random_range(0..=4),
+                            delay_steps: if alike {
+                                shared_delay
+                            } else {
+                                rng.random_range(0..=4)
+                            },
                             look_ahead: 0,
                             world: FlightWorld::AsConfigured,
                         })
