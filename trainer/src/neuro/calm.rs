@@ -12,13 +12,19 @@
 use policy::NeuralPolicy;
 use policy::batch::{BatchScratch, LANES, Lanes, NetworkLanes};
 use vehicle_sim::lanes::{F64s, Real};
-use vehicle_sim::{Drive, HitTest, Kinematics, ModelParams, SimConfig, State, Target};
+use vehicle_sim::{Band, Drive, HitTest, Kinematics, ModelParams, SimConfig, State, Target};
 
 use super::config::NeuroRewards;
 use super::fitness::{Fitness, FitnessFlight, StepWeights};
 
 /// One `f64` per lane.
 type Wide = F64s<LANES>;
+
+/// Lane `l` of `yes` where `mask[l]`, else of `no`.
+#[inline(always)]
+fn select(mask: &[bool; LANES], yes: Wide, no: Wide) -> Wide {
+    Wide::from_fn(|l| if mask[l] { yes.lane(l) } else { no.lane(l) })
+}
 
 /// Whether `flight` meets no disturbance (its world is still air), so it can fly here.
 pub fn flies_calm(flight: &FitnessFlight, sim: &SimConfig) -> bool {
@@ -80,8 +86,8 @@ fn fly(
 /// Eight flights (lanes past the flights' count never fly).
 struct Group<'a> {
     model: ModelParams,
-    /// The screen's edges: x min, x max, y min, y max, m.
-    screen_m: [f64; 4],
+    /// The screen, edges included (`World::in_bounds`, branch-free for lanes).
+    screen: Band,
     weights: StepWeights,
     steps: u64,
     /// Steps taken (every flying lane has taken them all).
@@ -134,10 +140,9 @@ impl<'a> Group<'a> {
         let targets: [&[Target]; LANES] =
             std::array::from_fn(|l| lane_flight(l).map_or(&[][..], |f| f.targets.as_slice()));
         let below_m2 = HitTest::new(sim.world.hit_radius_m).below_m2();
-        let world = &sim.world;
         let mut group = Self {
             model: sim.model,
-            screen_m: [world.x_min_m, world.x_max_m, world.y_min_m, world.y_max_m],
+            screen: sim.world.band(0.0),
             weights,
             steps,
             taken: 0,
@@ -237,15 +242,7 @@ impl<'a> Group<'a> {
         let next = vehicle_sim::step_lanes(&self.model, &self.state, &drive);
         // Stopped lanes rest at the start, so their states never take the model's slow path.
         let resting = Kinematics::<Wide>::splat(State::START);
-        let keep = |next: Wide, rest: Wide| {
-            Wide::from_fn(|l| {
-                if self.flying[l] {
-                    next.lane(l)
-                } else {
-                    rest.lane(l)
-                }
-            })
-        };
+        let keep = |next: Wide, rest: Wide| select(&self.flying, next, rest);
         self.state = Kinematics {
             x_m: keep(next.x_m, resting.x_m),
             y_m: keep(next.y_m, resting.y_m),
@@ -270,14 +267,8 @@ impl<'a> Group<'a> {
         let squared_m2 = dx * dx + dy * dy;
         let hit: [bool; LANES] =
             std::array::from_fn(|l| self.flying[l] && squared_m2.lane(l) < self.below_m2.lane(l));
-        let [x_min, x_max, y_min, y_max] = self.screen_m;
-        let in_bounds: [bool; LANES] = std::array::from_fn(|l| {
-            let (x, y) = (next.x_m.lane(l), next.y_m.lane(l));
-            (x_min <= x) & (x <= x_max) & (y_min <= y) & (y <= y_max)
-        });
-        let select = |mask: &[bool; LANES], yes: Wide, no: Wide| {
-            Wide::from_fn(|l| if mask[l] { yes.lane(l) } else { no.lane(l) })
-        };
+        let in_bounds: [bool; LANES] =
+            std::array::from_fn(|l| self.screen.contains(next.x_m.lane(l), next.y_m.lane(l)));
         // The scorer's sums, term by term in its order.
         let mut reward = select(&hit, self.reward + Wide::splat(w.hit), self.reward);
         let distance_m = if w.root_free() {
