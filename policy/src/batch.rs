@@ -37,6 +37,17 @@ pub fn groups_for(states: usize) -> usize {
 trait Weights {
     /// Parameters `start..start + N` for each lane (one bounds check for the block).
     fn block<const N: usize>(&self, start: usize) -> [Lanes; N];
+
+    /// Parameters held.
+    fn len(&self) -> usize;
+
+    /// Parameter `index` for each lane, in a register.
+    ///
+    /// # Safety
+    /// `index < self.len()`, and the CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[allow(unsafe_code)]
+    unsafe fn lanes_avx2(&self, index: usize) -> std::arch::x86_64::__m256;
 }
 
 /// Every lane flies the same network (flights of one policy).
@@ -54,6 +65,22 @@ impl Weights for Shared<'_> {
         }
         block
     }
+
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(unsafe_code)]
+    unsafe fn lanes_avx2(&self, index: usize) -> std::arch::x86_64::__m256 {
+        // SAFETY: `index` is in bounds (the caller's promise).
+        #[allow(unsafe_code)]
+        unsafe {
+            std::arch::x86_64::_mm256_broadcast_ss(self.0.get_unchecked(index))
+        }
+    }
 }
 
 /// Each lane its own network (the candidates of an evolution strategy).
@@ -64,13 +91,46 @@ impl Weights for PerLane<'_> {
     fn block<const N: usize>(&self, start: usize) -> [Lanes; N] {
         *<&[Lanes; N]>::try_from(&self.0[start..start + N]).expect("N values")
     }
+
+    fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    #[allow(unsafe_code)]
+    unsafe fn lanes_avx2(&self, index: usize) -> std::arch::x86_64::__m256 {
+        // SAFETY: `index` is in bounds (the caller's promise); `loadu` needs no alignment.
+        #[allow(unsafe_code)]
+        unsafe {
+            std::arch::x86_64::_mm256_loadu_ps(self.0.get_unchecked(index).as_ptr())
+        }
+    }
 }
 
 /// `out[o] = bias[o] + dot(column o, x)` for one group, with input-major weights (`weights +
 /// i * n_out + o`) and the biases at `biases + o`: the sum [`crate::neural::dot`] makes,
-/// eight partial sums (input `i` into sum `i % 8`) then the remainder.
+/// eight partial sums (input `i` into sum `i % 8`) then the remainder. `AVX2`: the
+/// [`dense_avx2`] copy, only ever set in the `*_avx2` functions (which run where the CPU
+/// has it).
 #[inline(always)]
-fn dot_layer<W: Weights>(w: &W, weights: usize, biases: usize, x: &[Lanes], out: &mut [Lanes]) {
+fn dot_layer<W: Weights, const AVX2: bool>(
+    w: &W,
+    weights: usize,
+    biases: usize,
+    x: &[Lanes],
+    out: &mut [Lanes],
+) {
+    #[cfg(target_arch = "x86_64")]
+    if AVX2 {
+        // SAFETY: `AVX2` is set only where the CPU has it.
+        #[allow(unsafe_code)]
+        unsafe {
+            dense_avx2::layer(w, weights, biases, x, out)
+        };
+        return;
+    }
     let n_out = out.len();
     let mut o = 0;
     // Eight outputs at a time: eight independent chains of additions keep both adders busy.
@@ -170,6 +230,210 @@ fn dot_block<W: Weights, const OB: usize>(
     }
 }
 
+/// [`dot_layer`] in AVX2 registers: the same partial sums in the same order, with every
+/// bounds check made once per layer instead of once per weight. The portable loops, compiled
+/// for AVX2, kept the output layer's partial sums on the stack lane by lane and checked the
+/// weights' bounds twice per input (`trainer bench-sim`'s pass rows: the difference).
+#[cfg(target_arch = "x86_64")]
+#[allow(unsafe_code)]
+mod dense_avx2 {
+    use std::arch::x86_64::*;
+
+    use super::{Lanes, Weights};
+    use crate::mlp::empty_sum;
+
+    /// [`super::dot_layer`], bit for bit.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn layer<W: Weights>(
+        w: &W,
+        weights: usize,
+        biases: usize,
+        x: &[Lanes],
+        out: &mut [Lanes],
+    ) {
+        let (n_in, n_out) = (x.len(), out.len());
+        assert!(
+            weights + n_in * n_out <= w.len() && biases + n_out <= w.len(),
+            "a layer's parameters within the network's"
+        );
+        let layer = Layer {
+            w,
+            weights,
+            biases,
+            n_out,
+            x,
+            whole: n_in / 8 * 8,
+        };
+        let mut o = 0;
+        while o + 8 <= n_out {
+            // SAFETY: outputs `o..o + 8` and every input are in bounds (checked above).
+            let sums = unsafe { layer.block(o) };
+            for (b, sum) in sums.into_iter().enumerate() {
+                store(&mut out[o + b], sum);
+            }
+            o += 8;
+        }
+        while o < n_out {
+            // SAFETY: output `o` and every input are in bounds (checked above).
+            let sum = unsafe { layer.one(o) };
+            store(&mut out[o], sum);
+            o += 1;
+        }
+    }
+
+    struct Layer<'a, W> {
+        w: &'a W,
+        weights: usize,
+        biases: usize,
+        n_out: usize,
+        x: &'a [Lanes],
+        /// Inputs in whole eights: those go to the eight partial sums, the rest to the
+        /// remainder.
+        whole: usize,
+    }
+
+    impl<W: Weights> Layer<'_, W> {
+        /// Input `i`'s lanes. Safety: `i < x.len()`.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn input(&self, i: usize) -> __m256 {
+            // SAFETY: `i` is in bounds (the caller's promise); `loadu` needs no alignment.
+            unsafe { _mm256_loadu_ps(self.x.get_unchecked(i).as_ptr()) }
+        }
+
+        /// The weight from input `i` to output `o`. Safety: both in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn weight(&self, i: usize, o: usize) -> __m256 {
+            // SAFETY: within the layer's parameters, checked in `layer`.
+            unsafe { self.w.lanes_avx2(self.weights + i * self.n_out + o) }
+        }
+
+        /// Partial sums `first_k..first_k + K` of outputs `first..first + OB`: sum `k` adds
+        /// input `k`, `k + 8`, ... to 0.0, in that order. Safety: outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn partials<const OB: usize, const K: usize>(
+            &self,
+            first: usize,
+            first_k: usize,
+        ) -> [[__m256; OB]; K] {
+            let mut acc = [[_mm256_setzero_ps(); OB]; K];
+            let mut eight = 0;
+            while eight < self.whole {
+                for (k, acc) in acc.iter_mut().enumerate() {
+                    let i = eight + first_k + k;
+                    // SAFETY: `i < whole <= n_in`; outputs the caller's promise.
+                    let xi = unsafe { self.input(i) };
+                    for (b, acc) in acc.iter_mut().enumerate() {
+                        let wv = unsafe { self.weight(i, first + b) };
+                        *acc = _mm256_add_ps(*acc, _mm256_mul_ps(wv, xi));
+                    }
+                }
+                eight += 8;
+            }
+            acc
+        }
+
+        /// The inputs past the whole eights, added to `empty_sum()` in order.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn remainder<const OB: usize>(&self, first: usize) -> [__m256; OB] {
+            let mut acc = [_mm256_set1_ps(empty_sum()); OB];
+            for i in self.whole..self.x.len() {
+                // SAFETY: `i < n_in`; outputs the caller's promise.
+                let xi = unsafe { self.input(i) };
+                for (b, acc) in acc.iter_mut().enumerate() {
+                    let wv = unsafe { self.weight(i, first + b) };
+                    *acc = _mm256_add_ps(*acc, _mm256_mul_ps(wv, xi));
+                }
+            }
+            acc
+        }
+
+        /// Output `o`'s bias. Safety: `o` in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn bias(&self, o: usize) -> __m256 {
+            // SAFETY: within the layer's biases, checked in `layer`.
+            unsafe { self.w.lanes_avx2(self.biases + o) }
+        }
+
+        /// Partial sum `k` of outputs `first..first + 8`. Safety: the outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn partial(&self, first: usize, k: usize) -> [__m256; 8] {
+            // SAFETY: the caller's promise.
+            let [sums] = unsafe { self.partials::<8, 1>(first, k) };
+            sums
+        }
+
+        /// Outputs `first..first + 8`: each partial sum one pass over its inputs with eight
+        /// outputs' chains side by side, combined as `neural::eight_and_remainder` does.
+        /// Safety: the outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn block(&self, first: usize) -> [__m256; 8] {
+            // SAFETY: the outputs are the caller's promise.
+            let (low, high) = unsafe {
+                let s04 = add8(self.partial(first, 0), self.partial(first, 4));
+                let s15 = add8(self.partial(first, 1), self.partial(first, 5));
+                let low = add8(s04, s15);
+                let s26 = add8(self.partial(first, 2), self.partial(first, 6));
+                let s37 = add8(self.partial(first, 3), self.partial(first, 7));
+                (low, add8(s26, s37))
+            };
+            let remainder = unsafe { self.remainder::<8>(first) };
+            let sum = add8(add8(low, high), remainder);
+            let mut out = sum;
+            for (b, out) in out.iter_mut().enumerate() {
+                let bias = unsafe { self.bias(first + b) };
+                *out = _mm256_add_ps(bias, sum[b]);
+            }
+            out
+        }
+
+        /// Output `o` alone (an output layer's two): its eight partial sums advance together,
+        /// eight independent chains. Safety: `o` in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn one(&self, o: usize) -> __m256 {
+            let (p, [remainder], bias) = unsafe {
+                (
+                    self.partials::<1, 8>(o, 0),
+                    self.remainder::<1>(o),
+                    self.bias(o),
+                )
+            };
+            let [[p0], [p1], [p2], [p3], [p4], [p5], [p6], [p7]] = p;
+            let low = _mm256_add_ps(_mm256_add_ps(p0, p4), _mm256_add_ps(p1, p5));
+            let high = _mm256_add_ps(_mm256_add_ps(p2, p6), _mm256_add_ps(p3, p7));
+            _mm256_add_ps(bias, _mm256_add_ps(_mm256_add_ps(low, high), remainder))
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn add8(a: [__m256; 8], b: [__m256; 8]) -> [__m256; 8] {
+        let mut sum = a;
+        for (s, b) in sum.iter_mut().zip(b) {
+            *s = _mm256_add_ps(*s, b);
+        }
+        sum
+    }
+
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    fn store(out: &mut Lanes, value: __m256) {
+        // SAFETY: `out` is eight writable `f32`s; `storeu` needs no alignment.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), value) };
+    }
+}
+
 /// Lane-wise `a + b`.
 #[inline(always)]
 fn add(a: Lanes, b: Lanes) -> Lanes {
@@ -223,6 +487,15 @@ fn sequential_block<W: Weights, const OB: usize>(
         }
     }
     out[first..first + OB].copy_from_slice(&acc);
+}
+
+/// [`activate`] of one state's values, eight to a register where the CPU has AVX2 (sigmoid
+/// and tanh; the same bits): one pass's units side by side, as a batch's lanes are.
+#[inline(always)]
+pub(crate) fn activate_wide(values: &mut [f32], activation: Activation) {
+    let (eights, rest) = values.as_chunks_mut::<LANES>();
+    activate_lanes(eights, activation);
+    activate(rest, activation);
 }
 
 #[inline(always)]
@@ -404,7 +677,7 @@ impl Mlp {
             };
             return;
         }
-        mlp_batch(self, inputs, outputs, scratch);
+        mlp_batch::<false>(self, inputs, outputs, scratch);
     }
 }
 
@@ -418,11 +691,16 @@ fn mlp_batch_avx2(
     outputs: &mut [[Lanes; 2]],
     scratch: &mut BatchScratch,
 ) {
-    mlp_batch(mlp, inputs, outputs, scratch);
+    mlp_batch::<true>(mlp, inputs, outputs, scratch);
 }
 
 #[inline(always)]
-fn mlp_batch(mlp: &Mlp, inputs: &[Lanes], outputs: &mut [[Lanes; 2]], scratch: &mut BatchScratch) {
+fn mlp_batch<const AVX2: bool>(
+    mlp: &Mlp,
+    inputs: &[Lanes],
+    outputs: &mut [[Lanes; 2]],
+    scratch: &mut BatchScratch,
+) {
     let layers = &mlp.topology().layers;
     let hidden_activation = mlp.topology().hidden_activation;
     let output_activation = mlp.output_activation();
@@ -437,7 +715,7 @@ fn mlp_batch(mlp: &Mlp, inputs: &[Lanes], outputs: &mut [[Lanes; 2]], scratch: &
         for (index, widths) in layers.windows(2).enumerate() {
             let (n_in, n_out) = (widths[0], widths[1]);
             let y = &mut b[..n_out];
-            dot_layer(&w, offset, offset + n_in * n_out, &a[..n_in], y);
+            dot_layer::<_, AVX2>(&w, offset, offset + n_in * n_out, &a[..n_in], y);
             offset += n_in * n_out + n_out;
             if index < last {
                 activate_lanes(y, hidden_activation);
@@ -483,7 +761,13 @@ impl Network {
         }
         for (group, out) in outputs.iter_mut().enumerate() {
             let x = &inputs[group * INPUT_COUNT..(group + 1) * INPUT_COUNT];
-            *out = network_group(&w, topology.hidden, topology.hidden_activation, x, scratch);
+            *out = network_group::<_, false>(
+                &w,
+                topology.hidden,
+                topology.hidden_activation,
+                x,
+                scratch,
+            );
         }
     }
 }
@@ -491,7 +775,7 @@ impl Network {
 /// One group through the report's network: the hidden layer from its biases input by input,
 /// then each output `sigmoid(bias + dot(row, hidden))`. Layout as [`Network`]'s parameters.
 #[inline(always)]
-fn network_group<W: Weights>(
+fn network_group<W: Weights, const AVX2: bool>(
     w: &W,
     hidden: usize,
     activation: Activation,
@@ -504,7 +788,7 @@ fn network_group<W: Weights>(
     activate_lanes(h, activation);
     let w2 = (INPUT_COUNT + 1) * hidden;
     let mut outputs = [[0.0; LANES]; OUTPUT_COUNT];
-    dot_layer(w, w2, w2 + OUTPUT_COUNT * hidden, h, &mut outputs);
+    dot_layer::<_, AVX2>(w, w2, w2 + OUTPUT_COUNT * hidden, h, &mut outputs);
     for v in outputs.as_flattened_mut() {
         *v = sigmoid(*v);
     }
@@ -520,7 +804,7 @@ fn shared_network_avx2(
     x: &[Lanes],
     scratch: &mut BatchScratch,
 ) -> [Lanes; 2] {
-    network_group(w, hidden, activation, x, scratch)
+    network_group::<_, true>(w, hidden, activation, x, scratch)
 }
 
 /// Up to [`LANES`] report networks of one topology, lane `l` flying network `l`: the
@@ -576,7 +860,7 @@ impl NetworkLanes {
             let outputs = unsafe { lanes_network_avx2(self, inputs, scratch) };
             return outputs;
         }
-        lanes_network(self, inputs, scratch)
+        lanes_network::<false>(self, inputs, scratch)
     }
 }
 
@@ -587,16 +871,16 @@ fn lanes_network_avx2(
     inputs: &[Lanes; INPUT_COUNT],
     scratch: &mut BatchScratch,
 ) -> [Lanes; 2] {
-    lanes_network(lanes, inputs, scratch)
+    lanes_network::<true>(lanes, inputs, scratch)
 }
 
 #[inline(always)]
-fn lanes_network(
+fn lanes_network<const AVX2: bool>(
     lanes: &NetworkLanes,
     inputs: &[Lanes; INPUT_COUNT],
     scratch: &mut BatchScratch,
 ) -> [Lanes; 2] {
-    network_group(
+    network_group::<_, AVX2>(
         &PerLane(&lanes.parameters),
         lanes.hidden,
         lanes.activation,
@@ -989,7 +1273,7 @@ mod tests {
                 let mut portable = outputs.clone();
                 let mut scratch = BatchScratch::default();
                 mlp.forward_batch(&inputs, &mut outputs, &mut scratch);
-                mlp_batch(&mlp, &inputs, &mut portable, &mut scratch);
+                mlp_batch::<false>(&mlp, &inputs, &mut portable, &mut scratch);
                 let (mut a, mut b) = (Vec::new(), Vec::new());
                 for s in 0..states {
                     let alone: Vec<f32> = (0..n_in).map(|i| input(s, i)).collect();
@@ -1050,7 +1334,7 @@ mod tests {
                 let inputs = batch_inputs(LANES, INPUT_COUNT);
                 let inputs: &[Lanes; INPUT_COUNT] = inputs[..].try_into().unwrap();
                 let outputs = lanes.forward(inputs, &mut scratch);
-                let portable = lanes_network(&lanes, inputs, &mut scratch);
+                let portable = lanes_network::<false>(&lanes, inputs, &mut scratch);
                 for (l, network) in refs.iter().enumerate() {
                     assert_eq!(lane(&[outputs], l), alone(network, l), "{hidden}, lane {l}");
                     assert_eq!(

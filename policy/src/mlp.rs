@@ -8,9 +8,10 @@
 use serde::{Deserialize, Serialize};
 use vehicle_sim::Thrusts;
 
+use crate::batch::activate_wide;
 use crate::error::PolicyError;
 use crate::features::Feature;
-use crate::neural::{Activation, activate, check_finite, eight_and_remainder, sigmoid, tanh};
+use crate::neural::{Activation, check_finite, eight_and_remainder, sigmoid, tanh};
 use crate::observation::{Observation, Policy};
 
 /// How the last layer's two values become thrusts in [0, 1].
@@ -182,38 +183,58 @@ impl Mlp {
     /// additions left it waiting (the same bits; a flight step with a 10-64-64-2 network in
     /// about three quarters of the time, `trainer bench-sim`).
     pub fn forward(&self, inputs: &[f32], a: &mut Vec<f32>, b: &mut Vec<f32>) -> [f32; 2] {
-        let layers = &self.topology.layers;
-        let widest = layers.iter().copied().max().unwrap_or(0);
-        a.resize(widest, 0.0);
-        // `b`: a layer's outputs, then its eight partial sums per output.
-        b.resize(9 * widest, 0.0);
-        a[..inputs.len()].copy_from_slice(inputs);
-        let mut offset = 0;
-        let last = layers.len() - 2;
-        for (index, widths) in layers.windows(2).enumerate() {
-            let (n_in, n_out) = (widths[0], widths[1]);
-            let columns = &self.by_input[offset..offset + n_in * n_out];
-            let biases = &self.by_input[offset + n_in * n_out..offset + n_in * n_out + n_out];
-            offset += n_in * n_out + n_out;
-            let (out, partial) = b.split_at_mut(widest);
-            let (x, out) = (&a[..n_in], &mut out[..n_out]);
-            // The common widths with every length known at compile time (what the compiler
-            // vectorises without checks); the same operations in the same order as the rest.
-            match n_out {
-                2 => layer_sized::<2>(columns, biases, x, out),
-                64 => layer_sized::<64>(columns, biases, x, out),
-                _ => layer_any(columns, biases, x, out, &mut partial[..8 * n_out]),
-            }
-            if index < last {
-                activate(out, self.topology.hidden_activation);
-            }
-            a[..n_out].copy_from_slice(out);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            let outputs = unsafe { forward_avx2(self, inputs, a, b) };
+            return outputs;
         }
-        [
-            self.output_activation.apply(a[0]),
-            self.output_activation.apply(a[1]),
-        ]
+        forward(self, inputs, a, b)
     }
+}
+
+/// [`Mlp::forward`] compiled for AVX2: the same loops eight lanes wide, separate multiplies
+/// and adds (the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn forward_avx2(mlp: &Mlp, inputs: &[f32], a: &mut Vec<f32>, b: &mut Vec<f32>) -> [f32; 2] {
+    forward(mlp, inputs, a, b)
+}
+
+#[inline(always)]
+fn forward(mlp: &Mlp, inputs: &[f32], a: &mut Vec<f32>, b: &mut Vec<f32>) -> [f32; 2] {
+    let layers = &mlp.topology.layers;
+    let widest = layers.iter().copied().max().unwrap_or(0);
+    a.resize(widest, 0.0);
+    // `b`: a layer's outputs, then its eight partial sums per output.
+    b.resize(9 * widest, 0.0);
+    a[..inputs.len()].copy_from_slice(inputs);
+    let mut offset = 0;
+    let last = layers.len() - 2;
+    for (index, widths) in layers.windows(2).enumerate() {
+        let (n_in, n_out) = (widths[0], widths[1]);
+        let columns = &mlp.by_input[offset..offset + n_in * n_out];
+        let biases = &mlp.by_input[offset + n_in * n_out..offset + n_in * n_out + n_out];
+        offset += n_in * n_out + n_out;
+        let (out, partial) = b.split_at_mut(widest);
+        let (x, out) = (&a[..n_in], &mut out[..n_out]);
+        // The common widths with every length known at compile time (what the compiler
+        // vectorises without checks); the same operations in the same order as the rest.
+        match n_out {
+            2 => layer_sized::<2>(columns, biases, x, out),
+            64 => layer_sized::<64>(columns, biases, x, out),
+            _ => layer_any(columns, biases, x, out, &mut partial[..8 * n_out]),
+        }
+        if index < last {
+            activate_wide(out, mlp.topology.hidden_activation);
+        }
+        a[..n_out].copy_from_slice(out);
+    }
+    [
+        mlp.output_activation.apply(a[0]),
+        mlp.output_activation.apply(a[1]),
+    ]
 }
 
 /// What `Iterator::sum` starts from (-0.0 in today's std, 0.0 in older ones): a dot
@@ -223,7 +244,7 @@ pub(crate) fn empty_sum() -> f32 {
 }
 
 /// One layer of `N` outputs from input-major `columns`: `out = biases + W x`.
-#[inline]
+#[inline(always)]
 fn layer_sized<const N: usize>(columns: &[f32], biases: &[f32], x: &[f32], out: &mut [f32]) {
     let (columns, _) = columns.as_chunks::<N>();
     let biases: &[f32; N] = biases.try_into().expect("N biases");
@@ -249,6 +270,7 @@ fn layer_sized<const N: usize>(columns: &[f32], biases: &[f32], x: &[f32], out: 
 }
 
 /// [`layer_sized`] for any width; `partial` holds eight sums per output.
+#[inline(always)]
 fn layer_any(columns: &[f32], biases: &[f32], x: &[f32], out: &mut [f32], partial: &mut [f32]) {
     let n_out = out.len();
     let whole = x.len() / 8 * 8;
@@ -360,6 +382,7 @@ impl Policy for MlpPolicy {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::neural::activate;
     use crate::neural::{Network, NeuralPolicy, Topology};
 
     fn mlp(layers: &[usize], hidden: Activation, output: OutputActivation) -> Mlp {
@@ -498,10 +521,17 @@ mod tests {
                         v => v as f32 / 7.0 - 1.5,
                     })
                     .collect();
+                let by_rows = forward_by_rows(&mlp, &inputs).map(f32::to_bits);
                 assert_eq!(
                     mlp.forward(&inputs, &mut a, &mut b).map(f32::to_bits),
-                    forward_by_rows(&mlp, &inputs).map(f32::to_bits),
+                    by_rows,
                     "{layers:?}, case {case}"
+                );
+                // The copy a CPU without AVX2 runs.
+                assert_eq!(
+                    forward(&mlp, &inputs, &mut a, &mut b).map(f32::to_bits),
+                    by_rows,
+                    "{layers:?} portable, case {case}"
                 );
             }
         }

@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 use vehicle_sim::Thrusts;
 
+use crate::batch::activate_wide;
 use crate::error::PolicyError;
 use crate::observation::{Observation, Policy};
 
@@ -232,6 +233,30 @@ impl Network {
     /// caller so the hot loop does not allocate).
     #[inline]
     pub fn forward(&self, inputs: &[f32; INPUT_COUNT], hidden: &mut [f32]) -> [f32; OUTPUT_COUNT] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            let outputs = unsafe { self.forward_avx2(inputs, hidden) };
+            return outputs;
+        }
+        self.forward_portable(inputs, hidden)
+    }
+
+    /// [`Network::forward`] compiled for AVX2: the same loops eight lanes wide, separate
+    /// multiplies and adds (the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn forward_avx2(&self, inputs: &[f32; INPUT_COUNT], hidden: &mut [f32]) -> [f32; OUTPUT_COUNT] {
+        self.forward_portable(inputs, hidden)
+    }
+
+    #[inline(always)]
+    fn forward_portable(
+        &self,
+        inputs: &[f32; INPUT_COUNT],
+        hidden: &mut [f32],
+    ) -> [f32; OUTPUT_COUNT] {
         // The report's width gets a copy with every length known at compile time, which the
         // compiler unrolls and vectorises fully; other widths take the general loop. Both do
         // the same operations in the same order, so they give the same bits.
@@ -241,7 +266,7 @@ impl Network {
         }
     }
 
-    #[inline]
+    #[inline(always)]
     fn forward_sized<const H: usize>(&self, inputs: &[f32; INPUT_COUNT]) -> [f32; OUTPUT_COUNT] {
         let p = &self.parameters;
         let mut hidden = [0.0f32; H];
@@ -252,7 +277,7 @@ impl Network {
                 hidden[j] += row[j] * input;
             }
         }
-        activate(&mut hidden, self.topology.hidden_activation);
+        activate_wide(&mut hidden, self.topology.hidden_activation);
         let w2 = &p[(INPUT_COUNT + 1) * H..];
         let mut outputs = [0.0f32; OUTPUT_COUNT];
         for (k, out) in outputs.iter_mut().enumerate() {
@@ -262,6 +287,7 @@ impl Network {
         outputs
     }
 
+    #[inline(always)]
     fn forward_any(&self, inputs: &[f32; INPUT_COUNT], hidden: &mut [f32]) -> [f32; OUTPUT_COUNT] {
         let h = self.topology.hidden;
         let (w1, rest) = self.parameters.split_at(INPUT_COUNT * h);
@@ -274,7 +300,7 @@ impl Network {
                 *acc += w * input;
             }
         }
-        activate(hidden, self.topology.hidden_activation);
+        activate_wide(hidden, self.topology.hidden_activation);
         let mut outputs = [0.0f32; OUTPUT_COUNT];
         for ((out, row), &bias) in outputs.iter_mut().zip(w2.chunks_exact(h)).zip(b2) {
             *out = sigmoid(bias + dot(row, hidden));
@@ -498,6 +524,9 @@ mod tests {
         let sized = network.forward_sized::<64>(&inputs);
         let general = network.forward_any(&inputs, &mut [0.0; 64]);
         assert_eq!(sized.map(f32::to_bits), general.map(f32::to_bits));
+        // The AVX2 copy, where the CPU has it.
+        let dispatched = network.forward(&inputs, &mut [0.0; 64]);
+        assert_eq!(sized.map(f32::to_bits), dispatched.map(f32::to_bits));
     }
 
     #[test]

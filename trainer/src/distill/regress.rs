@@ -70,6 +70,64 @@ pub struct Regressor {
     adam: Adam,
 }
 
+/// One layer row's gradient (output `o`'s weights and bias) over the minibatch's samples:
+/// each term added from 0.0 in the samples' order; `x_at` is where the row's inputs start in
+/// a sample, `d_at` where output `o`'s delta is. Compiled for AVX2 where the CPU has it (the
+/// same bits, eight weights to a register).
+fn gradient_row(
+    samples: &[f32],
+    stride: usize,
+    x_at: usize,
+    d_at: usize,
+    row: &mut [f32],
+    bias: &mut f32,
+) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU has AVX2, checked just above.
+        #[allow(unsafe_code)]
+        unsafe {
+            gradient_row_avx2(samples, stride, x_at, d_at, row, bias)
+        };
+        return;
+    }
+    gradient_row_portable(samples, stride, x_at, d_at, row, bias);
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn gradient_row_avx2(
+    samples: &[f32],
+    stride: usize,
+    x_at: usize,
+    d_at: usize,
+    row: &mut [f32],
+    bias: &mut f32,
+) {
+    gradient_row_portable(samples, stride, x_at, d_at, row, bias);
+}
+
+#[inline(always)]
+fn gradient_row_portable(
+    samples: &[f32],
+    stride: usize,
+    x_at: usize,
+    d_at: usize,
+    row: &mut [f32],
+    bias: &mut f32,
+) {
+    row.iter_mut().for_each(|g| *g = 0.0);
+    *bias = 0.0;
+    let n_in = row.len();
+    for sample in samples.chunks_exact(stride) {
+        let d = sample[d_at];
+        for (g, &xi) in row.iter_mut().zip(&sample[x_at..x_at + n_in]) {
+            *g += d * xi;
+        }
+        *bias += d;
+    }
+}
+
 /// The activations this module can differentiate (from the activation's output alone).
 pub const TRAINABLE: [Activation; 5] = [
     Activation::Tanh,
@@ -79,6 +137,7 @@ pub const TRAINABLE: [Activation; 5] = [
     Activation::Identity,
 ];
 
+#[inline(always)]
 fn activate(activation: Activation, z: f32) -> f32 {
     match activation {
         Activation::Tanh => z.tanh(),
@@ -96,6 +155,7 @@ fn activate(activation: Activation, z: f32) -> f32 {
 }
 
 /// d activation / dz from the activation's output `y`.
+#[inline(always)]
 fn derivative(activation: Activation, y: f32) -> f32 {
     match activation {
         Activation::Tanh => 1.0 - y * y,
@@ -182,6 +242,7 @@ impl Regressor {
     /// order from -0.0, as `Iterator::sum` does, but all of a layer's outputs advance
     /// together, input by input: independent sums the core vectorises where one chain per
     /// output was scalar (the same bits).
+    #[inline(always)]
     fn forward_by_input(
         &self,
         by_input: &[f32],
@@ -254,8 +315,8 @@ impl Regressor {
                 .map(|(sample, &row)| {
                     let (values, deltas) = sample.split_at_mut(values_len);
                     let input = &inputs[row * width..(row + 1) * width];
-                    self.forward_by_input(&by_input, &offsets, input, values);
-                    self.deltas(&offsets, values, &labels[row * 2..row * 2 + 2], deltas)
+                    let label = &labels[row * 2..row * 2 + 2];
+                    self.sample(&by_input, &offsets, input, label, values, deltas)
                 })
                 .collect_into_vec(&mut errors);
             // Added one by one, as the samples came.
@@ -270,8 +331,48 @@ impl Regressor {
         squared_error / (2 * rows.max(1)) as f64
     }
 
+    /// One sample's forward pass into `values` and its deltas into `deltas`; returns its
+    /// squared error. Compiled for AVX2 where the CPU has it: the loops run eight outputs to a
+    /// register instead of four, each output's sum in the same order (the same bits).
+    fn sample(
+        &self,
+        by_input: &[f32],
+        offsets: &[usize],
+        input: &[f32],
+        label: &[f32],
+        values: &mut [f32],
+        deltas: &mut [f32],
+    ) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            #[allow(unsafe_code)]
+            let error =
+                unsafe { self.sample_avx2(by_input, offsets, input, label, values, deltas) };
+            return error;
+        }
+        self.forward_by_input(by_input, offsets, input, values);
+        self.deltas(offsets, values, label, deltas)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn sample_avx2(
+        &self,
+        by_input: &[f32],
+        offsets: &[usize],
+        input: &[f32],
+        label: &[f32],
+        values: &mut [f32],
+        deltas: &mut [f32],
+    ) -> f64 {
+        self.forward_by_input(by_input, offsets, input, values);
+        self.deltas(offsets, values, label, deltas)
+    }
+
     /// One sample's deltas of 1/2 squared error (d loss / d pre-activation) into `deltas`
     /// (laid out as `values`); returns its squared error.
+    #[inline(always)]
     fn deltas(&self, offsets: &[usize], values: &[f32], label: &[f32], deltas: &mut [f32]) -> f64 {
         let depth = self.layers.len() - 1;
         let mut error = 0.0f64;
@@ -318,17 +419,8 @@ impl Regressor {
             }
         }
         rows.into_par_iter().for_each(|(index, o, row, bias)| {
-            row.iter_mut().for_each(|g| *g = 0.0);
-            *bias = 0.0;
             let (x_at, d_at) = (offsets[index], values_len + offsets[index + 1] + o);
-            let n_in = row.len();
-            for sample in samples.chunks_exact(stride) {
-                let d = sample[d_at];
-                for (g, &xi) in row.iter_mut().zip(&sample[x_at..x_at + n_in]) {
-                    *g += d * xi;
-                }
-                *bias += d;
-            }
+            gradient_row(samples, stride, x_at, d_at, row, bias);
         });
     }
 
