@@ -351,11 +351,14 @@ fn parse_csv(text: &str) -> Result<MissionFile, MissionFileError> {
 mod tests {
     use super::*;
 
+    /// The crate's folder, read when the test runs (cargo and nextest set it): a test binary
+    /// cargo reuses from a clone elsewhere, sharing the target directory, reads this clone.
+    fn manifest_dir() -> String {
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into())
+    }
+
     fn qgc(name: &str) -> String {
-        let path = format!(
-            "{}/../tests/data/qgroundcontrol/{name}",
-            env!("CARGO_MANIFEST_DIR")
-        );
+        let path = format!("{}/../tests/data/qgroundcontrol/{name}", manifest_dir());
         std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
     }
 

@@ -19,9 +19,13 @@ pub fn bin(name: &str) -> PathBuf {
     path
 }
 
-/// The repository root.
+/// The repository root. The crate's folder is read when the test runs (cargo and nextest set
+/// it): a test binary cargo reuses from a clone elsewhere, sharing the target directory, reads
+/// this clone's files.
 pub fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
+    let manifest_dir =
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into());
+    Path::new(&manifest_dir)
         .parent()
         .expect("repo root")
         .to_path_buf()

@@ -38,6 +38,8 @@ pub mod speed;
 pub mod streams;
 pub mod target_file;
 pub mod telemetry;
+#[cfg(test)]
+mod test_support;
 
 pub use config::TrainerConfig;
 pub use error::ConfigError;

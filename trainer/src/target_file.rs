@@ -127,12 +127,9 @@ mod tests {
 
     #[test]
     fn a_real_plan_off_the_fence_is_refused_with_its_item() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../tests/data/qgroundcontrol/simple_square.plan"
-        );
-        let text = std::fs::read_to_string(path).unwrap();
-        let error = set(path, &text).unwrap_err();
+        let path = crate::test_support::repo_file("tests/data/qgroundcontrol/simple_square.plan");
+        let text = std::fs::read_to_string(&path).unwrap();
+        let error = set(&path.to_string_lossy(), &text).unwrap_err();
         // Item 0 is the takeoff (skipped); item 1 is 111 m north, 20 m up and 75 m east.
         assert!(
             error.to_string().starts_with("mission item 1: ") && error.to_string().contains("east"),

@@ -13,9 +13,12 @@ use vehicle_sim::SimConfig;
 use vehicle_sim::targets::{Target, TargetArea, generate};
 
 fn shipped(name: &str) -> PolicyFile {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../policies")
-        .join(name);
+    // The manifest's folder when the test runs: a binary reused from another clone reads this one.
+    let path = PathBuf::from(
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("../policies")
+    .join(name);
     policy::load_file(&path).unwrap()
 }
 

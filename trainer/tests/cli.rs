@@ -47,9 +47,12 @@ fn temp_file(name: &str, contents: &str) -> TempFile {
 
 /// A shipped policy file, `policies/<name>`.
 fn shipped(name: &str) -> PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../policies")
-        .join(name)
+    // The manifest's folder when the test runs: a binary reused from another clone reads this one.
+    std::path::PathBuf::from(
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("../policies")
+    .join(name)
 }
 
 fn stderr(out: &Output) -> String {

@@ -17,9 +17,12 @@ use trainer::{EvalSettings, TrainerConfig};
 use vehicle_sim::targets::{TargetArea, generate};
 
 fn shipped(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../policies")
-        .join(name)
+    // The manifest's folder when the test runs: a binary reused from another clone reads this one.
+    PathBuf::from(
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into()),
+    )
+    .join("../policies")
+    .join(name)
 }
 
 /// Lowers this process's priority (nice 10), so that tests run beside it, which wait on each

@@ -416,11 +416,11 @@ fn edge_targets_train_deterministically_and_change_what_is_learned() {
 #[test]
 fn a_teacher_guide_changes_the_lessons_and_must_see_no_more_than_the_teacher() {
     let sim = SimConfig::default();
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../policies/distilled.json");
-    let text = std::fs::read_to_string(path).unwrap();
+    let path = crate::test_support::repo_file("policies/distilled.json");
+    let text = std::fs::read_to_string(&path).unwrap();
     let policy::PolicyFile::Neural(network) = policy::PolicyFile::from_json_str(&text).unwrap()
     else {
-        panic!("{path}: not a neural policy file");
+        panic!("{}: not a neural policy file", path.display());
     };
     let guide = ExpertGuide {
         prefer_margin: 0.0,

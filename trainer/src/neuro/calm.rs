@@ -367,7 +367,7 @@ mod tests {
 
     /// The shipped evolved network's parameters (`policies/neural.json`).
     fn shipped() -> Vec<f32> {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../policies/neural.json");
+        let path = crate::test_support::repo_file("policies/neural.json");
         let text = std::fs::read_to_string(path).unwrap();
         let file: serde_json::Value = serde_json::from_str(&text).unwrap();
         file["parameters"]

@@ -15,10 +15,11 @@ pub struct Row {
 }
 
 pub fn load(name: &str) -> Vec<Row> {
-    let path = format!(
-        "{}/../tests/fixtures/golden/{name}",
-        env!("CARGO_MANIFEST_DIR")
-    );
+    // Read when the test runs (cargo and nextest set it): a test binary cargo reuses from a
+    // clone elsewhere, sharing the target directory, reads this clone's files.
+    let manifest_dir =
+        std::env::var("CARGO_MANIFEST_DIR").unwrap_or_else(|_| env!("CARGO_MANIFEST_DIR").into());
+    let path = format!("{manifest_dir}/../tests/fixtures/golden/{name}");
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let mut lines = text.lines();
     assert_eq!(
