@@ -125,23 +125,9 @@ impl<const N: usize> Real for F64s<N> {
         self.map(f64::abs)
     }
 
-    /// The kernels in every lane when every angle is within pi/4 (a flying drone's pitch);
-    /// otherwise each lane takes the scalar path, range reduction and all.
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
-        let mut within = true;
-        for x in self.0 {
-            within &= x.abs() <= std::f64::consts::FRAC_PI_4;
-        }
-        if within {
-            return (crate::trig::kernel_sin(self), crate::trig::kernel_cos(self));
-        }
-        let mut sin = [0.0; N];
-        let mut cos = [0.0; N];
-        for ((s, c), x) in sin.iter_mut().zip(&mut cos).zip(self.0) {
-            (*s, *c) = crate::trig::sin_cos(x);
-        }
-        (Self(sin), Self(cos))
+        crate::trig::sin_cos_lanes(self)
     }
 }
 
@@ -172,6 +158,31 @@ mod tests {
             let lanes = F64s::<4>(window.try_into().expect("four"));
             let (sin, cos) = lanes.sin_cos();
             for (lane, &x) in window.iter().enumerate() {
+                let (s, c) = crate::trig::sin_cos(x);
+                assert_eq!(bits(sin.lane(lane)), bits(s), "sin {x}");
+                assert_eq!(bits(cos.lane(lane)), bits(c), "cos {x}");
+            }
+        }
+        // Below the reduction limit every lane is reduced at once: angles of every quadrant,
+        // both signs, the quadrants' edges and pi/4 itself, eight to a vector.
+        let mut angles: Vec<f64> = (0..4000)
+            .map(|i| (i as f64 - 2000.0) * 0.004_321 + (i % 7) as f64 * 1e-3)
+            .collect();
+        for k in -8..=8 {
+            let edge = k as f64 * std::f64::consts::FRAC_PI_4;
+            angles.extend([
+                edge,
+                edge.next_up(),
+                edge.next_down(),
+                -0.0,
+                9.99e4,
+                -9.99e4,
+            ]);
+        }
+        for eight in angles.chunks_exact(8) {
+            let lanes = F64s::<8>(eight.try_into().expect("eight"));
+            let (sin, cos) = lanes.sin_cos();
+            for (lane, &x) in eight.iter().enumerate() {
                 let (s, c) = crate::trig::sin_cos(x);
                 assert_eq!(bits(sin.lane(lane)), bits(s), "sin {x}");
                 assert_eq!(bits(cos.lane(lane)), bits(c), "cos {x}");

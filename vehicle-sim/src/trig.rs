@@ -10,7 +10,7 @@
     reason = "constants are written as fdlibm publishes them, to be checkable against it"
 )]
 
-use crate::lanes::Real;
+use crate::lanes::{F64s, Real};
 
 const FRAC_2_PI: f64 = std::f64::consts::FRAC_2_PI;
 // pi/2 split in two (fdlibm's pio2_1 / pio2_1t): n * PIO2_HI is exact for |n| < 2^20.
@@ -75,6 +75,59 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
         2 => (-s, -c),
         _ => (-c, s),
     }
+}
+
+/// [`sin_cos`] of every lane, each lane's bits the scalar's. Every angle within pi/4: the
+/// kernels alone. Every angle below the reduction limit: the reduction and both kernels in
+/// every lane, each lane then keeping the kernels of its angle (within pi/4) or of its
+/// reduced angle, turned to its quadrant, as the scalar path does; an attitude past pi/4 in
+/// one lane of a planner's rollouts otherwise sent all of them down the scalar path, a branch
+/// on each lane's quadrant. Otherwise (a huge angle, NaN) lane by lane.
+#[inline(always)]
+pub(crate) fn sin_cos_lanes<const N: usize>(x: F64s<N>) -> (F64s<N>, F64s<N>) {
+    let mut within = true;
+    let mut reducible = true;
+    for v in x.0 {
+        within &= v.abs() <= std::f64::consts::FRAC_PI_4;
+        // False for NaN, as the scalar path's test is.
+        reducible &= v.abs() < REDUCTION_LIMIT;
+    }
+    let (sin_x, cos_x) = (kernel_sin(x), kernel_cos(x));
+    if within {
+        return (sin_x, cos_x);
+    }
+    let mut sin = [0.0; N];
+    let mut cos = [0.0; N];
+    if !reducible {
+        for ((s, c), x) in sin.iter_mut().zip(&mut cos).zip(x.0) {
+            (*s, *c) = sin_cos(x);
+        }
+        return (F64s(sin), F64s(cos));
+    }
+    let c = F64s::<N>::splat;
+    let shifted = x * c(FRAC_2_PI) + c(ROUNDING_SHIFT);
+    let n = shifted - c(ROUNDING_SHIFT);
+    let r = (x - n * c(PIO2_HI)) - n * c(PIO2_LO);
+    let (sin_r, cos_r) = (kernel_sin(r), kernel_cos(r));
+    for l in 0..N {
+        // `(n as i64) & 3`: below the limit n sits in `shifted`'s low mantissa bits.
+        let quadrant = shifted.0[l]
+            .to_bits()
+            .wrapping_sub(ROUNDING_SHIFT.to_bits())
+            & 3;
+        let (s, c) = if quadrant & 1 == 0 {
+            (sin_r.0[l], cos_r.0[l])
+        } else {
+            (cos_r.0[l], sin_r.0[l])
+        };
+        // Quadrants 2 and 3 negate the sine, 1 and 2 the cosine.
+        let s = if quadrant & 2 == 0 { s } else { -s };
+        let c = if (quadrant + 1) & 2 == 0 { c } else { -c };
+        let inside = x.0[l].abs() <= std::f64::consts::FRAC_PI_4;
+        sin[l] = if inside { sin_x.0[l] } else { s };
+        cos[l] = if inside { cos_x.0[l] } else { c };
+    }
+    (F64s(sin), F64s(cos))
 }
 
 #[cfg(test)]
