@@ -285,8 +285,11 @@ mod dense_avx2 {
         }
     }
 
+    /// One layer of `w`'s parameters applied to one group's inputs `x`.
     struct Layer<'a, W> {
         w: &'a W,
+        /// Where the layer's input-major weights start (input `i`, output `o` at
+        /// `weights + i * n_out + o`) and where its biases start.
         weights: usize,
         biases: usize,
         n_out: usize,
