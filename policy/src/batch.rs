@@ -419,6 +419,128 @@ mod dense_avx2 {
         }
     }
 
+    /// [`layer`] for two groups at once, bit for bit: each weight broadcast once for both
+    /// groups' lanes (a block of four outputs keeps eight sums, four a group), so a shared
+    /// weight's broadcast, a load that shares the vector pipes, feeds two multiply-adds.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    pub(super) unsafe fn layer_pair<W: Weights>(
+        w: &W,
+        weights: usize,
+        biases: usize,
+        x: [&[Lanes]; 2],
+        out: [&mut [Lanes]; 2],
+    ) {
+        let (n_in, n_out) = (x[0].len(), out[0].len());
+        assert!(
+            x[1].len() == n_in && out[1].len() == n_out,
+            "two groups of one layer's width"
+        );
+        assert!(
+            weights + n_in * n_out <= w.len() && biases + n_out <= w.len(),
+            "a layer's parameters within the network's"
+        );
+        let layer = |x| Layer {
+            w,
+            weights,
+            biases,
+            n_out,
+            x,
+            whole: n_in / 8 * 8,
+        };
+        let pair = Pair([layer(x[0]), layer(x[1])]);
+        let [out0, out1] = out;
+        let mut o = 0;
+        while o + 4 <= n_out {
+            // SAFETY: outputs `o..o + 4` and every input are in bounds (checked above).
+            let sums = unsafe { pair.block(o) };
+            for b in 0..4 {
+                store(&mut out0[o + b], sums[b]);
+                store(&mut out1[o + b], sums[4 + b]);
+            }
+            o += 4;
+        }
+        while o < n_out {
+            // SAFETY: output `o` and every input are in bounds (checked above).
+            let sums = unsafe { [pair.0[0].one(o), pair.0[1].one(o)] };
+            store(&mut out0[o], sums[0]);
+            store(&mut out1[o], sums[1]);
+            o += 1;
+        }
+    }
+
+    /// One layer applied to two groups; sum `4 * g + b` is group `g`'s output `first + b`.
+    struct Pair<'a, W>([Layer<'a, W>; 2]);
+
+    impl<W: Weights> Pair<'_, W> {
+        /// Partial sum `k` of outputs `first..first + 4` of both groups, each group's sums
+        /// what [`Layer::partials`] adds. Safety: the outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn partial(&self, first: usize, k: usize) -> [__m256; 8] {
+            let [l0, l1] = &self.0;
+            let mut acc = [_mm256_setzero_ps(); 8];
+            let mut eight = 0;
+            while eight < l0.whole {
+                let i = eight + k;
+                // SAFETY: `i < whole <= n_in`; outputs the caller's promise.
+                let (x0, x1) = unsafe { (l0.input(i), l1.input(i)) };
+                for b in 0..4 {
+                    let wv = unsafe { l0.weight(i, first + b) };
+                    acc[b] = _mm256_add_ps(acc[b], _mm256_mul_ps(wv, x0));
+                    acc[4 + b] = _mm256_add_ps(acc[4 + b], _mm256_mul_ps(wv, x1));
+                }
+                eight += 8;
+            }
+            acc
+        }
+
+        /// The inputs past the whole eights, as [`Layer::remainder`] adds them.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn remainder(&self, first: usize) -> [__m256; 8] {
+            let [l0, l1] = &self.0;
+            let mut acc = [_mm256_set1_ps(empty_sum()); 8];
+            for i in l0.whole..l0.x.len() {
+                // SAFETY: `i < n_in`; outputs the caller's promise.
+                let (x0, x1) = unsafe { (l0.input(i), l1.input(i)) };
+                for b in 0..4 {
+                    let wv = unsafe { l0.weight(i, first + b) };
+                    acc[b] = _mm256_add_ps(acc[b], _mm256_mul_ps(wv, x0));
+                    acc[4 + b] = _mm256_add_ps(acc[4 + b], _mm256_mul_ps(wv, x1));
+                }
+            }
+            acc
+        }
+
+        /// Outputs `first..first + 4` of both groups, combined as [`Layer::block`] combines.
+        /// Safety: the outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn block(&self, first: usize) -> [__m256; 8] {
+            // SAFETY: the outputs are the caller's promise.
+            let (low, high) = unsafe {
+                let s04 = add8(self.partial(first, 0), self.partial(first, 4));
+                let s15 = add8(self.partial(first, 1), self.partial(first, 5));
+                let low = add8(s04, s15);
+                let s26 = add8(self.partial(first, 2), self.partial(first, 6));
+                let s37 = add8(self.partial(first, 3), self.partial(first, 7));
+                (low, add8(s26, s37))
+            };
+            let remainder = unsafe { self.remainder(first) };
+            let sum = add8(add8(low, high), remainder);
+            let mut out = sum;
+            for (m, out) in out.iter_mut().enumerate() {
+                let bias = unsafe { self.0[0].bias(first + m % 4) };
+                *out = _mm256_add_ps(bias, sum[m]);
+            }
+            out
+        }
+    }
+
     #[target_feature(enable = "avx2")]
     #[inline]
     fn add8(a: [__m256; 8], b: [__m256; 8]) -> [__m256; 8] {
@@ -710,26 +832,66 @@ fn mlp_batch<const AVX2: bool>(
     let widest = layers.iter().copied().max().unwrap_or(0);
     let w = Shared(mlp.parameters_by_input());
     let n_in = layers[0];
-    let (a, b) = scratch.sized(widest);
-    for (group, out) in outputs.iter_mut().enumerate() {
-        a[..n_in].copy_from_slice(&inputs[group * n_in..(group + 1) * n_in]);
+    let (a, b) = scratch.sized(2 * widest);
+    let (a0, a1) = a.split_at_mut(widest);
+    let (b0, b1) = b.split_at_mut(widest);
+    let groups = outputs.len();
+    let mut group = 0;
+    while group < groups {
+        // With AVX2, two groups at a time: each weight's broadcast feeds both.
+        let pair = AVX2 && group + 1 < groups;
+        a0[..n_in].copy_from_slice(&inputs[group * n_in..(group + 1) * n_in]);
+        if pair {
+            a1[..n_in].copy_from_slice(&inputs[(group + 1) * n_in..(group + 2) * n_in]);
+        }
         let mut offset = 0;
         let last = layers.len() - 2;
         for (index, widths) in layers.windows(2).enumerate() {
             let (n_in, n_out) = (widths[0], widths[1]);
-            let y = &mut b[..n_out];
-            dot_layer::<_, AVX2>(&w, offset, offset + n_in * n_out, &a[..n_in], y);
+            let biases = offset + n_in * n_out;
+            #[cfg(target_arch = "x86_64")]
+            if pair {
+                // SAFETY: `pair` holds only where `AVX2` does, which is set only where the
+                // CPU has it.
+                #[allow(unsafe_code)]
+                unsafe {
+                    dense_avx2::layer_pair(
+                        &w,
+                        offset,
+                        biases,
+                        [&a0[..n_in], &a1[..n_in]],
+                        [&mut b0[..n_out], &mut b1[..n_out]],
+                    )
+                };
+            } else {
+                dot_layer::<_, AVX2>(&w, offset, biases, &a0[..n_in], &mut b0[..n_out]);
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            dot_layer::<_, AVX2>(&w, offset, biases, &a0[..n_in], &mut b0[..n_out]);
             offset += n_in * n_out + n_out;
             if index < last {
-                activate_lanes(y, hidden_activation);
+                activate_lanes(&mut b0[..n_out], hidden_activation);
+                if pair {
+                    activate_lanes(&mut b1[..n_out], hidden_activation);
+                }
             }
-            a[..n_out].copy_from_slice(y);
-        }
-        for (k, out) in out.iter_mut().enumerate() {
-            for (out, &v) in out.iter_mut().zip(&a[k]) {
-                *out = output_activation.apply(v);
+            a0[..n_out].copy_from_slice(&b0[..n_out]);
+            if pair {
+                a1[..n_out].copy_from_slice(&b1[..n_out]);
             }
         }
+        for (a, out) in [&*a0, &*a1]
+            .into_iter()
+            .zip(&mut outputs[group..])
+            .take(1 + usize::from(pair))
+        {
+            for (k, out) in out.iter_mut().enumerate() {
+                for (out, &v) in out.iter_mut().zip(&a[k]) {
+                    *out = output_activation.apply(v);
+                }
+            }
+        }
+        group += 1 + usize::from(pair);
     }
 }
 
@@ -1270,7 +1432,7 @@ mod tests {
             )
             .unwrap();
             let n_in = layers[0];
-            for states in [1, 8, 13, 64] {
+            for states in [1, 8, 13, 21, 64] {
                 let inputs = batch_inputs(states, n_in);
                 let mut outputs = vec![[[0.0; LANES]; 2]; groups_for(states)];
                 let mut portable = outputs.clone();
