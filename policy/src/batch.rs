@@ -271,7 +271,7 @@ mod dense_avx2 {
         let mut o = 0;
         while o + 8 <= n_out {
             // SAFETY: outputs `o..o + 8` and every input are in bounds (checked above).
-            let sums = unsafe { layer.block(o) };
+            let sums = unsafe { block(&layer, o) };
             for (b, sum) in sums.into_iter().enumerate() {
                 store(&mut out[o + b], sum);
             }
@@ -329,17 +329,31 @@ mod dense_avx2 {
             let mut eight = 0;
             while eight < self.whole {
                 for (k, acc) in acc.iter_mut().enumerate() {
-                    let i = eight + first_k + k;
-                    // SAFETY: `i < whole <= n_in`; outputs the caller's promise.
-                    let xi = unsafe { self.input(i) };
-                    for (b, acc) in acc.iter_mut().enumerate() {
-                        let wv = unsafe { self.weight(i, first + b) };
-                        *acc = _mm256_add_ps(*acc, _mm256_mul_ps(wv, xi));
-                    }
+                    // SAFETY: `eight + first_k + k < whole <= n_in`; outputs the caller's
+                    // promise.
+                    unsafe { self.add_input(acc, eight + first_k + k, first) };
                 }
                 eight += 8;
             }
             acc
+        }
+
+        /// `acc[b] += weight(i, first + b) * input(i)` for each of the `OB` outputs.
+        /// Safety: input `i` and the outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn add_input<const OB: usize>(
+            &self,
+            acc: &mut [__m256; OB],
+            i: usize,
+            first: usize,
+        ) {
+            // SAFETY: the caller's promise.
+            let xi = unsafe { self.input(i) };
+            for (b, acc) in acc.iter_mut().enumerate() {
+                let wv = unsafe { self.weight(i, first + b) };
+                *acc = _mm256_add_ps(*acc, _mm256_mul_ps(wv, xi));
+            }
         }
 
         /// The inputs past the whole eights, added to `empty_sum()` in order.
@@ -349,11 +363,7 @@ mod dense_avx2 {
             let mut acc = [_mm256_set1_ps(empty_sum()); OB];
             for i in self.whole..self.x.len() {
                 // SAFETY: `i < n_in`; outputs the caller's promise.
-                let xi = unsafe { self.input(i) };
-                for (b, acc) in acc.iter_mut().enumerate() {
-                    let wv = unsafe { self.weight(i, first + b) };
-                    *acc = _mm256_add_ps(*acc, _mm256_mul_ps(wv, xi));
-                }
+                unsafe { self.add_input(&mut acc, i, first) };
             }
             acc
         }
@@ -364,40 +374,6 @@ mod dense_avx2 {
         unsafe fn bias(&self, o: usize) -> __m256 {
             // SAFETY: within the layer's biases, checked in `layer`.
             unsafe { self.w.lanes_avx2(self.biases + o) }
-        }
-
-        /// Partial sum `k` of outputs `first..first + 8`. Safety: the outputs in the layer.
-        #[target_feature(enable = "avx2")]
-        #[inline]
-        unsafe fn partial(&self, first: usize, k: usize) -> [__m256; 8] {
-            // SAFETY: the caller's promise.
-            let [sums] = unsafe { self.partials::<8, 1>(first, k) };
-            sums
-        }
-
-        /// Outputs `first..first + 8`: each partial sum one pass over its inputs with eight
-        /// outputs' chains side by side, combined as `neural::eight_and_remainder` does.
-        /// Safety: the outputs in the layer.
-        #[target_feature(enable = "avx2")]
-        #[inline]
-        unsafe fn block(&self, first: usize) -> [__m256; 8] {
-            // SAFETY: the outputs are the caller's promise.
-            let (low, high) = unsafe {
-                let s04 = add8(self.partial(first, 0), self.partial(first, 4));
-                let s15 = add8(self.partial(first, 1), self.partial(first, 5));
-                let low = add8(s04, s15);
-                let s26 = add8(self.partial(first, 2), self.partial(first, 6));
-                let s37 = add8(self.partial(first, 3), self.partial(first, 7));
-                (low, add8(s26, s37))
-            };
-            let remainder = unsafe { self.remainder::<8>(first) };
-            let sum = add8(add8(low, high), remainder);
-            let mut out = sum;
-            for (b, out) in out.iter_mut().enumerate() {
-                let bias = unsafe { self.bias(first + b) };
-                *out = _mm256_add_ps(bias, sum[b]);
-            }
-            out
         }
 
         /// Output `o` alone (an output layer's two): its eight partial sums advance together,
@@ -456,7 +432,7 @@ mod dense_avx2 {
         let mut o = 0;
         while o + 4 <= n_out {
             // SAFETY: outputs `o..o + 4` and every input are in bounds (checked above).
-            let sums = unsafe { pair.block(o) };
+            let sums = unsafe { block(&pair, o) };
             for b in 0..4 {
                 store(&mut out0[o + b], sums[b]);
                 store(&mut out1[o + b], sums[4 + b]);
@@ -476,69 +452,116 @@ mod dense_avx2 {
     struct Pair<'a, W>([Layer<'a, W>; 2]);
 
     impl<W: Weights> Pair<'_, W> {
-        /// Partial sum `k` of outputs `first..first + 4` of both groups, each group's sums
-        /// what [`Layer::partials`] adds. Safety: the outputs in the layer.
+        /// Input `i` into both groups' sums of outputs `first..first + 4`, one broadcast of
+        /// each weight for both. Safety: input `i` and the outputs in the layer.
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn add_input(&self, acc: &mut [__m256; 8], i: usize, first: usize) {
+            let [l0, l1] = &self.0;
+            // SAFETY: the caller's promise.
+            let (x0, x1) = unsafe { (l0.input(i), l1.input(i)) };
+            for b in 0..4 {
+                let wv = unsafe { l0.weight(i, first + b) };
+                acc[b] = _mm256_add_ps(acc[b], _mm256_mul_ps(wv, x0));
+                acc[4 + b] = _mm256_add_ps(acc[4 + b], _mm256_mul_ps(wv, x1));
+            }
+        }
+    }
+
+    /// Eight sums of a layer's block of outputs, their partial sums, remainder and biases;
+    /// [`block`] combines them.
+    trait Block {
+        /// Partial sum `k` (inputs `k`, `k + 8`, ... added to 0.0 in order) of the eight.
+        /// Safety: the outputs in the layer.
+        unsafe fn partial(&self, first: usize, k: usize) -> [__m256; 8];
+        /// The inputs past the whole eights, added to `empty_sum()` in order.
+        unsafe fn remainder(&self, first: usize) -> [__m256; 8];
+        /// Sum `m`'s bias.
+        unsafe fn bias(&self, first: usize, m: usize) -> __m256;
+    }
+
+    /// Eight outputs `first..first + 8` of one group.
+    impl<W: Weights> Block for Layer<'_, W> {
         #[target_feature(enable = "avx2")]
         #[inline]
         unsafe fn partial(&self, first: usize, k: usize) -> [__m256; 8] {
-            let [l0, l1] = &self.0;
+            // SAFETY: the caller's promise.
+            let [sums] = unsafe { self.partials::<8, 1>(first, k) };
+            sums
+        }
+
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn remainder(&self, first: usize) -> [__m256; 8] {
+            // SAFETY: the caller's promise.
+            unsafe { self.remainder::<8>(first) }
+        }
+
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn bias(&self, first: usize, m: usize) -> __m256 {
+            // SAFETY: the caller's promise.
+            unsafe { Layer::bias(self, first + m) }
+        }
+    }
+
+    /// Outputs `first..first + 4` of both groups: sum `4 * g + b` is group `g`'s output
+    /// `first + b`, each group's sums what [`Layer`]'s add.
+    impl<W: Weights> Block for Pair<'_, W> {
+        #[target_feature(enable = "avx2")]
+        #[inline]
+        unsafe fn partial(&self, first: usize, k: usize) -> [__m256; 8] {
             let mut acc = [_mm256_setzero_ps(); 8];
             let mut eight = 0;
-            while eight < l0.whole {
-                let i = eight + k;
-                // SAFETY: `i < whole <= n_in`; outputs the caller's promise.
-                let (x0, x1) = unsafe { (l0.input(i), l1.input(i)) };
-                for b in 0..4 {
-                    let wv = unsafe { l0.weight(i, first + b) };
-                    acc[b] = _mm256_add_ps(acc[b], _mm256_mul_ps(wv, x0));
-                    acc[4 + b] = _mm256_add_ps(acc[4 + b], _mm256_mul_ps(wv, x1));
-                }
+            while eight < self.0[0].whole {
+                // SAFETY: `eight + k < whole <= n_in`; outputs the caller's promise.
+                unsafe { self.add_input(&mut acc, eight + k, first) };
                 eight += 8;
             }
             acc
         }
 
-        /// The inputs past the whole eights, as [`Layer::remainder`] adds them.
         #[target_feature(enable = "avx2")]
         #[inline]
         unsafe fn remainder(&self, first: usize) -> [__m256; 8] {
-            let [l0, l1] = &self.0;
             let mut acc = [_mm256_set1_ps(empty_sum()); 8];
-            for i in l0.whole..l0.x.len() {
+            for i in self.0[0].whole..self.0[0].x.len() {
                 // SAFETY: `i < n_in`; outputs the caller's promise.
-                let (x0, x1) = unsafe { (l0.input(i), l1.input(i)) };
-                for b in 0..4 {
-                    let wv = unsafe { l0.weight(i, first + b) };
-                    acc[b] = _mm256_add_ps(acc[b], _mm256_mul_ps(wv, x0));
-                    acc[4 + b] = _mm256_add_ps(acc[4 + b], _mm256_mul_ps(wv, x1));
-                }
+                unsafe { self.add_input(&mut acc, i, first) };
             }
             acc
         }
 
-        /// Outputs `first..first + 4` of both groups, combined as [`Layer::block`] combines.
-        /// Safety: the outputs in the layer.
         #[target_feature(enable = "avx2")]
         #[inline]
-        unsafe fn block(&self, first: usize) -> [__m256; 8] {
-            // SAFETY: the outputs are the caller's promise.
-            let (low, high) = unsafe {
-                let s04 = add8(self.partial(first, 0), self.partial(first, 4));
-                let s15 = add8(self.partial(first, 1), self.partial(first, 5));
-                let low = add8(s04, s15);
-                let s26 = add8(self.partial(first, 2), self.partial(first, 6));
-                let s37 = add8(self.partial(first, 3), self.partial(first, 7));
-                (low, add8(s26, s37))
-            };
-            let remainder = unsafe { self.remainder(first) };
-            let sum = add8(add8(low, high), remainder);
-            let mut out = sum;
-            for (m, out) in out.iter_mut().enumerate() {
-                let bias = unsafe { self.0[0].bias(first + m % 4) };
-                *out = _mm256_add_ps(bias, sum[m]);
-            }
-            out
+        unsafe fn bias(&self, first: usize, m: usize) -> __m256 {
+            // SAFETY: the caller's promise.
+            unsafe { self.0[0].bias(first + m % 4) }
         }
+    }
+
+    /// A block's eight sums: each partial sum one pass over its inputs with eight chains side
+    /// by side, combined as `neural::eight_and_remainder` does, then the bias added.
+    /// Safety: the block's outputs in the layer.
+    #[target_feature(enable = "avx2")]
+    #[inline]
+    unsafe fn block<B: Block>(sums: &B, first: usize) -> [__m256; 8] {
+        // SAFETY: the outputs are the caller's promise.
+        let (low, high, remainder) = unsafe {
+            let s04 = add8(sums.partial(first, 0), sums.partial(first, 4));
+            let s15 = add8(sums.partial(first, 1), sums.partial(first, 5));
+            let low = add8(s04, s15);
+            let s26 = add8(sums.partial(first, 2), sums.partial(first, 6));
+            let s37 = add8(sums.partial(first, 3), sums.partial(first, 7));
+            (low, add8(s26, s37), sums.remainder(first))
+        };
+        let sum = add8(add8(low, high), remainder);
+        let mut out = sum;
+        for (m, out) in out.iter_mut().enumerate() {
+            let bias = unsafe { sums.bias(first, m) };
+            *out = _mm256_add_ps(bias, sum[m]);
+        }
+        out
     }
 
     #[target_feature(enable = "avx2")]

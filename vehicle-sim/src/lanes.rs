@@ -153,15 +153,8 @@ mod tests {
             1e-310,
             -3.0e12,
         ];
-        let bits = |v: f64| v.to_bits();
         for window in angles.windows(4) {
-            let lanes = F64s::<4>(window.try_into().expect("four"));
-            let (sin, cos) = lanes.sin_cos();
-            for (lane, &x) in window.iter().enumerate() {
-                let (s, c) = crate::trig::sin_cos(x);
-                assert_eq!(bits(sin.lane(lane)), bits(s), "sin {x}");
-                assert_eq!(bits(cos.lane(lane)), bits(c), "cos {x}");
-            }
+            assert_lanes_are_scalar::<4>(window);
         }
         // Below the reduction limit every lane is reduced at once: angles of every quadrant,
         // both signs, the quadrants' edges and pi/4 itself, eight to a vector.
@@ -180,13 +173,17 @@ mod tests {
             ]);
         }
         for eight in angles.chunks_exact(8) {
-            let lanes = F64s::<8>(eight.try_into().expect("eight"));
-            let (sin, cos) = lanes.sin_cos();
-            for (lane, &x) in eight.iter().enumerate() {
-                let (s, c) = crate::trig::sin_cos(x);
-                assert_eq!(bits(sin.lane(lane)), bits(s), "sin {x}");
-                assert_eq!(bits(cos.lane(lane)), bits(c), "cos {x}");
-            }
+            assert_lanes_are_scalar::<8>(eight);
+        }
+    }
+
+    /// `angles` as `N` lanes: each lane's sin and cos the scalar's bits.
+    fn assert_lanes_are_scalar<const N: usize>(angles: &[f64]) {
+        let (sin, cos) = F64s::<N>(angles.try_into().expect("N angles")).sin_cos();
+        for (lane, &x) in angles.iter().enumerate() {
+            let (s, c) = crate::trig::sin_cos(x);
+            assert_eq!(sin.lane(lane).to_bits(), s.to_bits(), "sin {x}");
+            assert_eq!(cos.lane(lane).to_bits(), c.to_bits(), "cos {x}");
         }
     }
 }
